@@ -1,0 +1,148 @@
+//! The geometric compatibility matrix C (paper §III-C, DESIGN.md §5):
+//! C_kl = exp(−|u_k − r_l| / d0) · cos θ_kl, with θ_kl the angle between the normal
+//! segment l needs to serve user k (at its centroid) and the segment's rest normal;
+//! 0 when the segment cannot see the user or that normal is outside the servo range.
+
+use crate::focus::unclamped_tile_angles;
+use crate::geometry::Vec3;
+use crate::limits::{MAX_SEGMENTS, MAX_USERS};
+use crate::scenario::Scenario;
+
+/// Which (user, segment) pairs have line of sight, supplied by the caller (the
+/// simulator traces it; the device gets it from its installer's survey or assumes all).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct VisibilityMask {
+    bits: [u16; MAX_USERS],
+}
+
+impl VisibilityMask {
+    /// Every segment sees every user.
+    pub const fn all_visible() -> Self {
+        Self { bits: [u16::MAX; MAX_USERS] }
+    }
+
+    /// No segment sees any user.
+    pub const fn none_visible() -> Self {
+        Self { bits: [0; MAX_USERS] }
+    }
+
+    /// Marks whether segment `segment` sees user `user`; out-of-range indices are ignored.
+    pub fn set(&mut self, user: usize, segment: usize, visible: bool) {
+        if let (Some(b), true) = (self.bits.get_mut(user), segment < MAX_SEGMENTS) {
+            if visible { *b |= 1 << segment } else { *b &= !(1 << segment) }
+        }
+    }
+
+    /// Whether segment `segment` sees user `user` (false out of range).
+    pub fn get(&self, user: usize, segment: usize) -> bool {
+        segment < MAX_SEGMENTS && self.bits.get(user).is_some_and(|b| b & (1 << segment) != 0)
+    }
+}
+
+/// C as a K × L matrix (rows users, columns segments), values in [0, 1].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CompatMatrix {
+    /// `values[k][l]`; entries past `users` × `segments` are 0.
+    pub values: [[f32; MAX_SEGMENTS]; MAX_USERS],
+    /// K.
+    pub users: usize,
+    /// L.
+    pub segments: usize,
+}
+
+impl CompatMatrix {
+    /// C for the users at `users` (metres) in `scenario`. Non-finite user positions get
+    /// an all-zero row.
+    pub fn compute(scenario: &Scenario, users: &[Vec3], visible: &VisibilityMask) -> Self {
+        let mut values = [[0.0; MAX_SEGMENTS]; MAX_USERS];
+        let k_n = users.len().min(MAX_USERS);
+        let l_n = scenario.segment_count().min(MAX_SEGMENTS);
+        let ap = scenario.access_point();
+        let d0 = scenario.control.compat_distance_m;
+        for (k, user) in users.iter().take(k_n).enumerate() {
+            for l in 0..l_n {
+                let Some(seg) = scenario.segment(l) else { continue };
+                if !visible.get(k, l) {
+                    continue;
+                }
+                let Some(angles) =
+                    unclamped_tile_angles(&seg.centroid, &ap, user, seg.limits.rest_phi)
+                else {
+                    continue;
+                };
+                if !seg.limits.contains(angles) {
+                    continue;
+                }
+                let rest = seg.limits.rest().normal();
+                let cos = angles.normal().dot(&rest).max(0.0);
+                let c = libm::expf(-(user - seg.centroid).norm() / d0) * cos;
+                values[k][l] = if c.is_finite() { c } else { 0.0 };
+            }
+        }
+        CompatMatrix { values, users: k_n, segments: l_n }
+    }
+
+    /// Σ_l C[b_l, l] for allocation `b` (b[l] = user of segment l); indices out of
+    /// range contribute 0.
+    pub fn allocation_score(&self, allocation: &[u8]) -> f32 {
+        allocation
+            .iter()
+            .take(self.segments)
+            .enumerate()
+            .map(|(l, &k)| self.values.get(k as usize).map_or(0.0, |row| row[l]))
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Preset;
+
+    #[test]
+    fn values_follow_the_formula_and_the_mask() {
+        let s = Scenario::preset(Preset::Conference2Ue);
+        let user = Vec3::new(2.0, 3.0, 1.5);
+        let mut mask = VisibilityMask::all_visible();
+        mask.set(0, 3, false);
+        let c = CompatMatrix::compute(&s, &[user], &mask);
+        assert_eq!((c.users, c.segments), (1, 4));
+        assert_eq!(c.values[0][3], 0.0);
+        let seg = s.segment(0).unwrap();
+        let a = unclamped_tile_angles(&seg.centroid, &s.access_point(), &user, seg.limits.rest_phi)
+            .unwrap();
+        assert!(seg.limits.contains(a));
+        let want = libm::expf(-(user - seg.centroid).norm() / 5.0)
+            * a.normal().dot(&seg.limits.rest().normal());
+        assert!((c.values[0][0] - want).abs() < 1e-6);
+        assert!(c.values[0][0] > 0.0 && c.values[0][0] <= 1.0);
+    }
+
+    #[test]
+    fn user_behind_the_array_is_incompatible() {
+        let s = Scenario::preset(Preset::Conference2Ue);
+        // Far east of the east array, behind its plane: needs a normal beyond the servos.
+        let c = CompatMatrix::compute(&s, &[Vec3::new(7.9, 12.0, 1.5)], &VisibilityMask::all_visible());
+        assert_eq!(c.values[0][0], 0.0);
+        let nan = CompatMatrix::compute(&s, &[Vec3::new(f32::NAN, 0.0, 1.5)], &VisibilityMask::all_visible());
+        assert!(nan.values[0].iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn allocation_score_sums_the_chosen_entries() {
+        let mut c = CompatMatrix { values: [[0.0; MAX_SEGMENTS]; MAX_USERS], users: 2, segments: 3 };
+        c.values[0] = [0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0];
+        c.values[1] = [0.4, 0.5, 0.6, 0.0, 0.0, 0.0, 0.0, 0.0];
+        assert!((c.allocation_score(&[1, 0, 1]) - (0.4 + 0.2 + 0.6)).abs() < 1e-6);
+        assert!((c.allocation_score(&[7, 0]) - 0.2).abs() < 1e-6);
+    }
+
+    #[test]
+    fn mask_ignores_out_of_range_indices() {
+        let mut m = VisibilityMask::none_visible();
+        m.set(99, 0, true);
+        m.set(0, 99, true);
+        m.set(1, 2, true);
+        assert!(!m.get(99, 0) && !m.get(0, 99) && m.get(1, 2) && !m.get(1, 1));
+    }
+}

@@ -1,0 +1,22 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![deny(unsafe_code)]
+#![warn(missing_docs)]
+
+#[cfg(feature = "std")]
+extern crate std;
+
+pub mod angles;
+pub mod compat;
+pub mod fingerprint;
+pub mod focus;
+pub mod geometry;
+pub mod limits;
+pub mod material;
+pub mod obs;
+pub mod scenario;
+
+pub use angles::{ServoLimits, TileAngles};
+pub use fingerprint::Fingerprint;
+pub use geometry::{Aabb, Vec3};
+pub use scenario::{Preset, Scenario, ScenarioError};

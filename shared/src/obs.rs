@@ -1,0 +1,105 @@
+//! What the agents see: the 9-value low-level observation and the high-level global
+//! state as a set of entities. Positions are normalized by the scenario's
+//! [`Normalization`]; every value is finite and bounded for any input.
+
+use crate::geometry::Vec3;
+use crate::limits::MAX_ENTITIES;
+use crate::scenario::Normalization;
+
+/// Length of one low-level observation: assigned user (3), segment centroid (3),
+/// focal point (3).
+pub const LOW_LEVEL_OBS_LEN: usize = 9;
+
+/// Features per entity of the global state: `[is_user, is_segment, x, y, z, fx, fy,
+/// fz]`, positions normalized; a user's focal slots are 0, a segment's position is its
+/// centroid and `f` its focal point.
+pub const ENTITY_FEATURES: usize = 8;
+
+/// The low-level agent's observation `[u_π(l), r_l, f_l]`, normalized.
+pub fn low_level_observation(
+    norm: &Normalization,
+    user: &Vec3,
+    centroid: &Vec3,
+    focal_point: &Vec3,
+) -> [f32; LOW_LEVEL_OBS_LEN] {
+    let mut out = [0.0; LOW_LEVEL_OBS_LEN];
+    out[0..3].copy_from_slice(&norm.apply(user));
+    out[3..6].copy_from_slice(&norm.apply(centroid));
+    out[6..9].copy_from_slice(&norm.apply(focal_point));
+    out
+}
+
+/// The high-level global state: users first, then segments, one row of
+/// [`ENTITY_FEATURES`] each.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GlobalState {
+    /// Entity rows; only the first `users + segments` are meaningful, the rest are 0.
+    pub entities: [[f32; ENTITY_FEATURES]; MAX_ENTITIES],
+    /// Number of user rows (K).
+    pub users: usize,
+    /// Number of segment rows (L).
+    pub segments: usize,
+}
+
+impl GlobalState {
+    /// Encodes users, segment centroids and focal points. Lists longer than the
+    /// capacity are cut (users keep up to [`MAX_ENTITIES`] rows, segments the rest);
+    /// `focal_points` pairs with `centroids` by index, a missing one reads as 0.
+    pub fn encode(norm: &Normalization, users: &[Vec3], centroids: &[Vec3], focal_points: &[Vec3]) -> Self {
+        let mut entities = [[0.0; ENTITY_FEATURES]; MAX_ENTITIES];
+        let users_n = users.len().min(MAX_ENTITIES);
+        let segments_n = centroids.len().min(MAX_ENTITIES - users_n);
+        for (row, u) in entities.iter_mut().zip(users.iter().take(users_n)) {
+            row[0] = 1.0;
+            row[2..5].copy_from_slice(&norm.apply(u));
+        }
+        for (l, row) in entities[users_n..users_n + segments_n].iter_mut().enumerate() {
+            row[1] = 1.0;
+            row[2..5].copy_from_slice(&norm.apply(&centroids[l]));
+            if let Some(f) = focal_points.get(l) {
+                row[5..8].copy_from_slice(&norm.apply(f));
+            }
+        }
+        GlobalState { entities, users: users_n, segments: segments_n }
+    }
+
+    /// The meaningful rows.
+    pub fn rows(&self) -> &[[f32; ENTITY_FEATURES]] {
+        &self.entities[..self.users + self.segments]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{Preset, Scenario};
+
+    #[test]
+    fn low_level_observation_normalizes_each_position() {
+        let n = Scenario::preset(Preset::Conference2Ue).normalization;
+        let o = low_level_observation(
+            &n,
+            &Vec3::new(8.2, 1.25, 2.0),
+            &Vec3::new(0.0, 10.5, 4.0),
+            &Vec3::new(f32::NAN, -8.0, 0.0),
+        );
+        assert_eq!(o, [1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, -1.0, -1.0]);
+    }
+
+    #[test]
+    fn global_state_lays_out_users_then_segments() {
+        let n = Scenario::preset(Preset::Conference2Ue).normalization;
+        let users = [Vec3::new(0.0, 1.25, 2.0), Vec3::new(8.2, 1.25, 2.0)];
+        let centroids = [Vec3::new(0.0, 10.5, 2.0)];
+        let focals = [Vec3::new(-8.2, 1.25, 0.0)];
+        let g = GlobalState::encode(&n, &users, &centroids, &focals);
+        assert_eq!((g.users, g.segments), (2, 1));
+        assert_eq!(g.rows()[1], [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(g.rows()[2], [0.0, 1.0, 0.0, 1.0, 0.0, -1.0, 0.0, -1.0]);
+        assert!(g.entities[3..].iter().all(|r| r.iter().all(|&v| v == 0.0)));
+        // Over-long input is cut, never out of bounds.
+        let many = [Vec3::zeros(); 40];
+        let g = GlobalState::encode(&n, &many, &many, &[]);
+        assert_eq!(g.users + g.segments, MAX_ENTITIES);
+    }
+}

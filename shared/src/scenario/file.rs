@@ -1,0 +1,112 @@
+//! The scenario's TOML file form (feature `std`).
+
+use std::path::Path;
+use std::string::{String, ToString};
+
+use super::{Scenario, ScenarioError};
+
+/// Why a scenario file could not be loaded.
+#[derive(Debug)]
+pub enum LoadError {
+    /// The file could not be read.
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The text is not a scenario: bad TOML, an unknown key or material, a wrong type.
+    /// The message names the key and the line.
+    Parse(String),
+    /// The scenario parsed but failed a check.
+    Invalid(ScenarioError),
+}
+
+impl core::fmt::Display for LoadError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            LoadError::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            LoadError::Parse(m) => write!(f, "invalid scenario file: {m}"),
+            LoadError::Invalid(e) => write!(f, "invalid scenario: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for LoadError {}
+
+impl Scenario {
+    /// Parses and validates a scenario from TOML text.
+    pub fn from_toml(text: &str) -> Result<Scenario, LoadError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| LoadError::Parse(e.to_string()))?;
+        s.validate().map_err(LoadError::Invalid)?;
+        Ok(s)
+    }
+
+    /// The scenario as TOML text; [`Scenario::from_toml`] reads it back unchanged.
+    pub fn to_toml(&self) -> String {
+        // Every field is a plain number, string, array or table: serialization cannot fail.
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Loads a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, LoadError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+        Scenario::from_toml(&text)
+    }
+
+    /// A preset name or a path to a scenario TOML file.
+    pub fn from_name_or_path(name_or_path: &str) -> Result<Scenario, LoadError> {
+        match Scenario::preset_named(name_or_path) {
+            Some(s) => Ok(s),
+            None => Scenario::load(Path::new(name_or_path)),
+        }
+    }
+
+    /// Writes the scenario as TOML.
+    pub fn save(&self, path: &Path) -> std::io::Result<()> {
+        std::fs::write(path, self.to_toml())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{Preset, Reason};
+
+    #[test]
+    fn every_preset_round_trips_through_toml() {
+        for p in Preset::ALL {
+            let s = Scenario::preset(p);
+            let text = s.to_toml();
+            let back = Scenario::from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", p.name()));
+            assert_eq!(back, s, "{}", p.name());
+            assert_eq!(back.to_toml(), text);
+        }
+    }
+
+    #[test]
+    fn unknown_material_names_the_key_and_the_value() {
+        let text = Scenario::preset(Preset::Conference2Ue)
+            .to_toml()
+            .replacen("material = \"concrete\"", "material = \"unobtanium\"", 1);
+        let e = Scenario::from_toml(&text).unwrap_err();
+        let msg = e.to_string();
+        assert!(matches!(e, LoadError::Parse(_)));
+        assert!(msg.contains("unobtanium") && msg.contains("material"), "{msg}");
+    }
+
+    #[test]
+    fn unknown_key_and_invalid_value_are_reported() {
+        let base = Scenario::preset(Preset::Conference2Ue).to_toml();
+        let e = Scenario::from_toml(&base.replacen("frequency_ghz", "frequency_mhz", 1));
+        assert!(matches!(e, Err(LoadError::Parse(m)) if m.contains("frequency_mhz")));
+        let e = Scenario::from_toml(&base.replacen("rows = 7", "rows = 0", 1));
+        match e {
+            Err(LoadError::Invalid(e)) => assert_eq!((e.index, e.reason), (Some(0), Reason::Zero)),
+            other => panic!("{other:?}"),
+        }
+        let e = Scenario::load(Path::new("/nonexistent/room.toml")).unwrap_err();
+        assert!(e.to_string().contains("/nonexistent/room.toml"));
+    }
+}
