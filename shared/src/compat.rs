@@ -82,6 +82,54 @@ impl CompatMatrix {
         CompatMatrix { values, users: k_n, segments: l_n }
     }
 
+    /// The compatibility-greedy allocation (the `heuristic` method and the
+    /// controller's fallback): first every user, strongest first, takes its most
+    /// compatible free segment, so no user is left out while L ≥ K; then every
+    /// remaining segment goes to its most compatible user, or — when it sees nobody —
+    /// to the user with the fewest segments. Ties go to the lower index. `b[l]` is the
+    /// user of segment l; entries past L are 0.
+    pub fn greedy_allocation(&self) -> [u8; MAX_SEGMENTS] {
+        let mut b = [0u8; MAX_SEGMENTS];
+        let mut taken = [false; MAX_SEGMENTS];
+        let mut counts = [0usize; MAX_USERS];
+        let best_free = |k: usize, taken: &[bool; MAX_SEGMENTS]| {
+            (0..self.segments)
+                .filter(|&l| !taken[l])
+                .fold(None, |best: Option<(usize, f32)>, l| match best {
+                    Some((_, c)) if c >= self.values[k][l] => best,
+                    _ => Some((l, self.values[k][l])),
+                })
+        };
+        let mut served = [false; MAX_USERS];
+        for _ in 0..self.users.min(self.segments) {
+            // The unserved user whose best free segment is strongest.
+            let mut pick: Option<(usize, usize, f32)> = None;
+            for k in (0..self.users).filter(|&k| !served[k]) {
+                if let Some((l, c)) = best_free(k, &taken) {
+                    if pick.is_none_or(|(_, _, pc)| c > pc) {
+                        pick = Some((k, l, c));
+                    }
+                }
+            }
+            let Some((k, l, _)) = pick else { break };
+            (b[l], taken[l], served[k]) = (k as u8, true, true);
+            counts[k] += 1;
+        }
+        for l in (0..self.segments).filter(|&l| !taken[l]) {
+            let best = (0..self.users).fold(None, |best: Option<(usize, f32)>, k| match best {
+                Some((_, c)) if c >= self.values[k][l] => best,
+                _ => Some((k, self.values[k][l])),
+            });
+            let k = match best {
+                Some((k, c)) if c > 0.0 => k,
+                _ => (0..self.users).min_by_key(|&k| counts[k]).unwrap_or(0),
+            };
+            b[l] = k as u8;
+            counts[k] += 1;
+        }
+        b
+    }
+
     /// Σ_l C[b_l, l] for allocation `b` (b[l] = user of segment l); indices out of
     /// range contribute 0.
     pub fn allocation_score(&self, allocation: &[u8]) -> f32 {
@@ -135,6 +183,21 @@ mod tests {
         c.values[1] = [0.4, 0.5, 0.6, 0.0, 0.0, 0.0, 0.0, 0.0];
         assert!((c.allocation_score(&[1, 0, 1]) - (0.4 + 0.2 + 0.6)).abs() < 1e-6);
         assert!((c.allocation_score(&[7, 0]) - 0.2).abs() < 1e-6);
+    }
+
+    #[test]
+    fn greedy_serves_every_user_then_follows_compatibility() {
+        let mut c = CompatMatrix { values: [[0.0; MAX_SEGMENTS]; MAX_USERS], users: 2, segments: 4 };
+        // User 0 is best everywhere; user 1 still gets its best segment (2).
+        c.values[0] = [0.9, 0.8, 0.7, 0.6, 0.0, 0.0, 0.0, 0.0];
+        c.values[1] = [0.1, 0.2, 0.5, 0.3, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(&c.greedy_allocation()[..4], &[0, 0, 1, 0]);
+        // A segment that sees nobody goes to the user with the fewest segments.
+        c.values[0] = [0.9, 0.8, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        c.values[1] = [0.0, 0.7, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let b = c.greedy_allocation();
+        assert_eq!(&b[..2], &[0, 1]);
+        assert_eq!((b[2], b[3]), (0, 1));
     }
 
     #[test]
