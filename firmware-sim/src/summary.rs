@@ -35,7 +35,12 @@ pub fn scenario_summary(s: &Scenario) -> String {
             c.segments
         );
     }
-    let _ = writeln!(out, "tiles         {} in all, L = {} segments", s.tile_count(), s.segment_count());
+    let _ = writeln!(
+        out,
+        "tiles         {} in all, L = {} segments",
+        s.tile_count(),
+        s.segment_count()
+    );
     for l in 0..s.segment_count() {
         if let Some(seg) = s.segment(l) {
             let c = seg.centroid;
@@ -52,7 +57,11 @@ pub fn scenario_summary(s: &Scenario) -> String {
         "servo limits  θ ∈ [{}°, {}°], φ ∈ φ0 + [{}°, {}°]",
         v.theta_min_deg, v.theta_max_deg, v.phi_offset_min_deg, v.phi_offset_max_deg
     );
-    let _ = writeln!(out, "control       T = {} ticks, δmax = {} m", s.control.allocation_period_ticks, s.control.max_focal_step_m);
+    let _ = writeln!(
+        out,
+        "control       T = {} ticks, δmax = {} m",
+        s.control.allocation_period_ticks, s.control.max_focal_step_m
+    );
     let _ = writeln!(out, "fingerprint   {}", s.fingerprint());
     out
 }

@@ -60,7 +60,7 @@ impl CompatMatrix {
         let ap = scenario.access_point();
         let d0 = scenario.control.compat_distance_m;
         for (k, user) in users.iter().take(k_n).enumerate() {
-            for l in 0..l_n {
+            for (l, value) in values[k].iter_mut().enumerate().take(l_n) {
                 let Some(seg) = scenario.segment(l) else { continue };
                 if !visible.get(k, l) {
                     continue;
@@ -76,7 +76,7 @@ impl CompatMatrix {
                 let rest = seg.limits.rest().normal();
                 let cos = angles.normal().dot(&rest).max(0.0);
                 let c = libm::expf(-(user - seg.centroid).norm() / d0) * cos;
-                values[k][l] = if c.is_finite() { c } else { 0.0 };
+                *value = if c.is_finite() { c } else { 0.0 };
             }
         }
         CompatMatrix { values, users: k_n, segments: l_n }
@@ -93,22 +93,22 @@ impl CompatMatrix {
         let mut taken = [false; MAX_SEGMENTS];
         let mut counts = [0usize; MAX_USERS];
         let best_free = |k: usize, taken: &[bool; MAX_SEGMENTS]| {
-            (0..self.segments)
-                .filter(|&l| !taken[l])
-                .fold(None, |best: Option<(usize, f32)>, l| match best {
+            (0..self.segments).filter(|&l| !taken[l]).fold(None, |best: Option<(usize, f32)>, l| {
+                match best {
                     Some((_, c)) if c >= self.values[k][l] => best,
                     _ => Some((l, self.values[k][l])),
-                })
+                }
+            })
         };
         let mut served = [false; MAX_USERS];
         for _ in 0..self.users.min(self.segments) {
             // The unserved user whose best free segment is strongest.
             let mut pick: Option<(usize, usize, f32)> = None;
             for k in (0..self.users).filter(|&k| !served[k]) {
-                if let Some((l, c)) = best_free(k, &taken) {
-                    if pick.is_none_or(|(_, _, pc)| c > pc) {
-                        pick = Some((k, l, c));
-                    }
+                if let Some((l, c)) = best_free(k, &taken)
+                    && pick.is_none_or(|(_, _, pc)| c > pc)
+                {
+                    pick = Some((k, l, c));
                 }
             }
             let Some((k, l, _)) = pick else { break };
@@ -170,15 +170,21 @@ mod tests {
     fn user_behind_the_array_is_incompatible() {
         let s = Scenario::preset(Preset::Conference2Ue);
         // Far east of the east array, behind its plane: needs a normal beyond the servos.
-        let c = CompatMatrix::compute(&s, &[Vec3::new(7.9, 12.0, 1.5)], &VisibilityMask::all_visible());
+        let c =
+            CompatMatrix::compute(&s, &[Vec3::new(7.9, 12.0, 1.5)], &VisibilityMask::all_visible());
         assert_eq!(c.values[0][0], 0.0);
-        let nan = CompatMatrix::compute(&s, &[Vec3::new(f32::NAN, 0.0, 1.5)], &VisibilityMask::all_visible());
+        let nan = CompatMatrix::compute(
+            &s,
+            &[Vec3::new(f32::NAN, 0.0, 1.5)],
+            &VisibilityMask::all_visible(),
+        );
         assert!(nan.values[0].iter().all(|&v| v == 0.0));
     }
 
     #[test]
     fn allocation_score_sums_the_chosen_entries() {
-        let mut c = CompatMatrix { values: [[0.0; MAX_SEGMENTS]; MAX_USERS], users: 2, segments: 3 };
+        let mut c =
+            CompatMatrix { values: [[0.0; MAX_SEGMENTS]; MAX_USERS], users: 2, segments: 3 };
         c.values[0] = [0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0];
         c.values[1] = [0.4, 0.5, 0.6, 0.0, 0.0, 0.0, 0.0, 0.0];
         assert!((c.allocation_score(&[1, 0, 1]) - (0.4 + 0.2 + 0.6)).abs() < 1e-6);
@@ -187,7 +193,8 @@ mod tests {
 
     #[test]
     fn greedy_serves_every_user_then_follows_compatibility() {
-        let mut c = CompatMatrix { values: [[0.0; MAX_SEGMENTS]; MAX_USERS], users: 2, segments: 4 };
+        let mut c =
+            CompatMatrix { values: [[0.0; MAX_SEGMENTS]; MAX_USERS], users: 2, segments: 4 };
         // User 0 is best everywhere; user 1 still gets its best segment (2).
         c.values[0] = [0.9, 0.8, 0.7, 0.6, 0.0, 0.0, 0.0, 0.0];
         c.values[1] = [0.1, 0.2, 0.5, 0.3, 0.0, 0.0, 0.0, 0.0];

@@ -98,7 +98,8 @@ mod tests {
     fn every_agreed_field_changes_the_fingerprint() {
         let base = Scenario::preset(Preset::Conference2Ue);
         let f0 = base.fingerprint();
-        let edits: [(&str, fn(&mut Scenario)); 19] = [
+        type Edit = (&'static str, fn(&mut Scenario));
+        let edits: [Edit; 19] = [
             ("ap position", |s| s.access_point.position[2] += 0.01),
             ("array centre", |s| s.arrays[1].centre[0] += 0.01),
             ("rest phi", |s| s.arrays[0].rest_phi_deg += 0.1),

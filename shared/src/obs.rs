@@ -45,7 +45,12 @@ impl GlobalState {
     /// Encodes users, segment centroids and focal points. Lists longer than the
     /// capacity are cut (users keep up to [`MAX_ENTITIES`] rows, segments the rest);
     /// `focal_points` pairs with `centroids` by index, a missing one reads as 0.
-    pub fn encode(norm: &Normalization, users: &[Vec3], centroids: &[Vec3], focal_points: &[Vec3]) -> Self {
+    pub fn encode(
+        norm: &Normalization,
+        users: &[Vec3],
+        centroids: &[Vec3],
+        focal_points: &[Vec3],
+    ) -> Self {
         let mut entities = [[0.0; ENTITY_FEATURES]; MAX_ENTITIES];
         let users_n = users.len().min(MAX_ENTITIES);
         let segments_n = centroids.len().min(MAX_ENTITIES - users_n);

@@ -1,21 +1,38 @@
-//! `tessera-sim`: the firmware simulator's command line.
+//! `tessera-sim`: the firmware simulator's command line. It only parses arguments and
+//! calls into the `tessera_firmware_sim` library.
 
-use clap::Parser;
+use clap::{Parser, Subcommand};
 use tessera_shared::Scenario;
 
-/// Tessera firmware simulator. Until the control loop lands, it prints the summary of a
-/// scenario: arrays, tiles, segments, servo limits and the fingerprint.
+/// Tessera firmware simulator: the simulated 60 GHz room, its reflectors and the
+/// device's control loop.
+///
+/// With no subcommand it prints the default scenario's summary (the control loop that
+/// `cargo sim` will run is not built yet).
 #[derive(Parser, Debug)]
 #[command(version, about)]
 struct Cli {
-    /// Preset name (conference-2ue, conference-4ue, r5, r7, r9, r11) or a scenario TOML file.
-    #[arg(long, default_value = "conference-2ue")]
-    scenario: String,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print a scenario's arrays, tiles, segments, servo limits and fingerprint.
+    Summary {
+        /// Preset name (conference-2ue, conference-4ue, r5, r7, r9, r11) or a scenario TOML file.
+        #[arg(long, default_value = "conference-2ue")]
+        scenario: String,
+    },
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    let scenario = Scenario::from_name_or_path(&cli.scenario)?;
-    print!("{}", tessera_firmware_sim::summary::scenario_summary(&scenario));
+    match cli.command.unwrap_or(Command::Summary { scenario: "conference-2ue".into() }) {
+        Command::Summary { scenario } => {
+            let scenario = Scenario::from_name_or_path(&scenario)?;
+            print!("{}", tessera_firmware_sim::summary::scenario_summary(&scenario));
+        }
+    }
     Ok(())
 }

@@ -32,7 +32,7 @@ impl core::fmt::Display for LoadError {
     }
 }
 
-impl std::error::Error for LoadError {}
+impl core::error::Error for LoadError {}
 
 impl Scenario {
     /// Parses and validates a scenario from TOML text.
@@ -87,9 +87,11 @@ mod tests {
 
     #[test]
     fn unknown_material_names_the_key_and_the_value() {
-        let text = Scenario::preset(Preset::Conference2Ue)
-            .to_toml()
-            .replacen("material = \"concrete\"", "material = \"unobtanium\"", 1);
+        let text = Scenario::preset(Preset::Conference2Ue).to_toml().replacen(
+            "material = \"concrete\"",
+            "material = \"unobtanium\"",
+            1,
+        );
         let e = Scenario::from_toml(&text).unwrap_err();
         let msg = e.to_string();
         assert!(matches!(e, LoadError::Parse(_)));

@@ -209,7 +209,9 @@ mod tests {
 
     #[test]
     fn tile_and_segment_counts_per_aperture() {
-        for (p, per_array) in [(Preset::R5, 45), (Preset::R7, 63), (Preset::R9, 81), (Preset::R11, 99)] {
+        for (p, per_array) in
+            [(Preset::R5, 45), (Preset::R7, 63), (Preset::R9, 81), (Preset::R11, 99)]
+        {
             let s = Scenario::preset(p);
             assert_eq!(s.tile_count(), 2 * per_array, "{}", p.name());
             assert_eq!(s.segment_count(), 4);

@@ -102,7 +102,11 @@ fn fail(field: &'static str, index: Option<usize>, reason: Reason) -> Check {
 }
 
 fn finite(field: &'static str, index: Option<usize>, values: &[f32]) -> Check {
-    if values.iter().all(|v| v.is_finite()) { Ok(()) } else { fail(field, index, Reason::NotFinite) }
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        fail(field, index, Reason::NotFinite)
+    }
 }
 
 fn positive(field: &'static str, index: Option<usize>, v: f32) -> Check {
