@@ -25,7 +25,11 @@ pub enum LoadError {
 impl core::fmt::Display for LoadError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            LoadError::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            LoadError::Io { path, source } => write!(
+                f,
+                "{}: {source} (not a preset either: conference-2ue, conference-4ue, r5, r7, r9, r11)",
+                path.display()
+            ),
             LoadError::Parse(m) => write!(f, "invalid scenario file: {m}"),
             LoadError::Invalid(e) => write!(f, "invalid scenario: {e}"),
         }
