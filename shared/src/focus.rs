@@ -143,6 +143,34 @@ mod tests {
         assert_eq!(tile_angles(&tile, &ap, &nan, &l), l.rest());
     }
 
+    fn any_coordinate() -> impl proptest::strategy::Strategy<Value = f32> {
+        use proptest::prelude::*;
+        prop_oneof![
+            -20.0f32..20.0,
+            proptest::num::f32::ANY,
+            Just(f32::NAN),
+            Just(f32::INFINITY),
+            Just(f32::NEG_INFINITY),
+            Just(f32::MAX),
+            Just(-f32::MAX),
+            Just(f32::MIN_POSITIVE),
+        ]
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn any_focal_point_gives_finite_angles_inside_the_limits(
+            x in any_coordinate(), y in any_coordinate(), z in any_coordinate(),
+            tile in 0usize..126,
+        ) {
+            let s = crate::scenario::Scenario::preset(crate::scenario::Preset::Conference2Ue);
+            let t = s.tile(tile).unwrap();
+            let a = tile_angles(&t.centre, &s.access_point(), &Vec3::new(x, y, z), &t.limits);
+            proptest::prop_assert!(a.theta.is_finite() && a.phi.is_finite());
+            proptest::prop_assert!(t.limits.contains(a), "{:?} outside {:?}", a, t.limits);
+        }
+    }
+
     #[test]
     fn out_of_range_focus_is_clamped() {
         let l = limits(-150.0);

@@ -204,7 +204,7 @@ impl Scenario {
         if t.pitch_horizontal_m < 1.5 * t.circumradius_m {
             return fail("tiles.pitch_horizontal_m", None, Reason::TilesOverlap);
         }
-        if t.pitch_vertical_m < 3f32.sqrt() * t.circumradius_m {
+        if t.pitch_vertical_m < libm::sqrtf(3.0) * t.circumradius_m {
             return fail("tiles.pitch_vertical_m", None, Reason::TilesOverlap);
         }
         for (i, a) in self.arrays.iter().enumerate() {
