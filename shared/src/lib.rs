@@ -11,8 +11,10 @@ pub mod compat;
 pub mod fingerprint;
 pub mod focus;
 pub mod geometry;
+pub mod image;
 pub mod limits;
 pub mod material;
+pub mod nets;
 pub mod obs;
 pub mod scenario;
 

@@ -1,0 +1,487 @@
+//! The flash image of a trained policy (format v1): the allocator and the L low-level
+//! policies with their scenario fingerprint, an integrity digest and an optional
+//! Ed25519 signature. The byte table and the versioning rule are in the crate README.
+//!
+//! Parse untrusted bytes (a flash slot) with [`Image::new_checked`]: it runs every
+//! check in a fixed order (magic → version → lengths → digest → header → fingerprint →
+//! shapes → weights) and the first that fails is the returned [`ImageError`]. Once it
+//! returns `Ok`, no getter panics and every view covers exactly its parameter. Weights
+//! are never copied: the views read little-endian values in place, so an image in
+//! memory-mapped flash costs no RAM. The writer (feature `std`) is [`write_image`].
+
+mod view;
+#[cfg(feature = "std")]
+mod write;
+
+use core::fmt;
+
+use ed25519_dalek::Signature;
+pub use ed25519_dalek::VerifyingKey;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+#[cfg(feature = "std")]
+pub use ed25519_dalek::SigningKey;
+pub use view::{AllocatorView, DenseView, LeF32s, Matrix, ParamView, PolicyView, Quantization};
+#[cfg(feature = "std")]
+pub use write::{
+    AllocatorWeights, DenseWeights, ImageOptions, NetworkWeights, PolicyWeights, WriteError,
+    write_image,
+};
+
+use crate::limits::MAX_SEGMENTS;
+use crate::nets;
+use crate::scenario::Scenario;
+
+/// The first four bytes of every image.
+pub const MAGIC: [u8; 4] = *b"TSRF";
+/// The format version this parser reads (and the writer writes).
+pub const VERSION: u16 = 1;
+/// Bytes of the SHA-256 digest.
+pub const DIGEST_LEN: usize = 32;
+/// Bytes of an Ed25519 signature.
+pub const SIGNATURE_LEN: usize = 64;
+/// Most bytes the postcard header may take (its v1 encoding needs at most 35).
+pub const MAX_HEADER_LEN: usize = 64;
+
+/// Named byte ranges of the fixed prefix (little-endian integers), and the variable
+/// sections after it.
+mod field {
+    use core::ops::Range;
+
+    pub type Field = Range<usize>;
+
+    pub const MAGIC: Field = 0..4;
+    pub const VERSION: Field = 4..6;
+    pub const HEADER_LEN: Field = 6..8;
+    pub const WEIGHTS_LEN: Field = 8..12;
+    pub const SIGNATURE_LEN: Field = 12..14;
+    pub const PREFIX_LEN: usize = SIGNATURE_LEN.end;
+
+    pub const fn header(header_len: usize) -> Field {
+        PREFIX_LEN..PREFIX_LEN + header_len
+    }
+
+    pub const fn weights(header_len: usize, weights_len: usize) -> Field {
+        let start = header(header_len).end;
+        start..start + weights_len
+    }
+
+    pub const fn digest(header_len: usize, weights_len: usize) -> Field {
+        let start = weights(header_len, weights_len).end;
+        start..start + super::DIGEST_LEN
+    }
+
+    pub const fn signature(header_len: usize, weights_len: usize, signature_len: usize) -> Field {
+        let start = digest(header_len, weights_len).end;
+        start..start + signature_len
+    }
+}
+
+/// Bytes of the fixed prefix (magic, version, section lengths).
+pub const PREFIX_LEN: usize = field::PREFIX_LEN;
+
+/// The structured part of an image, postcard-encoded after the prefix.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ImageHeader {
+    /// [`Scenario::fingerprint`] of the scenario the policy was trained for.
+    pub fingerprint: u64,
+    /// K: users.
+    pub users: u8,
+    /// L: segments (one low-level policy each).
+    pub segments: u8,
+    /// T: ticks between two allocations.
+    pub allocation_period_ticks: u16,
+    /// δmax: largest focal-point move per tick and axis, metres.
+    pub max_focal_step_m: f32,
+    /// Whether the decision adds the compatibility prior `α · Σ_l C[b_l, l]`.
+    pub compat_prior: bool,
+    /// α of the compatibility prior at the end of training (used when `compat_prior`).
+    pub compat_alpha: f32,
+    /// How the weight matrices are stored.
+    pub quantization: Quantization,
+    /// D, the allocator's width ([`nets::MODEL_DIM`]).
+    pub model_dim: u16,
+    /// H, attention heads ([`nets::HEADS`]).
+    pub heads: u8,
+    /// P, the pair network's width ([`nets::PAIR_HIDDEN`]).
+    pub pair_hidden: u16,
+    /// Hidden width of the low-level policies ([`nets::POLICY_HIDDEN`]).
+    pub policy_hidden: u16,
+}
+
+impl ImageHeader {
+    /// Bytes the weights section must have for this header's shapes.
+    pub const fn weights_len(&self) -> usize {
+        self.quantization.weights_bytes(self.segments as usize)
+    }
+}
+
+/// Which shape in the header disagrees with the scenario or with [`nets`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    /// K differs from the scenario's user count.
+    Users,
+    /// L differs from the scenario's segment count (or exceeds [`MAX_SEGMENTS`]).
+    Segments,
+    /// D, H, P or the policy width differs from [`nets`].
+    NetworkWidth,
+    /// The weights section's length differs from what the shapes need.
+    WeightsLength,
+}
+
+/// Why an image was refused: one variant per check of [`Image::new_checked`] (in
+/// check order), then the signature checks of [`Image::verify_signature`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ImageError {
+    /// The first four bytes are not [`MAGIC`] (or the buffer is shorter than four bytes).
+    BadMagic,
+    /// The format version is not [`VERSION`].
+    UnsupportedVersion {
+        /// The version the image declares.
+        found: u16,
+    },
+    /// The buffer is shorter than the sections the prefix declares, or a declared
+    /// length is impossible (header over [`MAX_HEADER_LEN`], signature neither 0 nor 64).
+    Truncated {
+        /// Bytes the image needs (saturated at `usize::MAX`).
+        needed: usize,
+        /// Bytes available.
+        available: usize,
+    },
+    /// The SHA-256 of prefix, header and weights differs from the stored digest.
+    DigestMismatch,
+    /// The postcard header does not decode, or does not fill its section exactly.
+    BadHeader,
+    /// The image was trained for another scenario (fingerprint, K, L, T or δmax differ).
+    FingerprintMismatch {
+        /// The image's fingerprint.
+        image: u64,
+        /// The running scenario's fingerprint.
+        scenario: u64,
+    },
+    /// A network shape differs from the scenario or from [`nets`].
+    ShapeMismatch(Shape),
+    /// A stored f32 (weight, scale, bias or vector entry) is NaN or infinite.
+    NonFiniteWeight {
+        /// Byte offset of the first bad value in the image.
+        offset: usize,
+    },
+    /// An int8 weight is −128 (outside the symmetric range [−127, 127]).
+    Int8OutOfRange {
+        /// Byte offset of the first bad value in the image.
+        offset: usize,
+    },
+    /// A verifying key was given but the image carries no signature.
+    Unsigned,
+    /// The signature does not verify under the given key.
+    BadSignature,
+}
+
+impl fmt::Display for ImageError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            ImageError::BadMagic => write!(f, "not a Tessera policy image (bad magic)"),
+            ImageError::UnsupportedVersion { found } => {
+                write!(
+                    f,
+                    "image format version {found} is not supported (this build reads {VERSION})"
+                )
+            }
+            ImageError::Truncated { needed, available } => {
+                write!(f, "image truncated: needs {needed} bytes, {available} available")
+            }
+            ImageError::DigestMismatch => write!(f, "image digest mismatch (corrupted)"),
+            ImageError::BadHeader => write!(f, "image header does not decode"),
+            ImageError::FingerprintMismatch { image, scenario } => write!(
+                f,
+                "image was trained for scenario {image:016x}, this one is {scenario:016x}"
+            ),
+            ImageError::ShapeMismatch(shape) => {
+                write!(f, "image network shape mismatch: {shape:?}")
+            }
+            ImageError::NonFiniteWeight { offset } => {
+                write!(f, "non-finite weight at image byte {offset}")
+            }
+            ImageError::Int8OutOfRange { offset } => {
+                write!(f, "int8 weight -128 at image byte {offset}")
+            }
+            ImageError::Unsigned => write!(f, "a signature is required but the image is unsigned"),
+            ImageError::BadSignature => write!(f, "image signature does not verify"),
+        }
+    }
+}
+
+impl core::error::Error for ImageError {}
+
+/// A checked policy image over any byte buffer (typically `&'static [u8]` in flash).
+/// Bytes after the image's end (an erased slot tail) are ignored.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Image<T: AsRef<[u8]>> {
+    buffer: T,
+    header: ImageHeader,
+    header_len: usize,
+    weights_len: usize,
+    signature_len: usize,
+}
+
+fn le_u16(bytes: &[u8], f: field::Field) -> u16 {
+    let mut b = [0; 2];
+    if let Some(s) = bytes.get(f) {
+        b.copy_from_slice(s);
+    }
+    u16::from_le_bytes(b)
+}
+
+fn le_u32(bytes: &[u8], f: field::Field) -> u32 {
+    let mut b = [0; 4];
+    if let Some(s) = bytes.get(f) {
+        b.copy_from_slice(s);
+    }
+    u32::from_le_bytes(b)
+}
+
+impl<T: AsRef<[u8]>> Image<T> {
+    /// Parses and checks `buffer` as an image for `scenario`. The checks run in the
+    /// order of [`ImageError`]'s variants; the first failure is returned. Work is one
+    /// SHA-256 over the image plus one pass over the weights.
+    pub fn new_checked(buffer: T, scenario: &Scenario) -> Result<Self, ImageError> {
+        let bytes = buffer.as_ref();
+        if bytes.get(field::MAGIC) != Some(&MAGIC[..]) {
+            return Err(ImageError::BadMagic);
+        }
+        let available = bytes.len();
+        if available < PREFIX_LEN {
+            return Err(ImageError::Truncated { needed: PREFIX_LEN, available });
+        }
+        let version = le_u16(bytes, field::VERSION);
+        if version != VERSION {
+            return Err(ImageError::UnsupportedVersion { found: version });
+        }
+        let header_len = usize::from(le_u16(bytes, field::HEADER_LEN));
+        let weights_len = le_u32(bytes, field::WEIGHTS_LEN) as usize;
+        let signature_len = usize::from(le_u16(bytes, field::SIGNATURE_LEN));
+        let needed = PREFIX_LEN
+            .saturating_add(header_len)
+            .saturating_add(weights_len)
+            .saturating_add(DIGEST_LEN)
+            .saturating_add(signature_len);
+        let plausible =
+            header_len <= MAX_HEADER_LEN && (signature_len == 0 || signature_len == SIGNATURE_LEN);
+        if !plausible || needed > available {
+            return Err(ImageError::Truncated { needed, available });
+        }
+        let signed_part = bytes.get(..field::weights(header_len, weights_len).end);
+        let digest = bytes.get(field::digest(header_len, weights_len));
+        if signed_part.map(|p| Sha256::digest(p)).as_deref() != digest {
+            return Err(ImageError::DigestMismatch);
+        }
+        let header_bytes = bytes.get(field::header(header_len)).unwrap_or_default();
+        let header = match postcard::take_from_bytes::<ImageHeader>(header_bytes) {
+            Ok((h, [])) => h,
+            _ => return Err(ImageError::BadHeader),
+        };
+        check_scenario(&header, scenario)?;
+        check_shapes(&header, scenario, weights_len)?;
+        let image = Image { buffer, header, header_len, weights_len, signature_len };
+        image.check_weights()?;
+        Ok(image)
+    }
+
+    fn check_weights(&self) -> Result<(), ImageError> {
+        let weights = self.weights_bytes();
+        let base = field::weights(self.header_len, self.weights_len).start;
+        let offset_of = |s: &[u8]| base + (s.as_ptr() as usize - weights.as_ptr() as usize);
+        let q = self.header.quantization;
+        let mut rest = weights;
+        let check = |views: &[ParamView<'_>]| {
+            for v in views {
+                for floats in v.floats() {
+                    if let Some(i) = floats.iter().position(|x| !x.is_finite()) {
+                        let at = floats.slice(i, 1).as_bytes();
+                        return Err(ImageError::NonFiniteWeight { offset: offset_of(at) });
+                    }
+                }
+                let ints = v.int8_values();
+                if let Some(i) = ints.iter().position(|&b| b == 0x80) {
+                    return Err(ImageError::Int8OutOfRange { offset: offset_of(ints) + i });
+                }
+            }
+            Ok(())
+        };
+        let shape_err = ImageError::ShapeMismatch(Shape::WeightsLength);
+        let (alloc, r) = view::split_params(rest, &nets::ALLOCATOR_PARAMS, q).ok_or(shape_err)?;
+        check(&alloc)?;
+        rest = r;
+        for _ in 0..self.header.segments {
+            let (policy, r) = view::split_params(rest, &nets::POLICY_PARAMS, q).ok_or(shape_err)?;
+            check(&policy)?;
+            rest = r;
+        }
+        Ok(())
+    }
+
+    /// The decoded header.
+    pub fn header(&self) -> &ImageHeader {
+        &self.header
+    }
+
+    /// Total bytes of the image (prefix to signature), ≤ the buffer's length.
+    pub fn len(&self) -> usize {
+        field::signature(self.header_len, self.weights_len, self.signature_len).end
+    }
+
+    /// Always false: an image has at least a prefix and a digest.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The image's own bytes, without any slot tail after it.
+    pub fn as_bytes(&self) -> &[u8] {
+        self.buffer.as_ref().get(..self.len()).unwrap_or_default()
+    }
+
+    /// The stored SHA-256 digest of prefix, header and weights.
+    pub fn digest(&self) -> [u8; DIGEST_LEN] {
+        let mut d = [0; DIGEST_LEN];
+        if let Some(s) = self.buffer.as_ref().get(field::digest(self.header_len, self.weights_len))
+        {
+            d.copy_from_slice(s);
+        }
+        d
+    }
+
+    /// The signature bytes, when the image is signed.
+    pub fn signature(&self) -> Option<[u8; SIGNATURE_LEN]> {
+        let f = field::signature(self.header_len, self.weights_len, self.signature_len);
+        let s = self.buffer.as_ref().get(f)?;
+        let mut out = [0; SIGNATURE_LEN];
+        (s.len() == SIGNATURE_LEN).then(|| {
+            out.copy_from_slice(s);
+            out
+        })
+    }
+
+    /// Checks the Ed25519 signature (over the 32 digest bytes) against `key`, with
+    /// strict verification (no malleable or small-order encodings).
+    pub fn verify_signature(&self, key: &VerifyingKey) -> Result<(), ImageError> {
+        let sig = self.signature().ok_or(ImageError::Unsigned)?;
+        key.verify_strict(&self.digest(), &Signature::from_bytes(&sig))
+            .map_err(|_| ImageError::BadSignature)
+    }
+
+    fn weights_bytes(&self) -> &[u8] {
+        self.buffer
+            .as_ref()
+            .get(field::weights(self.header_len, self.weights_len))
+            .unwrap_or_default()
+    }
+
+    /// The allocator's layers, read in place.
+    pub fn allocator(&self) -> AllocatorView<'_> {
+        let q = self.header.quantization;
+        match view::split_params(self.weights_bytes(), &nets::ALLOCATOR_PARAMS, q) {
+            Some((p, _)) => AllocatorView::from_params(&p),
+            // Unreachable for a checked image: the weights length was verified.
+            None => AllocatorView::from_params(
+                &[ParamView::Vector(LeF32s::default()); nets::ALLOCATOR_PARAMS.len()],
+            ),
+        }
+    }
+
+    /// The low-level policy of segment `l`, read in place; `None` for l ≥ L.
+    pub fn policy(&self, l: usize) -> Option<PolicyView<'_>> {
+        if l >= usize::from(self.header.segments) {
+            return None;
+        }
+        let q = self.header.quantization;
+        let start = q.allocator_bytes() + l * q.policy_bytes();
+        let bytes = self.weights_bytes().get(start..)?;
+        let (p, _) = view::split_params(bytes, &nets::POLICY_PARAMS, q)?;
+        Some(PolicyView::from_params(&p))
+    }
+
+    /// The underlying buffer.
+    pub fn into_inner(self) -> T {
+        self.buffer
+    }
+}
+
+fn check_scenario(h: &ImageHeader, s: &Scenario) -> Result<(), ImageError> {
+    let fingerprint = s.fingerprint().0;
+    let agrees = h.fingerprint == fingerprint
+        && usize::from(h.users) == s.user_count()
+        && usize::from(h.segments) == s.segment_count()
+        && h.allocation_period_ticks == s.control.allocation_period_ticks
+        && h.max_focal_step_m.to_bits() == s.control.max_focal_step_m.to_bits();
+    if agrees {
+        Ok(())
+    } else {
+        Err(ImageError::FingerprintMismatch { image: h.fingerprint, scenario: fingerprint })
+    }
+}
+
+fn check_shapes(h: &ImageHeader, s: &Scenario, weights_len: usize) -> Result<(), ImageError> {
+    let fail = |shape| Err(ImageError::ShapeMismatch(shape));
+    if usize::from(h.users) != s.user_count() || usize::from(h.users) > crate::limits::MAX_USERS {
+        return fail(Shape::Users);
+    }
+    if usize::from(h.segments) != s.segment_count() || usize::from(h.segments) > MAX_SEGMENTS {
+        return fail(Shape::Segments);
+    }
+    let widths_agree = usize::from(h.model_dim) == nets::MODEL_DIM
+        && usize::from(h.heads) == nets::HEADS
+        && usize::from(h.pair_hidden) == nets::PAIR_HIDDEN
+        && usize::from(h.policy_hidden) == nets::POLICY_HIDDEN;
+    if !widths_agree {
+        return fail(Shape::NetworkWidth);
+    }
+    if weights_len != h.weights_len() {
+        return fail(Shape::WeightsLength);
+    }
+    Ok(())
+}
+
+/// The header a scenario's image carries (network widths from [`nets`]).
+pub(crate) fn header_for(
+    scenario: &Scenario,
+    quantization: Quantization,
+    compat_prior: bool,
+    compat_alpha: f32,
+) -> Option<ImageHeader> {
+    Some(ImageHeader {
+        fingerprint: scenario.fingerprint().0,
+        users: u8::try_from(scenario.user_count()).ok()?,
+        segments: u8::try_from(scenario.segment_count()).ok()?,
+        allocation_period_ticks: scenario.control.allocation_period_ticks,
+        max_focal_step_m: scenario.control.max_focal_step_m,
+        compat_prior,
+        compat_alpha,
+        quantization,
+        model_dim: nets::MODEL_DIM as u16,
+        heads: nets::HEADS as u8,
+        pair_hidden: nets::PAIR_HIDDEN as u16,
+        policy_hidden: nets::POLICY_HIDDEN as u16,
+    })
+}
+
+/// Writes the fixed prefix for the given section lengths into `out[..PREFIX_LEN]`.
+pub(crate) fn emit_prefix(
+    out: &mut [u8],
+    header_len: usize,
+    weights_len: usize,
+    signature_len: usize,
+) -> Option<()> {
+    out.get_mut(field::MAGIC)?.copy_from_slice(&MAGIC);
+    out.get_mut(field::VERSION)?.copy_from_slice(&VERSION.to_le_bytes());
+    out.get_mut(field::HEADER_LEN)?.copy_from_slice(&u16::try_from(header_len).ok()?.to_le_bytes());
+    out.get_mut(field::WEIGHTS_LEN)?
+        .copy_from_slice(&u32::try_from(weights_len).ok()?.to_le_bytes());
+    out.get_mut(field::SIGNATURE_LEN)?
+        .copy_from_slice(&u16::try_from(signature_len).ok()?.to_le_bytes());
+    Some(())
+}
+
+#[cfg(all(test, feature = "std"))]
+mod tests;

@@ -1,0 +1,336 @@
+//! The image writer (feature `std`): what the trainer's export calls. Its input is
+//! plain `Vec<f32>` per layer in the `docs/NETWORKS.md` order.
+
+use std::vec::Vec;
+
+use ed25519_dalek::{Signer, SigningKey};
+use sha2::{Digest, Sha256};
+
+use super::{
+    DIGEST_LEN, MAX_HEADER_LEN, PREFIX_LEN, Quantization, SIGNATURE_LEN, emit_prefix, header_for,
+};
+use crate::nets::{self, Param};
+use crate::scenario::Scenario;
+
+/// One dense layer `y = W x + b`: `weight` row-major `[outputs][inputs]`, `bias`
+/// `[outputs]`.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct DenseWeights {
+    /// Row-major `[outputs][inputs]`.
+    pub weight: Vec<f32>,
+    /// `[outputs]`.
+    pub bias: Vec<f32>,
+}
+
+/// The allocator's parameters, fields named as in `docs/NETWORKS.md` (shapes in
+/// [`nets::ALLOCATOR_PARAMS`]).
+#[derive(Clone, Debug, PartialEq, Default)]
+#[allow(missing_docs)] // Field names are the parameter names of `docs/NETWORKS.md`.
+pub struct AllocatorWeights {
+    pub embed: DenseWeights,
+    pub q: DenseWeights,
+    pub k: DenseWeights,
+    pub v: DenseWeights,
+    pub o: DenseWeights,
+    pub ln_gamma: Vec<f32>,
+    pub ln_beta: Vec<f32>,
+    pub ps: DenseWeights,
+    pub pu: DenseWeights,
+    pub qs: DenseWeights,
+    pub qu: DenseWeights,
+    pub pair: DenseWeights,
+    pub v0: DenseWeights,
+    pub count_table: Vec<f32>,
+}
+
+/// One low-level policy's parameters (shapes in [`nets::POLICY_PARAMS`]).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct PolicyWeights {
+    /// `Dense(9→256)`.
+    pub l1: DenseWeights,
+    /// `Dense(256→256)`.
+    pub l2: DenseWeights,
+    /// `Dense(256→3)`, the mean head.
+    pub l3: DenseWeights,
+}
+
+/// Everything an image stores: the allocator and one policy per segment, in order.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct NetworkWeights {
+    /// The high-level allocator.
+    pub allocator: AllocatorWeights,
+    /// The low-level policies, segment order (L of them).
+    pub policies: Vec<PolicyWeights>,
+}
+
+/// A stored parameter's values, borrowed from the weight structs.
+enum Values<'a> {
+    Dense(&'a DenseWeights),
+    Vector(&'a [f32]),
+}
+
+impl AllocatorWeights {
+    fn values(&self) -> [Values<'_>; nets::ALLOCATOR_PARAMS.len()] {
+        use Values::{Dense as D, Vector as V};
+        [
+            D(&self.embed),
+            D(&self.q),
+            D(&self.k),
+            D(&self.v),
+            D(&self.o),
+            V(&self.ln_gamma),
+            V(&self.ln_beta),
+            D(&self.ps),
+            D(&self.pu),
+            D(&self.qs),
+            D(&self.qu),
+            D(&self.pair),
+            D(&self.v0),
+            V(&self.count_table),
+        ]
+    }
+
+    /// Seeded random parameters (uniform ±1/√inputs, layer-norm γ near 1): for tests
+    /// and benchmarks until a trained policy exists.
+    pub fn random(seed: u64) -> Self {
+        let mut r = Rng(seed ^ 0xa11c_a70e);
+        let mut p = nets::ALLOCATOR_PARAMS.iter().map(|(name, param)| r.param(name, *param));
+        let mut d = || p.next().unwrap_or_default();
+        let (embed, q, k, v, o) = (d(), d(), d(), d(), d());
+        let (ln_gamma, ln_beta) = (d().bias, d().bias);
+        let (ps, pu, qs, qu, pair, v0) = (d(), d(), d(), d(), d(), d());
+        let count_table = d().bias;
+        Self { embed, q, k, v, o, ln_gamma, ln_beta, ps, pu, qs, qu, pair, v0, count_table }
+    }
+}
+
+impl PolicyWeights {
+    fn values(&self) -> [Values<'_>; nets::POLICY_PARAMS.len()] {
+        [Values::Dense(&self.l1), Values::Dense(&self.l2), Values::Dense(&self.l3)]
+    }
+
+    /// Seeded random parameters (uniform ±1/√inputs).
+    pub fn random(seed: u64) -> Self {
+        let mut r = Rng(seed ^ 0x9017_c1e5);
+        let mut p = nets::POLICY_PARAMS.iter().map(|(name, param)| r.param(name, *param));
+        let mut d = || p.next().unwrap_or_default();
+        Self { l1: d(), l2: d(), l3: d() }
+    }
+}
+
+impl NetworkWeights {
+    /// Seeded random networks for `segments` policies.
+    pub fn random(segments: usize, seed: u64) -> Self {
+        Self {
+            allocator: AllocatorWeights::random(seed),
+            policies: (0..segments as u64)
+                .map(|l| PolicyWeights::random(seed.wrapping_add(l + 1)))
+                .collect(),
+        }
+    }
+}
+
+/// splitmix64: a tiny deterministic generator, enough for test weights.
+struct Rng(u64);
+
+impl Rng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [−1, 1).
+    fn unit(&mut self) -> f32 {
+        ((self.next_u64() >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    }
+
+    /// A random parameter; vectors come back in `bias` (γ near 1, others small).
+    fn param(&mut self, name: &str, param: Param) -> DenseWeights {
+        match param {
+            Param::Dense { inputs, outputs } => {
+                let bound = 1.0 / (inputs as f32).sqrt();
+                DenseWeights {
+                    weight: (0..inputs * outputs).map(|_| self.unit() * bound).collect(),
+                    bias: (0..outputs).map(|_| self.unit() * bound).collect(),
+                }
+            }
+            Param::Vector { len } => {
+                let centre = if name == "ln.gamma" { 1.0 } else { 0.0 };
+                DenseWeights {
+                    weight: Vec::new(),
+                    bias: (0..len).map(|_| centre + 0.1 * self.unit()).collect(),
+                }
+            }
+        }
+    }
+}
+
+/// How to write an image.
+#[derive(Clone, Copy, Debug)]
+pub struct ImageOptions<'k> {
+    /// f32 or int8 weight matrices.
+    pub quantization: Quantization,
+    /// Whether the device adds the compatibility prior to the allocator's Q.
+    pub compat_prior: bool,
+    /// α of the prior at the end of training.
+    pub compat_alpha: f32,
+    /// Signs the digest when set.
+    pub signing_key: Option<&'k SigningKey>,
+}
+
+impl Default for ImageOptions<'_> {
+    /// f32, compatibility prior on with α = 1, unsigned.
+    fn default() -> Self {
+        Self {
+            quantization: Quantization::F32,
+            compat_prior: true,
+            compat_alpha: 1.0,
+            signing_key: None,
+        }
+    }
+}
+
+/// Why [`write_image`] refused its input.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WriteError {
+    /// A parameter has the wrong number of values.
+    Shape {
+        /// Its name in `docs/NETWORKS.md` (`"l2"` for a policy layer).
+        param: &'static str,
+        /// Values it needs.
+        expected: usize,
+        /// Values given.
+        found: usize,
+    },
+    /// The number of policies differs from the scenario's L.
+    PolicyCount {
+        /// L.
+        expected: usize,
+        /// Policies given.
+        found: usize,
+    },
+    /// A value or `compat_alpha` is NaN or infinite.
+    NonFinite {
+        /// The parameter's name (`"compat_alpha"` for α).
+        param: &'static str,
+    },
+    /// K, L or the weights do not fit the format's integer fields.
+    TooLarge,
+}
+
+impl core::fmt::Display for WriteError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            WriteError::Shape { param, expected, found } => {
+                write!(f, "parameter {param}: {found} values, expected {expected}")
+            }
+            WriteError::PolicyCount { expected, found } => {
+                write!(f, "{found} low-level policies, the scenario has {expected} segments")
+            }
+            WriteError::NonFinite { param } => write!(f, "parameter {param} is not finite"),
+            WriteError::TooLarge => write!(f, "scenario or weights too large for the image format"),
+        }
+    }
+}
+
+impl core::error::Error for WriteError {}
+
+/// Appends one parameter in the image's encoding; f32 values are checked finite and
+/// int8 rows get the scale max|w| / 127 with q = round(w / scale).
+fn emit_param(
+    out: &mut Vec<u8>,
+    name: &'static str,
+    param: Param,
+    values: &Values<'_>,
+    quantization: Quantization,
+) -> Result<(), WriteError> {
+    let check = |v: &[f32], expected: usize| {
+        if v.len() != expected {
+            Err(WriteError::Shape { param: name, expected, found: v.len() })
+        } else if v.iter().any(|x| !x.is_finite()) {
+            Err(WriteError::NonFinite { param: name })
+        } else {
+            Ok(())
+        }
+    };
+    let put = |out: &mut Vec<u8>, v: &[f32]| out.extend(v.iter().flat_map(|x| x.to_le_bytes()));
+    match (param, values) {
+        (Param::Vector { len }, Values::Vector(v)) => {
+            check(v, len)?;
+            put(out, v);
+        }
+        (Param::Dense { inputs, outputs }, Values::Dense(d)) => {
+            check(&d.weight, inputs * outputs)?;
+            check(&d.bias, outputs)?;
+            match quantization {
+                Quantization::F32 => put(out, &d.weight),
+                Quantization::Int8 => {
+                    let rows = || d.weight.chunks_exact(inputs.max(1));
+                    let scales: Vec<f32> = rows()
+                        .map(|r| r.iter().fold(0.0f32, |m, w| m.max(w.abs())) / 127.0)
+                        .collect();
+                    put(out, &scales);
+                    for (row, &s) in rows().zip(&scales) {
+                        out.extend(row.iter().map(|&w| quantize(w, s)));
+                    }
+                }
+            }
+            put(out, &d.bias);
+        }
+        _ => return Err(WriteError::Shape { param: name, expected: param.scalars(), found: 0 }),
+    }
+    Ok(())
+}
+
+/// round(w / scale) clamped to [−127, 127], as a two's-complement byte.
+fn quantize(w: f32, scale: f32) -> u8 {
+    let q = if scale > 0.0 { (w / scale).round().clamp(-127.0, 127.0) } else { 0.0 };
+    (q as i8) as u8
+}
+
+/// Writes the image of `weights` trained for `scenario` (format v1, README byte
+/// table): prefix, postcard header, weights, SHA-256 digest, optional signature.
+pub fn write_image(
+    scenario: &Scenario,
+    weights: &NetworkWeights,
+    options: &ImageOptions<'_>,
+) -> Result<Vec<u8>, WriteError> {
+    let segments = scenario.segment_count();
+    if weights.policies.len() != segments {
+        return Err(WriteError::PolicyCount { expected: segments, found: weights.policies.len() });
+    }
+    if !options.compat_alpha.is_finite() {
+        return Err(WriteError::NonFinite { param: "compat_alpha" });
+    }
+    let header =
+        header_for(scenario, options.quantization, options.compat_prior, options.compat_alpha)
+            .ok_or(WriteError::TooLarge)?;
+    let mut header_buf = [0u8; MAX_HEADER_LEN];
+    let header_len =
+        postcard::to_slice(&header, &mut header_buf).map_err(|_| WriteError::TooLarge)?.len();
+    let weights_len = header.weights_len();
+    let signature_len = if options.signing_key.is_some() { SIGNATURE_LEN } else { 0 };
+    let mut out =
+        Vec::with_capacity(PREFIX_LEN + header_len + weights_len + DIGEST_LEN + signature_len);
+    out.resize(PREFIX_LEN, 0);
+    emit_prefix(&mut out, header_len, weights_len, signature_len).ok_or(WriteError::TooLarge)?;
+    out.extend_from_slice(header_buf.get(..header_len).unwrap_or_default());
+    let q = options.quantization;
+    for ((name, param), values) in nets::ALLOCATOR_PARAMS.iter().zip(weights.allocator.values()) {
+        emit_param(&mut out, name, *param, &values, q)?;
+    }
+    for policy in &weights.policies {
+        for ((name, param), values) in nets::POLICY_PARAMS.iter().zip(policy.values()) {
+            emit_param(&mut out, name, *param, &values, q)?;
+        }
+    }
+    let digest: [u8; DIGEST_LEN] = Sha256::digest(&out).into();
+    out.extend_from_slice(&digest);
+    if let Some(key) = options.signing_key {
+        out.extend_from_slice(&key.sign(&digest).to_bytes());
+    }
+    Ok(out)
+}
