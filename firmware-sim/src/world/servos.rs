@@ -1,0 +1,137 @@
+//! Servo dynamics: the tiles' actual angles follow the commanded ones at a limited
+//! slew rate, quantized to the PWM resolution, with optional faults.
+
+use tessera_shared::{ServoLimits, TileAngles};
+
+/// How a standard hobby servo moves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoModel {
+    /// Largest angular speed, degrees per second (0.1 s / 60° is 600 °/s).
+    pub max_slew_deg_per_s: f32,
+    /// Smallest angle step the PWM can command, degrees (0.18° = 1 µs on a
+    /// 1000 µs span over 180°); 0 disables quantization.
+    pub pwm_step_deg: f32,
+}
+
+impl Default for ServoModel {
+    fn default() -> Self {
+        Self { max_slew_deg_per_s: 600.0, pwm_step_deg: 0.18 }
+    }
+}
+
+/// A fault of one tile.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ServoFault {
+    /// Both servos are stuck where they are.
+    Stuck,
+    /// The tile is gone (reflects nothing); its servos no longer matter.
+    Dead,
+}
+
+/// Every tile's actual servo state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ServoBank {
+    model: ServoModel,
+    actual: Vec<TileAngles>,
+    faults: Vec<Option<ServoFault>>,
+}
+
+fn quantize(x: f32, step: f32) -> f32 {
+    if step > 0.0 { (x / step).round() * step } else { x }
+}
+
+impl ServoBank {
+    /// Servos starting at `start` (e.g. the rest angles), no faults.
+    pub fn new(model: ServoModel, start: Vec<TileAngles>) -> Self {
+        let faults = vec![None; start.len()];
+        Self { model, actual: start, faults }
+    }
+
+    /// Sets (or clears) the fault of tile `tile`; out-of-range tiles are ignored.
+    pub fn set_fault(&mut self, tile: usize, fault: Option<ServoFault>) {
+        if let Some(f) = self.faults.get_mut(tile) {
+            *f = fault;
+        }
+    }
+
+    /// The tiles' actual angles.
+    pub fn actual(&self) -> &[TileAngles] {
+        &self.actual
+    }
+
+    /// Whether tile `tile` reflects (false for dead tiles).
+    pub fn is_alive(&self, tile: usize) -> bool {
+        self.faults.get(tile).is_some_and(|f| *f != Some(ServoFault::Dead))
+    }
+
+    /// Moves every healthy tile towards its command for `dt_s` seconds: each axis by at
+    /// most the slew limit, the target quantized to the PWM step, the result clamped to
+    /// that tile's `limits` (the mechanical end stops).
+    pub fn advance(&mut self, commanded: &[TileAngles], limits: &[ServoLimits], dt_s: f32) {
+        let max_step = (self.model.max_slew_deg_per_s * dt_s).to_radians().max(0.0);
+        let q = self.model.pwm_step_deg.to_radians();
+        for (i, actual) in self.actual.iter_mut().enumerate() {
+            let (Some(cmd), Some(lim)) = (commanded.get(i), limits.get(i)) else { continue };
+            if self.faults[i].is_some() {
+                continue;
+            }
+            let follow = |from: f32, to: f32| {
+                let target = quantize(to, q);
+                from + (target - from).clamp(-max_step, max_step)
+            };
+            *actual = lim.clamp(TileAngles::new(
+                follow(actual.theta, cmd.theta),
+                follow(actual.phi, cmd.phi),
+            ));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> ServoLimits {
+        let r = 29.9f32.to_radians();
+        ServoLimits {
+            theta_min: 90f32.to_radians() - r,
+            theta_max: 90f32.to_radians() + r,
+            phi_min: -r,
+            phi_max: r,
+            rest_phi: 0.0,
+        }
+    }
+
+    #[test]
+    fn slew_limits_each_tick_and_quantization_rounds_the_target() {
+        let rest = TileAngles::from_degrees(90.0, 0.0);
+        let mut bank = ServoBank::new(ServoModel::default(), vec![rest]);
+        let cmd = [TileAngles::from_degrees(115.0, -20.05)];
+        bank.advance(&cmd, &[limits()], 0.02); // 12° per 20 ms
+        let (t, p) = bank.actual()[0].to_degrees();
+        assert!((t - 102.0).abs() < 1e-3 && (p + 12.0).abs() < 1e-3, "{t} {p}");
+        for _ in 0..5 {
+            bank.advance(&cmd, &[limits()], 0.02);
+        }
+        let (t, p) = bank.actual()[0].to_degrees();
+        assert!((t - 115.02).abs() < 1e-3, "{t}"); // 115° rounded to the 0.18° grid
+        assert!((p + 19.98).abs() < 1e-3, "{p}");
+    }
+
+    #[test]
+    fn faults_freeze_or_kill_a_tile_and_limits_always_hold() {
+        let rest = TileAngles::from_degrees(90.0, 0.0);
+        let mut bank = ServoBank::new(ServoModel::default(), vec![rest; 3]);
+        bank.set_fault(0, Some(ServoFault::Stuck));
+        bank.set_fault(1, Some(ServoFault::Dead));
+        bank.set_fault(9, Some(ServoFault::Dead));
+        let cmd = [TileAngles::from_degrees(170.0, 80.0); 3];
+        for _ in 0..10 {
+            bank.advance(&cmd, &[limits(); 3], 0.1);
+        }
+        assert_eq!(bank.actual()[0], rest);
+        assert!(!bank.is_alive(1) && bank.is_alive(0) && bank.is_alive(2) && !bank.is_alive(9));
+        assert!(limits().contains(bank.actual()[2]));
+        assert!((bank.actual()[2].theta - limits().theta_max).abs() < 1e-6);
+    }
+}
