@@ -3,4 +3,19 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+#[cfg(test)]
+extern crate std;
+
+pub mod allocator;
+mod controller;
+pub mod kernels;
+pub mod policy;
+#[cfg(feature = "embedded-hal")]
+pub mod pwm;
+pub mod servo;
+
+pub use allocator::{AllocatorOutput, CompatPrior, Scratch, allocator_forward, decide};
+pub use controller::{BootOutcome, Controller, Fix};
+pub use policy::{policy_action, policy_mean};
+pub use servo::{PulseConfig, PulseRange, PulseWidths, ServoCommand, ServoFrame};
 pub use tessera_shared as shared;

@@ -443,45 +443,5 @@ fn check_shapes(h: &ImageHeader, s: &Scenario, weights_len: usize) -> Result<(),
     Ok(())
 }
 
-/// The header a scenario's image carries (network widths from [`nets`]).
-pub(crate) fn header_for(
-    scenario: &Scenario,
-    quantization: Quantization,
-    compat_prior: bool,
-    compat_alpha: f32,
-) -> Option<ImageHeader> {
-    Some(ImageHeader {
-        fingerprint: scenario.fingerprint().0,
-        users: u8::try_from(scenario.user_count()).ok()?,
-        segments: u8::try_from(scenario.segment_count()).ok()?,
-        allocation_period_ticks: scenario.control.allocation_period_ticks,
-        max_focal_step_m: scenario.control.max_focal_step_m,
-        compat_prior,
-        compat_alpha,
-        quantization,
-        model_dim: nets::MODEL_DIM as u16,
-        heads: nets::HEADS as u8,
-        pair_hidden: nets::PAIR_HIDDEN as u16,
-        policy_hidden: nets::POLICY_HIDDEN as u16,
-    })
-}
-
-/// Writes the fixed prefix for the given section lengths into `out[..PREFIX_LEN]`.
-pub(crate) fn emit_prefix(
-    out: &mut [u8],
-    header_len: usize,
-    weights_len: usize,
-    signature_len: usize,
-) -> Option<()> {
-    out.get_mut(field::MAGIC)?.copy_from_slice(&MAGIC);
-    out.get_mut(field::VERSION)?.copy_from_slice(&VERSION.to_le_bytes());
-    out.get_mut(field::HEADER_LEN)?.copy_from_slice(&u16::try_from(header_len).ok()?.to_le_bytes());
-    out.get_mut(field::WEIGHTS_LEN)?
-        .copy_from_slice(&u32::try_from(weights_len).ok()?.to_le_bytes());
-    out.get_mut(field::SIGNATURE_LEN)?
-        .copy_from_slice(&u16::try_from(signature_len).ok()?.to_le_bytes());
-    Some(())
-}
-
 #[cfg(all(test, feature = "std"))]
 mod tests;

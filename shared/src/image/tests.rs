@@ -3,6 +3,7 @@ use std::vec::Vec;
 use ed25519_dalek::SigningKey;
 use proptest::prelude::*;
 
+use super::write::{emit_prefix, header_for};
 use super::*;
 use crate::scenario::Preset;
 

@@ -37,6 +37,11 @@ impl<'a> LeF32s<'a> {
         self.chunks.iter().map(|c| f32::from_le_bytes(*c))
     }
 
+    /// The values as raw little-endian 4-byte groups (for kernels that stream them).
+    pub fn chunks(&self) -> &'a [[u8; 4]] {
+        self.chunks
+    }
+
     /// The bytes this view reads.
     pub fn as_bytes(&self) -> &'a [u8] {
         self.chunks.as_flattened()

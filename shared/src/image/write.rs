@@ -6,9 +6,7 @@ use std::vec::Vec;
 use ed25519_dalek::{Signer, SigningKey};
 use sha2::{Digest, Sha256};
 
-use super::{
-    DIGEST_LEN, MAX_HEADER_LEN, PREFIX_LEN, Quantization, SIGNATURE_LEN, emit_prefix, header_for,
-};
+use super::{DIGEST_LEN, MAGIC, MAX_HEADER_LEN, PREFIX_LEN, Quantization, SIGNATURE_LEN, VERSION};
 use crate::nets::{self, Param};
 use crate::scenario::Scenario;
 
@@ -333,4 +331,45 @@ pub fn write_image(
         out.extend_from_slice(&key.sign(&digest).to_bytes());
     }
     Ok(out)
+}
+
+/// The header a scenario's image carries (network widths from [`nets`]).
+pub(crate) fn header_for(
+    scenario: &Scenario,
+    quantization: Quantization,
+    compat_prior: bool,
+    compat_alpha: f32,
+) -> Option<super::ImageHeader> {
+    Some(super::ImageHeader {
+        fingerprint: scenario.fingerprint().0,
+        users: u8::try_from(scenario.user_count()).ok()?,
+        segments: u8::try_from(scenario.segment_count()).ok()?,
+        allocation_period_ticks: scenario.control.allocation_period_ticks,
+        max_focal_step_m: scenario.control.max_focal_step_m,
+        compat_prior,
+        compat_alpha,
+        quantization,
+        model_dim: nets::MODEL_DIM as u16,
+        heads: nets::HEADS as u8,
+        pair_hidden: nets::PAIR_HIDDEN as u16,
+        policy_hidden: nets::POLICY_HIDDEN as u16,
+    })
+}
+
+/// Writes the fixed prefix for the given section lengths into `out[..PREFIX_LEN]`.
+pub(crate) fn emit_prefix(
+    out: &mut [u8],
+    header_len: usize,
+    weights_len: usize,
+    signature_len: usize,
+) -> Option<()> {
+    out.get_mut(super::field::MAGIC)?.copy_from_slice(&MAGIC);
+    out.get_mut(super::field::VERSION)?.copy_from_slice(&VERSION.to_le_bytes());
+    out.get_mut(super::field::HEADER_LEN)?
+        .copy_from_slice(&u16::try_from(header_len).ok()?.to_le_bytes());
+    out.get_mut(super::field::WEIGHTS_LEN)?
+        .copy_from_slice(&u32::try_from(weights_len).ok()?.to_le_bytes());
+    out.get_mut(super::field::SIGNATURE_LEN)?
+        .copy_from_slice(&u16::try_from(signature_len).ok()?.to_le_bytes());
+    Some(())
 }
