@@ -19,7 +19,7 @@
 //! it lives here, never in the library.
 #![allow(unsafe_code)]
 
-use std::hint::black_box;
+use core::hint::black_box;
 use std::process::Command;
 use std::time::Instant;
 
@@ -118,7 +118,8 @@ fn child(mode: &str, scenario: &Scenario, image: &'static [u8]) {
 /// Instructions callgrind counts inside `footprint_step` for one child mode.
 fn callgrind(mode: &str) -> Option<u64> {
     let exe = std::env::current_exe().ok()?;
-    let out = std::env::temp_dir().join(format!("tessera-footprint-{mode}-{}.out", std::process::id()));
+    let out =
+        std::env::temp_dir().join(format!("tessera-footprint-{mode}-{}.out", std::process::id()));
     let status = Command::new("valgrind")
         .arg("--tool=callgrind")
         .arg(format!("--callgrind-out-file={}", out.display()))
@@ -135,12 +136,15 @@ fn callgrind(mode: &str) -> Option<u64> {
     if !status.success() {
         return None;
     }
-    text?.lines().find_map(|l| l.strip_prefix("summary: ").or(l.strip_prefix("totals: "))?.trim().parse().ok())
+    text?.lines().find_map(|l| {
+        l.strip_prefix("summary: ").or(l.strip_prefix("totals: "))?.trim().parse().ok()
+    })
 }
 
 fn main() {
     let scenario = Scenario::preset(Preset::Conference4Ue);
-    let f32_4ue: &'static [u8] = Box::leak(image(Preset::Conference4Ue, Quantization::F32).into_boxed_slice());
+    let f32_4ue: &'static [u8] =
+        Box::leak(image(Preset::Conference4Ue, Quantization::F32).into_boxed_slice());
     let args: Vec<String> = std::env::args().collect();
     if let [_, flag, mode] = args.as_slice()
         && flag == "--child"

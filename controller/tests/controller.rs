@@ -89,7 +89,10 @@ fn assert_invariants(c: &Controller<'_>) {
 #[test]
 fn a_valid_image_runs_the_policy() {
     let (c, outcome) = Controller::boot(images()[0], scenario(), None);
-    assert_eq!(outcome, BootOutcome::Policy { quantization: Quantization::F32, signature_verified: false });
+    assert_eq!(
+        outcome,
+        BootOutcome::Policy { quantization: Quantization::F32, signature_verified: false }
+    );
     assert_eq!(c.outcome(), outcome);
     assert!(c.image().is_some());
     let (_, outcome) = Controller::boot(images()[1], scenario(), None);
@@ -102,11 +105,18 @@ fn with_a_key_only_a_correctly_signed_image_runs() {
     let k = key();
     let vk = k.verifying_key();
     let signed = leak(
-        write_image(s, &weights(1.0), &ImageOptions { signing_key: Some(&k), ..ImageOptions::default() })
-            .unwrap(),
+        write_image(
+            s,
+            &weights(1.0),
+            &ImageOptions { signing_key: Some(&k), ..ImageOptions::default() },
+        )
+        .unwrap(),
     );
     let (_, o) = Controller::boot(signed, s, Some(&vk));
-    assert_eq!(o, BootOutcome::Policy { quantization: Quantization::F32, signature_verified: true });
+    assert_eq!(
+        o,
+        BootOutcome::Policy { quantization: Quantization::F32, signature_verified: true }
+    );
     let (c, o) = Controller::boot(images()[0], s, Some(&vk));
     assert_eq!(o, BootOutcome::Fallback(ImageError::Unsigned));
     assert!(c.image().is_none());

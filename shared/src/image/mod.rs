@@ -274,7 +274,7 @@ impl<T: AsRef<[u8]>> Image<T> {
         }
         let signed_part = bytes.get(..field::weights(header_len, weights_len).end);
         let digest = bytes.get(field::digest(header_len, weights_len));
-        if signed_part.map(|p| Sha256::digest(p)).as_deref() != digest {
+        if signed_part.map(Sha256::digest).as_deref() != digest {
             return Err(ImageError::DigestMismatch);
         }
         let header_bytes = bytes.get(field::header(header_len)).unwrap_or_default();
