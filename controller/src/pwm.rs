@@ -35,3 +35,57 @@ pub fn write_frame<P: SetDutyCycle>(
     }
     Ok(written)
 }
+
+#[cfg(test)]
+mod tests {
+    use core::convert::Infallible;
+
+    use embedded_hal::pwm::ErrorType;
+    use tessera_shared::{Preset, Scenario, Vec3};
+
+    use super::*;
+    use crate::{Controller, Fix};
+
+    /// A PWM channel that records its duty, as a board HAL's would be programmed.
+    #[derive(Debug, Default)]
+    struct Channel {
+        duty: u16,
+    }
+
+    const MAX_DUTY: u16 = 50_000;
+
+    impl ErrorType for Channel {
+        type Error = Infallible;
+    }
+
+    impl SetDutyCycle for Channel {
+        fn max_duty_cycle(&self) -> u16 {
+            MAX_DUTY
+        }
+
+        fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
+            self.duty = duty;
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn frames_become_duty_fractions_of_the_servo_period() {
+        let s = Scenario::preset(Preset::Conference2Ue);
+        let (mut c, _) = Controller::boot(&[], &s, None);
+        let frame = c.step(0, &Fix::from_positions(&[Vec3::new(1.0, 1.0, 1.5)]));
+        let mut servos: std::vec::Vec<TileServos<Channel>> = (0..130)
+            .map(|_| TileServos { theta: Channel::default(), phi: Channel::default() })
+            .collect();
+        assert_eq!(write_frame(frame, &mut servos), Ok(126));
+        for (i, servo) in servos.iter().enumerate().take(126) {
+            let p = frame.command(i).unwrap().pulses;
+            let duty = |us: u16| (u32::from(us) * u32::from(MAX_DUTY) / 20_000) as u16;
+            assert_eq!((servo.theta.duty, servo.phi.duty), (duty(p.theta_us), duty(p.phi_us)));
+        }
+        assert_eq!(servos[126].theta.duty, 0, "channels past the last tile are untouched");
+        let mut one = Channel::default();
+        set_pulse_us(&mut one, u16::MAX).unwrap();
+        assert_eq!(one.duty, MAX_DUTY);
+    }
+}

@@ -299,3 +299,9 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn controller_fits_the_ram_budget() {
+    // DESIGN target: ≤ 16 KiB of RAM without the image.
+    assert!(core::mem::size_of::<Controller<'static>>() <= 16 * 1024);
+}

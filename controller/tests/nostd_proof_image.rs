@@ -17,6 +17,10 @@ fn nostd_proof_image_is_reproducible() {
     if std::env::var_os("TESSERA_BLESS").is_some() {
         std::fs::write(PATH, &bytes).unwrap();
     }
-    let committed = std::fs::read(PATH).expect("tests/nostd-proof/policy.tsrf (TESSERA_BLESS=1 writes it)");
-    assert!(committed == bytes, "policy.tsrf differs from the generator; rerun with TESSERA_BLESS=1");
+    let committed =
+        std::fs::read(PATH).expect("tests/nostd-proof/policy.tsrf (TESSERA_BLESS=1 writes it)");
+    assert!(
+        committed == bytes,
+        "policy.tsrf differs from the generator; rerun with TESSERA_BLESS=1"
+    );
 }
