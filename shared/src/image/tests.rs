@@ -396,3 +396,34 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn test_checks_run_in_the_documented_order() {
+    let mut other = scenario();
+    other.users.height_m = 1.2;
+    // Version before digest: a bumped version with corrupt weights reports the version.
+    let mut b = f32_image().to_vec();
+    b[field::VERSION].copy_from_slice(&3u16.to_le_bytes());
+    b[9000] ^= 0xff;
+    assert_eq!(
+        Image::new_checked(&b[..], &other),
+        Err(ImageError::UnsupportedVersion { found: 3 })
+    );
+    // Digest before fingerprint: corruption on the wrong scenario reports the digest.
+    let mut b = f32_image().to_vec();
+    b[9000] ^= 0xff;
+    assert_eq!(Image::new_checked(&b[..], &other), Err(ImageError::DigestMismatch));
+    // Fingerprint before weights: a NaN weight on the wrong scenario reports the scenario.
+    let at = PREFIX_LEN + 28 + 4 * 77;
+    let mut b = f32_image().to_vec();
+    b[at..at + 4].copy_from_slice(&f32::INFINITY.to_le_bytes());
+    redigest(&mut b);
+    assert!(matches!(
+        Image::new_checked(&b[..], &other),
+        Err(ImageError::FingerprintMismatch { .. })
+    ));
+    assert_eq!(
+        Image::new_checked(&b[..], &scenario()),
+        Err(ImageError::NonFiniteWeight { offset: at })
+    );
+}
