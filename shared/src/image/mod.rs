@@ -22,8 +22,8 @@ use sha2::{Digest, Sha256};
 
 #[cfg(feature = "std")]
 pub use ed25519_dalek::SigningKey;
-pub use view::{AllocatorView, DenseView, LeF32s, Matrix, PolicyView, Quantization};
 use view::ParamView;
+pub use view::{AllocatorView, DenseView, LeF32s, Matrix, PolicyView, Quantization};
 #[cfg(feature = "std")]
 pub use write::{
     AllocatorWeights, DenseWeights, ImageOptions, NetworkWeights, PolicyWeights, WriteError,
