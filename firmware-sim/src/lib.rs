@@ -2,5 +2,6 @@
 #![warn(missing_docs)]
 
 pub mod flash;
+pub mod report;
 pub mod summary;
 pub mod world;

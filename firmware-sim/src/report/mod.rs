@@ -1,0 +1,4 @@
+//! Reports: figures, tables, CSV and JSON. No physics here.
+
+pub mod font;
+pub mod rssi_plot;
