@@ -130,7 +130,7 @@ impl CompatMatrix {
         b
     }
 
-    /// Σ_l C[b_l, l] for allocation `b` (b[l] = user of segment l); indices out of
+    /// `Σ_l C[b_l, l]` for allocation `b` (`b[l]` = user of segment l); indices out of
     /// range contribute 0.
     pub fn allocation_score(&self, allocation: &[u8]) -> f32 {
         allocation

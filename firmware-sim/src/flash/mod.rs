@@ -7,9 +7,27 @@ pub mod slots;
 use std::path::Path;
 
 use anyhow::{Context, bail};
+use tessera_shared::Scenario;
+use tessera_shared::image::{Image, ImageError, VerifyingKey};
 
 pub use nor::{FlashError, NorFlash};
 pub use slots::{BootChoice, BootReport, DeployError, FlashLayout, Rejection, Slots};
+
+/// The check a slot's bytes must pass to boot or to complete a deploy: a valid policy
+/// image for `scenario` (digest, fingerprint, shapes, finite weights) and, when a key
+/// is provisioned, signed by it.
+pub fn policy_image_check<'a>(
+    scenario: &'a Scenario,
+    key: Option<&'a VerifyingKey>,
+) -> impl Fn(&[u8]) -> Result<(), ImageError> + 'a {
+    move |bytes| {
+        let image = Image::new_checked(bytes, scenario)?;
+        match key {
+            Some(k) => image.verify_signature(k),
+            None => Ok(()),
+        }
+    }
+}
 
 /// Loads a flash file; its size must match `layout`.
 pub fn load_flash_file(path: &Path, layout: FlashLayout) -> anyhow::Result<Slots> {

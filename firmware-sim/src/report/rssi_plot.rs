@@ -125,7 +125,7 @@ fn draw_band(
     let upper = stats.iter().enumerate().map(|(t, &(m, s))| (t as f64, m + s));
     let lower = stats.iter().enumerate().rev().map(|(t, &(m, s))| (t as f64, m - s));
     let outline: Vec<(f64, f64)> = upper.chain(lower).collect();
-    chart.draw_series(std::iter::once(Polygon::new(outline, colour.mix(0.12).filled())))?;
+    chart.draw_series(core::iter::once(Polygon::new(outline, colour.mix(0.12).filled())))?;
     Ok(())
 }
 
