@@ -4,5 +4,6 @@
 pub mod deploy;
 pub mod flash;
 pub mod report;
+pub mod rt;
 pub mod summary;
 pub mod world;

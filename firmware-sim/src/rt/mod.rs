@@ -1,0 +1,36 @@
+//! The deterministic 60 GHz ray tracer of the room (DESIGN.md §4), parry-style: one
+//! file per concept and per path kind, small result values, `None` for a blocked path,
+//! units in the names, tile integrals in the tile's own frame.
+//!
+//! - [`scene`]: wall boxes → slabs, faces and a parry3d BVH;
+//! - [`material`], [`fresnel`]: ITU-R P.2040 permittivities, Fresnel reflection and slab
+//!   transmission (polarization convention: unpolarized TE/TM power average);
+//! - [`antenna`]: isotropic and TR 38.901 elements, AP sectors;
+//! - [`path`], [`direct`], [`image_method`]: wall paths;
+//! - [`tile_po`], [`tile_go`]: tile paths by physical or geometric optics;
+//! - [`world`]: the caches and the API the simulator and the trainer call
+//!   ([`World::new`], [`World::link`], [`World::received_power`],
+//!   [`World::received_power_batch`], [`World::visibility`]);
+//! - [`radio_map`]: coverage on a grid; [`probe`]: the `power` what-if query;
+//!   [`bench`]: the `bench` measurement.
+//!
+//! The field is scalar; there is no tile-to-tile shadowing (tiles are not in the BVH
+//! and do not block wall paths), no diffraction and no diffuse scattering.
+
+pub mod antenna;
+pub mod direct;
+pub mod fresnel;
+pub mod image_method;
+pub mod material;
+pub mod path;
+pub mod scene;
+pub mod tile_go;
+pub mod tile_po;
+pub mod world;
+
+pub use path::WallPath;
+pub use scene::{Scene, SceneError};
+pub use world::{
+    Environment, POWER_FLOOR_DBM, PowerError, PowerReport, TileModel, TracerOptions, UserLink,
+    UserPositionError, World,
+};
