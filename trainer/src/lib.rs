@@ -1,2 +1,8 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
+
+pub mod algos;
+pub mod checkpoint;
+pub mod envs;
+pub mod metrics;
+pub mod nets;

@@ -1,0 +1,501 @@
+//! PPO for continuous actions, CleanRL's `ppo_continuous_action.py` in Rust — and MAPPO.
+//!
+//! The environment is a [`VecEnv`] of N environments × A agents. Every agent has its own
+//! [`Actor`] (a tanh-squashed Gaussian over its local observation) and its own Adam; one
+//! [`Critic`] reads the global state and gives every agent its value. With A = 1 this is
+//! PPO; with the L reflector segments it is MAPPO with centralized training and
+//! decentralized execution: the same clipped update applied per agent, advantages from the
+//! centralized critic.
+//!
+//! Read [`train`] top to bottom: it is the algorithm, in execution order.
+
+use std::time::Instant;
+
+use burn::optim::ModuleOptimizer;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+
+use super::common::{
+    clip_grad_norm, clipped_policy_loss, explained_variance, gae, normalize_advantages, scalar,
+    value_loss,
+};
+use crate::envs::{EpisodeStats, VecEnv, VecStep};
+use crate::metrics::Metrics;
+use crate::nets::actor::Actor;
+use crate::nets::critic::Critic;
+use crate::nets::tensor_to_vec;
+
+/// PPO's hyper-parameters; defaults are the paper's (`DESIGN.md` §5).
+#[derive(clap::Args, Clone, Debug, PartialEq)]
+pub struct PpoArgs {
+    // Run.
+    /// Seed of the environments, the policy noise and the minibatch order (the caller seeds
+    /// the network initialisation with `device.seed(seed)`).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+
+    // Algorithm.
+    /// Environment steps to train for, counted as steps × environments (3,200 episodes of
+    /// 100 ticks by default).
+    #[arg(long, default_value_t = 320_000)]
+    pub total_timesteps: u64,
+    /// Adam's learning rate.
+    #[arg(long, default_value_t = 2e-4)]
+    pub learning_rate: f64,
+    /// Environments stepped together (N).
+    #[arg(long, default_value_t = 8)]
+    pub num_envs: usize,
+    /// Steps per environment in each rollout (frames per batch).
+    #[arg(long, default_value_t = 200)]
+    pub num_steps: usize,
+    /// Anneal the learning rate linearly to 0 over the run.
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub anneal_lr: bool,
+    /// Discount γ.
+    #[arg(long, default_value_t = 0.985)]
+    pub gamma: f32,
+    /// GAE λ.
+    #[arg(long, default_value_t = 0.9)]
+    pub gae_lambda: f32,
+    /// Minibatches per epoch.
+    #[arg(long, default_value_t = 1)]
+    pub num_minibatches: usize,
+    /// Passes over each batch.
+    #[arg(long, default_value_t = 40)]
+    pub update_epochs: usize,
+    /// Normalize advantages per minibatch (and per agent).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub norm_adv: bool,
+    /// Surrogate clipping ε.
+    #[arg(long, default_value_t = 0.2)]
+    pub clip_coef: f32,
+    /// Clip the value loss around the rollout's values with the same ε.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub clip_vloss: bool,
+    /// Entropy bonus coefficient.
+    #[arg(long, default_value_t = 1e-4)]
+    pub ent_coef: f32,
+    /// Value loss coefficient.
+    #[arg(long, default_value_t = 1.0)]
+    pub vf_coef: f32,
+    /// Largest global gradient norm of each network's update.
+    #[arg(long, default_value_t = 0.5)]
+    pub max_grad_norm: f32,
+    /// Stop an iteration's epochs early once the approximate KL exceeds this.
+    #[arg(long)]
+    pub target_kl: Option<f32>,
+    /// Factor applied to every reward before learning (episodic returns are logged raw).
+    #[arg(long, default_value_t = 1.0)]
+    pub reward_scale: f32,
+}
+
+impl Default for PpoArgs {
+    fn default() -> Self {
+        <Self as clap::FromArgMatches>::from_arg_matches(
+            &<Self as clap::Args>::augment_args(clap::Command::new("ppo"))
+                .get_matches_from(["ppo"]),
+        )
+        .expect("defaults parse")
+    }
+}
+
+impl PpoArgs {
+    /// Samples per rollout: `num_envs · num_steps` (per agent).
+    pub fn batch_size(&self) -> usize {
+        self.num_envs * self.num_steps
+    }
+
+    /// Samples per gradient step.
+    pub fn minibatch_size(&self) -> usize {
+        self.batch_size() / self.num_minibatches
+    }
+
+    /// Rollout + update iterations in the run.
+    pub fn num_iterations(&self) -> u64 {
+        self.total_timesteps / self.batch_size() as u64
+    }
+}
+
+/// Everything training changes: the networks, their optimizers and the progress counters
+/// (what a checkpoint stores).
+#[derive(Clone)]
+pub struct Learner<C> {
+    /// One actor per agent.
+    pub actors: Vec<Actor>,
+    /// The critic on the global state.
+    pub critic: C,
+    /// One Adam per actor.
+    pub actor_optimizers: Vec<ModuleOptimizer>,
+    /// The critic's Adam.
+    pub critic_optimizer: ModuleOptimizer,
+    /// Iterations completed.
+    pub iteration: u64,
+    /// Environment steps taken.
+    pub global_step: u64,
+}
+
+impl<C: Critic> Learner<C> {
+    /// Fresh optimizers (Adam, ε = 1e-5) for fresh networks.
+    pub fn new(actors: Vec<Actor>, critic: C) -> Self {
+        let adam = || AdamConfig::new().with_epsilon(1e-5).init();
+        Self {
+            actor_optimizers: actors.iter().map(|_| adam()).collect(),
+            actors,
+            critic,
+            critic_optimizer: adam(),
+            iteration: 0,
+            global_step: 0,
+        }
+    }
+}
+
+/// Rows `[rows][agents][width]` of one agent, gathered for the sample indices `rows`.
+fn agent_rows(
+    buf: &[f32],
+    rows: impl Iterator<Item = usize>,
+    agents: usize,
+    agent: usize,
+    width: usize,
+) -> Vec<f32> {
+    rows.flat_map(|r| {
+        let start = (r * agents + agent) * width;
+        buf[start..start + width].iter().copied()
+    })
+    .collect()
+}
+
+fn tensor2(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(data, [rows, cols]), device)
+}
+
+fn tensor1(data: Vec<f32>, device: &Device) -> Tensor<1> {
+    let n = data.len();
+    Tensor::from_data(TensorData::new(data, [n]), device)
+}
+
+/// Trains `learner` on `env` from its current iteration up to `args.num_iterations()`,
+/// calling `log` after every iteration with its metrics and the episodes that finished. `device` is the autodiff device the networks
+/// live on; every update runs on the calling thread.
+///
+/// # Panics
+/// If the environment's sizes disagree with `args` or the learner (number of envs, agents).
+pub fn train<E: VecEnv, C: Critic>(
+    args: &PpoArgs,
+    env: &mut E,
+    mut learner: Learner<C>,
+    device: &Device,
+    mut log: impl FnMut(&Metrics, &[EpisodeStats]),
+) -> Learner<C> {
+    // TRY NOT TO MODIFY: sizes, buffers, seeding.
+    let spec = env.spec();
+    assert_eq!(spec.num_envs, args.num_envs, "env and args disagree on num_envs");
+    assert_eq!(spec.num_agents, learner.actors.len(), "one actor per agent");
+    assert!(args.num_minibatches > 0 && args.minibatch_size() > 0, "empty minibatches");
+    let (n, agents, obs_dim, act_dim, state_dim) =
+        (spec.num_envs, spec.num_agents, spec.obs_dim, spec.action_dim, spec.state_dim);
+    let (steps, batch) = (args.num_steps, args.batch_size());
+    let infer = device.clone().without_autodiff();
+
+    let mut obs = vec![0.0f32; steps * n * agents * obs_dim];
+    let mut states = vec![0.0f32; steps * n * state_dim];
+    let mut pre_tanh = vec![0.0f32; steps * n * agents * act_dim];
+    let mut logprobs = vec![0.0f32; steps * n * agents];
+    let mut rewards = vec![0.0f32; steps * n * agents];
+    let mut ends = vec![false; steps * n * agents];
+    let mut values = vec![0.0f32; steps * n * agents];
+    let mut actions = vec![0.0f32; n * agents * act_dim];
+    let mut out = VecStep::new(&spec);
+
+    let mut next_obs = vec![0.0f32; n * agents * obs_dim];
+    let mut next_states = vec![0.0f32; n * state_dim];
+    env.reset(args.seed ^ learner.iteration, &mut next_obs, &mut next_states);
+    let start = Instant::now();
+    let start_step = learner.global_step;
+
+    while learner.iteration < args.num_iterations() {
+        learner.iteration += 1;
+        let mut rng = StdRng::seed_from_u64(
+            args.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ learner.iteration,
+        );
+        let lr = if args.anneal_lr {
+            let frac = 1.0 - (learner.iteration - 1) as f64 / args.num_iterations() as f64;
+            frac * args.learning_rate
+        } else {
+            args.learning_rate
+        };
+
+        // ALGO LOGIC: rollout with the current policies (no autodiff).
+        let actors: Vec<Actor> = learner.actors.iter().map(|a| a.valid()).collect();
+        let critic = learner.critic.valid();
+        let mut finished = Vec::new();
+        for t in 0..steps {
+            obs[t * n * agents * obs_dim..(t + 1) * n * agents * obs_dim]
+                .copy_from_slice(&next_obs);
+            states[t * n * state_dim..(t + 1) * n * state_dim].copy_from_slice(&next_states);
+            for (a, actor) in actors.iter().enumerate() {
+                let obs_a =
+                    tensor2(agent_rows(&next_obs, 0..n, agents, a, obs_dim), n, obs_dim, &infer);
+                let noise: Vec<f32> =
+                    (0..n * act_dim).map(|_| rng.sample(StandardNormal)).collect();
+                let sample = actor.sample(obs_a, tensor2(noise, n, act_dim, &infer));
+                let (u, act, lp) = (
+                    tensor_to_vec(sample.pre_tanh),
+                    tensor_to_vec(sample.action),
+                    tensor_to_vec(sample.log_prob),
+                );
+                for e in 0..n {
+                    let col = e * agents + a;
+                    let dst = (t * n * agents + col) * act_dim;
+                    pre_tanh[dst..dst + act_dim]
+                        .copy_from_slice(&u[e * act_dim..(e + 1) * act_dim]);
+                    actions[col * act_dim..(col + 1) * act_dim]
+                        .copy_from_slice(&act[e * act_dim..(e + 1) * act_dim]);
+                    logprobs[t * n * agents + col] = lp[e];
+                }
+            }
+            let v =
+                tensor_to_vec(critic.values(tensor2(next_states.clone(), n, state_dim, &infer)));
+            values[t * n * agents..(t + 1) * n * agents].copy_from_slice(&v);
+
+            env.step(&actions, &mut out);
+            learner.global_step += n as u64;
+            // A time limit is not a terminal state: bootstrap from where the episode stopped.
+            let final_values = out.truncated.iter().any(|&x| x).then(|| {
+                tensor_to_vec(critic.values(tensor2(
+                    out.final_states.clone(),
+                    n,
+                    state_dim,
+                    &infer,
+                )))
+            });
+            for e in 0..n {
+                for a in 0..agents {
+                    let col = e * agents + a;
+                    let mut r = out.rewards[col] * args.reward_scale;
+                    if let (true, Some(fv)) = (out.truncated[e], &final_values) {
+                        r += args.gamma * fv[col];
+                    }
+                    rewards[t * n * agents + col] = r;
+                    ends[t * n * agents + col] = out.terminated[e] || out.truncated[e];
+                }
+            }
+            next_obs.copy_from_slice(&out.obs);
+            next_states.copy_from_slice(&out.states);
+            finished.extend_from_slice(&out.episodes);
+        }
+
+        // ALGO LOGIC: advantages and value targets.
+        let last_values =
+            tensor_to_vec(critic.values(tensor2(next_states.clone(), n, state_dim, &infer)));
+        let advantages = gae(&rewards, &values, &ends, &last_values, args.gamma, args.gae_lambda);
+        let returns: Vec<f32> = advantages.iter().zip(&values).map(|(a, v)| a + v).collect();
+
+        // ALGO LOGIC: optimize every actor and the critic on the flattened batch
+        // (sample i = step · N + env; its agent-a entries sit at column i · A + a).
+        let mut b_inds: Vec<usize> = (0..batch).collect();
+        let (mut policy_loss, mut v_loss, mut entropy, mut approx_kl) = (0.0, 0.0, 0.0, 0.0);
+        let mut clipfracs = Vec::new();
+        'epochs: for _epoch in 0..args.update_epochs {
+            b_inds.shuffle(&mut rng);
+            for mb_inds in b_inds.chunks(args.minibatch_size()) {
+                let mb = mb_inds.len();
+                let mb_states = mb_inds
+                    .iter()
+                    .flat_map(|&i| states[i * state_dim..(i + 1) * state_dim].iter().copied());
+                let new_values =
+                    learner.critic.values(tensor2(mb_states.collect(), mb, state_dim, device));
+                let pick = |buf: &[f32]| {
+                    tensor1(agent_rows(buf, mb_inds.iter().copied(), 1, 0, agents), device)
+                };
+                let value_loss = value_loss(
+                    new_values.reshape([mb * agents]),
+                    pick(&values),
+                    pick(&returns),
+                    args.clip_vloss.then_some(args.clip_coef),
+                );
+                let mut loss = value_loss.clone().mul_scalar(args.vf_coef);
+                let (mut pg_sum, mut ent_sum, mut kl_sum) = (0.0, 0.0, 0.0);
+                for (a, actor) in learner.actors.iter().enumerate() {
+                    let rows = || mb_inds.iter().copied();
+                    let mb_obs =
+                        tensor2(agent_rows(&obs, rows(), agents, a, obs_dim), mb, obs_dim, device);
+                    let mb_u = tensor2(
+                        agent_rows(&pre_tanh, rows(), agents, a, act_dim),
+                        mb,
+                        act_dim,
+                        device,
+                    );
+                    let mut mb_adv = agent_rows(&advantages, rows(), agents, a, 1);
+                    if args.norm_adv {
+                        normalize_advantages(&mut mb_adv);
+                    }
+                    let pg = clipped_policy_loss(
+                        actor.log_prob(mb_obs, mb_u),
+                        tensor1(agent_rows(&logprobs, rows(), agents, a, 1), device),
+                        tensor1(mb_adv, device),
+                        args.clip_coef,
+                    );
+                    let ent = actor.entropy();
+                    pg_sum += scalar(pg.loss.clone());
+                    ent_sum += scalar(ent.clone());
+                    kl_sum += pg.approx_kl;
+                    clipfracs.push(pg.clipfrac);
+                    loss = loss + pg.loss - ent.mul_scalar(args.ent_coef);
+                }
+                let mut grads = loss.backward();
+                for (actor, optim) in learner.actors.iter_mut().zip(&mut learner.actor_optimizers) {
+                    let mut g = GradientsParams::from_module(&mut grads, &*actor);
+                    clip_grad_norm(&*actor, &mut g, args.max_grad_norm);
+                    *actor = optim.step(lr, actor.clone(), g);
+                }
+                let mut g = GradientsParams::from_module(&mut grads, &learner.critic);
+                clip_grad_norm(&learner.critic, &mut g, args.max_grad_norm);
+                learner.critic = learner.critic_optimizer.step(lr, learner.critic.clone(), g);
+
+                let per_agent = agents as f32;
+                (policy_loss, entropy, approx_kl) =
+                    (pg_sum / per_agent, ent_sum / per_agent, kl_sum / per_agent);
+                v_loss = scalar(value_loss);
+            }
+            if args.target_kl.is_some_and(|kl| approx_kl > kl) {
+                break 'epochs;
+            }
+        }
+
+        // TRY NOT TO MODIFY: record the iteration.
+        let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+        let elapsed = start.elapsed().as_secs_f64().max(1e-9);
+        log(
+            &Metrics {
+                global_step: learner.global_step,
+                episodic_return: mean(finished.iter().map(|e| e.episodic_return).collect()),
+                mean_rssi_dbm: mean(finished.iter().filter_map(|e| e.mean_rssi_dbm).collect()),
+                sps: (learner.global_step - start_step) as f64 / elapsed,
+                learning_rate: lr,
+                policy_loss: policy_loss.into(),
+                value_loss: v_loss.into(),
+                entropy: entropy.into(),
+                approx_kl: approx_kl.into(),
+                clipfrac: f64::from(clipfracs.iter().sum::<f32>()) / clipfracs.len().max(1) as f64,
+                explained_variance: explained_variance(&values, &returns),
+            },
+            &finished,
+        );
+    }
+    learner
+}
+
+/// A tiny Pendulum run shared by the smoke tests of PPO and of checkpoints.
+#[cfg(test)]
+pub(crate) mod smoke {
+    use super::*;
+    use crate::envs::pendulum::PendulumVec;
+    use crate::nets::actor::ActorConfig;
+    use crate::nets::critic::{MlpCritic, MlpCriticConfig};
+
+    /// Two envs × 64 steps × 2 iterations, 2 epochs of 2 minibatches.
+    pub fn args() -> PpoArgs {
+        PpoArgs {
+            total_timesteps: 256,
+            num_envs: 2,
+            num_steps: 64,
+            num_minibatches: 2,
+            update_epochs: 2,
+            learning_rate: 1e-3,
+            gamma: 0.9,
+            ..PpoArgs::default()
+        }
+    }
+
+    /// A fresh pendulum learner with 32-wide networks.
+    pub fn learner(device: &Device, seed: u64) -> Learner<MlpCritic> {
+        device.seed(seed);
+        let actor = ActorConfig {
+            obs_dim: 3,
+            hidden: 32,
+            action_dim: 1,
+            action_scale: 2.0,
+            init_log_std: 0.0,
+            output_gain: 0.01,
+        };
+        let critic = MlpCriticConfig { state_dim: 3, hidden: 32, agents: 1 };
+        Learner::new(vec![actor.init(device)], critic.init(device))
+    }
+
+    /// Trains `learner` with [`args`], returning it and the logged rows.
+    pub fn run(learner: Learner<MlpCritic>, device: &Device) -> (Learner<MlpCritic>, Vec<Metrics>) {
+        let mut rows = Vec::new();
+        let learner =
+            train(&args(), &mut PendulumVec::new(2), learner, device, |m, _| rows.push(*m));
+        (learner, rows)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nets::tensor_to_vec;
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let a = PpoArgs::default();
+        assert_eq!((a.learning_rate, a.gamma, a.gae_lambda, a.clip_coef), (2e-4, 0.985, 0.9, 0.2));
+        assert_eq!((a.ent_coef, a.vf_coef, a.update_epochs, a.num_steps), (1e-4, 1.0, 40, 200));
+        assert_eq!(a.batch_size(), 1600);
+    }
+
+    #[test]
+    fn smoke_training_moves_the_policy_and_logs_finite_losses() {
+        let device = Device::flex().autodiff();
+        let learner = smoke::learner(&device, 1);
+        let probe = Tensor::<2>::from_data([[1.0f32, 0.0, 0.5], [0.0, -1.0, -2.0]], &device);
+        let before = tensor_to_vec(learner.actors[0].mean(probe.clone()));
+        let critic_before = tensor_to_vec(learner.critic.values(probe.clone()));
+        let (learner, rows) = smoke::run(learner, &device);
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows.iter().map(|m| m.global_step).collect::<Vec<_>>(), [128, 256]);
+        assert_eq!(learner.global_step, 256);
+        for m in &rows {
+            for v in [
+                m.policy_loss,
+                m.value_loss,
+                m.entropy,
+                m.approx_kl,
+                m.clipfrac,
+                m.explained_variance,
+            ] {
+                assert!(v.is_finite(), "{m:?}");
+            }
+            assert_eq!(m.episodic_return, None, "no 200-step episode can end within 128 steps");
+        }
+        let after = tensor_to_vec(learner.actors[0].mean(probe.clone()));
+        let critic_after = tensor_to_vec(learner.critic.values(probe));
+        assert!(before.iter().zip(&after).any(|(a, b)| (a - b).abs() > 1e-6), "policy unchanged");
+        assert!(
+            critic_before.iter().zip(&critic_after).any(|(a, b)| (a - b).abs() > 1e-6),
+            "critic unchanged"
+        );
+    }
+
+    #[test]
+    fn training_is_deterministic_for_a_seed() {
+        // The same start trained twice (the initialisation is burn's, seeded by the caller
+        // through the device's global RNG, which parallel tests share).
+        let device = Device::flex().autodiff();
+        let start = smoke::learner(&device, 4);
+        let (a, rows_a) = smoke::run(start.clone(), &device);
+        let (b, rows_b) = smoke::run(start, &device);
+        let probe = Tensor::<2>::from_data([[0.6f32, 0.8, 1.0]], &device);
+        assert_eq!(
+            tensor_to_vec(a.actors[0].mean(probe.clone())),
+            tensor_to_vec(b.actors[0].mean(probe))
+        );
+        let losses =
+            |r: &[Metrics]| r.iter().map(|m| (m.policy_loss, m.value_loss)).collect::<Vec<_>>();
+        assert_eq!(losses(&rows_a), losses(&rows_b));
+    }
+}

@@ -1,0 +1,171 @@
+//! Checkpoints of a [`Learner`]: every network and its Adam state in burn's burnpack
+//! format, plus the progress counters, in one directory.
+//!
+//! Layout: `actor_{a}.bpk`, `actor_{a}.optim.bpk` per agent, `critic.bpk`,
+//! `critic.optim.bpk`, and `progress.txt` (`iteration global_step`). Loading needs
+//! networks of the same shapes to load into (built from the same configs); parameter ids
+//! are restored from the file, so the optimizer state finds its parameters again.
+
+use core::fmt;
+use std::fs;
+use std::path::Path;
+
+use burn::module::Module;
+use burn::store::RecordError;
+
+use crate::algos::ppo::Learner;
+use crate::nets::critic::Critic;
+
+/// Why a checkpoint could not be written or read.
+#[derive(Debug)]
+pub enum CheckpointError {
+    /// Reading or writing a file failed.
+    Io(std::io::Error),
+    /// A burnpack record failed to save, load or apply (e.g. a shape mismatch).
+    Record(RecordError),
+    /// `progress.txt` is not two integers.
+    Progress(String),
+    /// The checkpoint holds a different number of actors than the template.
+    Agents {
+        /// Actors in the template.
+        expected: usize,
+        /// Actor files found.
+        found: usize,
+    },
+}
+
+impl fmt::Display for CheckpointError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Io(e) => write!(f, "checkpoint I/O: {e}"),
+            Self::Record(e) => write!(f, "checkpoint record: {e}"),
+            Self::Progress(s) => {
+                write!(f, "checkpoint progress.txt is not `iteration global_step`: {s:?}")
+            }
+            Self::Agents { expected, found } => {
+                write!(
+                    f,
+                    "checkpoint has {found} actors, the networks to load into have {expected}"
+                )
+            }
+        }
+    }
+}
+
+impl core::error::Error for CheckpointError {}
+
+impl From<std::io::Error> for CheckpointError {
+    fn from(e: std::io::Error) -> Self {
+        Self::Io(e)
+    }
+}
+
+impl From<RecordError> for CheckpointError {
+    fn from(e: RecordError) -> Self {
+        Self::Record(e)
+    }
+}
+
+const PROGRESS: &str = "progress.txt";
+
+/// Writes `learner` into `dir` (created if missing; existing files are replaced).
+pub fn save<C: Critic>(learner: &Learner<C>, dir: &Path) -> Result<(), CheckpointError> {
+    fs::create_dir_all(dir)?;
+    for (a, (actor, optim)) in learner.actors.iter().zip(&learner.actor_optimizers).enumerate() {
+        actor.clone().save_file(dir.join(format!("actor_{a}.bpk")))?;
+        optim.save(dir.join(format!("actor_{a}.optim.bpk")))?;
+    }
+    learner.critic.clone().save_file(dir.join("critic.bpk"))?;
+    learner.critic_optimizer.save(dir.join("critic.optim.bpk"))?;
+    fs::write(dir.join(PROGRESS), format!("{} {}\n", learner.iteration, learner.global_step))?;
+    Ok(())
+}
+
+/// Reads a checkpoint from `dir` into `template`, a learner whose networks have the
+/// checkpoint's shapes (its weights and optimizer state are replaced).
+pub fn load<C: Critic>(template: Learner<C>, dir: &Path) -> Result<Learner<C>, CheckpointError> {
+    let found = (0..).take_while(|a| dir.join(format!("actor_{a}.bpk")).exists()).count();
+    if found != template.actors.len() {
+        return Err(CheckpointError::Agents { expected: template.actors.len(), found });
+    }
+    let progress = fs::read_to_string(dir.join(PROGRESS))?;
+    let parsed: Vec<u64> = progress.split_whitespace().filter_map(|s| s.parse().ok()).collect();
+    let [iteration, global_step] = parsed[..] else {
+        return Err(CheckpointError::Progress(progress));
+    };
+    let mut actors = Vec::with_capacity(found);
+    let mut actor_optimizers = Vec::with_capacity(found);
+    for (a, (actor, optim)) in
+        template.actors.into_iter().zip(template.actor_optimizers).enumerate()
+    {
+        actors.push(actor.try_load_file(dir.join(format!("actor_{a}.bpk")))?);
+        actor_optimizers.push(optim.load(dir.join(format!("actor_{a}.optim.bpk")))?);
+    }
+    Ok(Learner {
+        actors,
+        actor_optimizers,
+        critic: template.critic.try_load_file(dir.join("critic.bpk"))?,
+        critic_optimizer: template.critic_optimizer.load(dir.join("critic.optim.bpk"))?,
+        iteration,
+        global_step,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::algos::common::clip_grad_norm;
+    use crate::algos::ppo::smoke;
+    use crate::nets::tensor_to_vec;
+    use burn::optim::GradientsParams;
+    use burn::prelude::*;
+
+    /// One more Adam step on a fixed loss; returns the updated actor's mean on a probe.
+    fn one_more_step<C: Critic>(mut learner: Learner<C>, device: &Device) -> Vec<f32> {
+        let probe = Tensor::<2>::from_data([[0.3f32, -0.4, 1.5], [1.0, 0.0, -3.0]], device);
+        let loss = learner.actors[0].mean(probe.clone()).square().sum();
+        let mut grads = GradientsParams::from_grads(loss.backward(), &learner.actors[0]);
+        clip_grad_norm(&learner.actors[0], &mut grads, 10.0);
+        let actor = learner.actor_optimizers[0].step(1e-3, learner.actors[0].clone(), grads);
+        tensor_to_vec(actor.mean(probe))
+    }
+
+    #[test]
+    fn round_trip_restores_networks_optimizer_state_and_progress() {
+        let device = Device::flex().autodiff();
+        let (trained, _) = smoke::run(smoke::learner(&device, 2), &device);
+        let dir = std::env::temp_dir().join(format!("tessera-ckpt-{}", std::process::id()));
+        save(&trained, &dir).expect("save");
+
+        // Load into networks initialised differently, with fresh optimizers.
+        let loaded = load(smoke::learner(&device, 99), &dir).expect("load");
+        assert_eq!(
+            (loaded.iteration, loaded.global_step),
+            (trained.iteration, trained.global_step)
+        );
+        let probe = Tensor::<2>::from_data([[0.6f32, 0.8, -1.0]], &device);
+        assert_eq!(
+            tensor_to_vec(loaded.actors[0].mean(probe.clone())),
+            tensor_to_vec(trained.actors[0].mean(probe.clone()))
+        );
+        assert_eq!(loaded.actors[0].log_std(), trained.actors[0].log_std());
+        assert_eq!(
+            tensor_to_vec(loaded.critic.values(probe.clone())),
+            tensor_to_vec(trained.critic.values(probe))
+        );
+
+        // Adam's moments came back too: the next step matches the uninterrupted run's,
+        // and differs from what a fresh optimizer would do.
+        let continued = one_more_step(trained.clone(), &device);
+        assert_eq!(one_more_step(loaded, &device), continued);
+        let mut fresh = trained;
+        fresh.actor_optimizers = vec![burn::optim::AdamConfig::new().with_epsilon(1e-5).init()];
+        assert_ne!(one_more_step(fresh, &device), continued);
+
+        // A template with the wrong number of agents is refused.
+        let mut two = smoke::learner(&device, 3);
+        two.actors.push(two.actors[0].clone());
+        assert!(matches!(load(two, &dir), Err(CheckpointError::Agents { expected: 2, found: 1 })));
+        fs::remove_dir_all(&dir).expect("clean up");
+    }
+}

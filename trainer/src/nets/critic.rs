@@ -1,0 +1,155 @@
+//! Critics: `V(s)` per agent from the global state. Training only — the paper discards the
+//! centralized critic at execution, so critics are not part of the flash image.
+//!
+//! - [`EntityCritic`]: the centralized critic of MAPPO. The global state's K user rows and
+//!   L segment rows go through an [`EntityEncoder`]; segment l's value is an MLP of its own
+//!   encoded row and the mean over all rows, so one attention pass gives every agent's value.
+//! - [`MlpCritic`]: an MLP on a flat state vector, for single-agent checks (Pendulum) and
+//!   the centralized `no-allocator` baseline.
+
+use burn::prelude::*;
+
+use super::Init;
+use super::encoder::{EncoderConfig, EntityEncoder};
+use super::mlp::{Mlp, MlpConfig};
+
+/// A value function over flat global states.
+pub trait Critic: Module {
+    /// `[batch, state_dim] → [batch, agents]`.
+    fn values(&self, states: Tensor<2>) -> Tensor<2>;
+}
+
+/// Sizes of an [`MlpCritic`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MlpCriticConfig {
+    /// Flat state width.
+    pub state_dim: usize,
+    /// Width of both hidden layers.
+    pub hidden: usize,
+    /// Number of agents (one value each).
+    pub agents: usize,
+}
+
+impl MlpCriticConfig {
+    /// Builds the critic: orthogonal init, gain √2 hidden and 1 on the value head.
+    pub fn init(&self, device: &Device) -> MlpCritic {
+        MlpCritic {
+            mlp: MlpConfig {
+                inputs: self.state_dim,
+                hidden: self.hidden,
+                outputs: self.agents,
+                hidden_init: Init::Orthogonal(core::f64::consts::SQRT_2),
+                output_init: Init::Orthogonal(1.0),
+            }
+            .init(device),
+        }
+    }
+}
+
+/// `V(s) = Mlp(s)`.
+#[derive(Module, Debug)]
+pub struct MlpCritic {
+    mlp: Mlp,
+}
+
+impl Critic for MlpCritic {
+    fn values(&self, states: Tensor<2>) -> Tensor<2> {
+        self.mlp.forward(states)
+    }
+}
+
+/// Sizes of an [`EntityCritic`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EntityCriticConfig {
+    /// The entity encoder.
+    pub encoder: EncoderConfig,
+    /// Number of user rows K (first in the state).
+    pub users: usize,
+    /// Number of segment rows L (after the users); also the number of agents.
+    pub segments: usize,
+    /// Hidden width of the value MLP.
+    pub hidden: usize,
+}
+
+impl EntityCriticConfig {
+    /// The allocator's encoder sizes, a 128-wide value MLP.
+    pub const fn new(users: usize, segments: usize) -> Self {
+        Self { encoder: EncoderConfig::device(), users, segments, hidden: 128 }
+    }
+
+    /// Width of the flat state this critic reads: `(K + L) · features`, the rows of
+    /// `tessera_shared::obs::GlobalState::rows` concatenated.
+    pub const fn state_dim(&self) -> usize {
+        (self.users + self.segments) * self.encoder.features
+    }
+
+    /// Builds the critic on `device`.
+    pub fn init(&self, device: &Device) -> EntityCritic {
+        EntityCritic {
+            encoder: self.encoder.init(device),
+            value: MlpConfig {
+                inputs: 2 * self.encoder.width,
+                hidden: self.hidden,
+                outputs: 1,
+                hidden_init: Init::Orthogonal(core::f64::consts::SQRT_2),
+                output_init: Init::Orthogonal(1.0),
+            }
+            .init(device),
+            users: self.users,
+            segments: self.segments,
+            features: self.encoder.features,
+        }
+    }
+}
+
+/// `V_l(s) = Mlp([h_{K+l}, mean_i h_i])` with `h = EntityEncoder(s)`.
+#[derive(Module, Debug)]
+pub struct EntityCritic {
+    encoder: EntityEncoder,
+    value: Mlp,
+    users: usize,
+    segments: usize,
+    features: usize,
+}
+
+impl Critic for EntityCritic {
+    fn values(&self, states: Tensor<2>) -> Tensor<2> {
+        let [batch, _] = states.dims();
+        let entities = self.users + self.segments;
+        let h = self.encoder.forward(states.reshape([batch, entities, self.features]));
+        let [.., d] = h.dims();
+        let pooled = h.clone().mean_dim(1).expand([batch, self.segments, d]);
+        let segments = h.narrow(1, self.users, self.segments);
+        self.value.forward(Tensor::cat(vec![segments, pooled], 2)).reshape([batch, self.segments])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nets::tensor_to_vec;
+
+    #[test]
+    fn entity_critic_gives_one_value_per_segment_and_sees_every_entity() {
+        let d = Device::flex();
+        d.seed(5);
+        let cfg = EntityCriticConfig::new(2, 4);
+        let critic = cfg.init(&d);
+        assert_eq!(cfg.state_dim(), 48);
+        let states = Tensor::<2>::random([3, 48], burn::tensor::Distribution::Default, &d);
+        let v = critic.values(states.clone());
+        assert_eq!(v.dims(), [3, 4]);
+        // Moving one user changes every segment's value: the critic is centralized.
+        let moved = states.clone().slice_assign([0..3, 2..5], Tensor::full([3, 3], 0.9, &d));
+        let before = tensor_to_vec(v);
+        let after = tensor_to_vec(critic.values(moved));
+        assert!(before.iter().zip(&after).all(|(a, b)| (a - b).abs() > 1e-7));
+    }
+
+    #[test]
+    fn mlp_critic_shape() {
+        let d = Device::flex();
+        let critic = MlpCriticConfig { state_dim: 3, hidden: 16, agents: 2 }.init(&d);
+        assert_eq!(critic.values(Tensor::zeros([7, 3], &d)).dims(), [7, 2]);
+    }
+}

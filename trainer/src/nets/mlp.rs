@@ -1,0 +1,71 @@
+//! `Dense(i→h)`, ReLU, `Dense(h→h)`, ReLU, `Dense(h→o)`: the shape of the low-level policy
+//! mean in `docs/NETWORKS.md` (i = 9, h = 256, o = 3) and of the small critics.
+
+use burn::nn::Linear;
+use burn::prelude::*;
+use burn::tensor::activation::relu;
+
+use super::{DenseWeights, Init, dense};
+
+/// Sizes and initialisation of an [`Mlp`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MlpConfig {
+    /// Input width.
+    pub inputs: usize,
+    /// Width of both hidden layers.
+    pub hidden: usize,
+    /// Output width.
+    pub outputs: usize,
+    /// Initialisation of the two hidden layers.
+    pub hidden_init: Init,
+    /// Initialisation of the output layer.
+    pub output_init: Init,
+}
+
+impl MlpConfig {
+    /// Builds the network on `device`.
+    pub fn init(&self, device: &Device) -> Mlp {
+        Mlp {
+            l1: dense(self.inputs, self.hidden, self.hidden_init, device),
+            l2: dense(self.hidden, self.hidden, self.hidden_init, device),
+            l3: dense(self.hidden, self.outputs, self.output_init, device),
+        }
+    }
+}
+
+/// Two ReLU hidden layers and a linear output.
+#[derive(Module, Debug)]
+pub struct Mlp {
+    l1: Linear,
+    l2: Linear,
+    l3: Linear,
+}
+
+/// The exported layers of an [`Mlp`], in storage order `l1, l2, l3`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MlpWeights {
+    /// `Dense(i→h)`.
+    pub l1: DenseWeights,
+    /// `Dense(h→h)`.
+    pub l2: DenseWeights,
+    /// `Dense(h→o)`.
+    pub l3: DenseWeights,
+}
+
+impl Mlp {
+    /// `[..., inputs] → [..., outputs]`.
+    pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
+        let x = relu(self.l1.forward(x));
+        let x = relu(self.l2.forward(x));
+        self.l3.forward(x)
+    }
+
+    /// The weights in the image layout.
+    pub fn export(&self) -> MlpWeights {
+        MlpWeights {
+            l1: DenseWeights::from_linear(&self.l1),
+            l2: DenseWeights::from_linear(&self.l2),
+            l3: DenseWeights::from_linear(&self.l3),
+        }
+    }
+}
