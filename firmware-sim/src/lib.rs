@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod control_loop;
 pub mod deploy;
 pub mod flash;
 pub mod report;

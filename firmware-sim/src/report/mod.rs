@@ -2,3 +2,4 @@
 
 pub mod font;
 pub mod rssi_plot;
+pub mod run_report;

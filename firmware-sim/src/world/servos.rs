@@ -1,6 +1,8 @@
-//! Servo dynamics: the tiles' actual angles follow the commanded ones at a limited
-//! slew rate, quantized to the PWM resolution, with optional faults.
+//! Servo dynamics: each servo decodes its PWM pulse (1 µs resolution, so the angle is
+//! quantized as on real hardware) and moves towards it at a limited slew rate; tiles can
+//! be stuck or dead.
 
+use tessera_controller::servo::{PulseConfig, PulseRange, PulseWidths};
 use tessera_shared::{ServoLimits, TileAngles};
 
 /// How a standard hobby servo moves.
@@ -8,15 +10,32 @@ use tessera_shared::{ServoLimits, TileAngles};
 pub struct ServoModel {
     /// Largest angular speed, degrees per second (0.1 s / 60° is 600 °/s).
     pub max_slew_deg_per_s: f32,
-    /// Smallest angle step the PWM can command, degrees (0.18° = 1 µs on a
-    /// 1000 µs span over 180°); 0 disables quantization.
-    pub pwm_step_deg: f32,
 }
 
 impl Default for ServoModel {
     fn default() -> Self {
-        Self { max_slew_deg_per_s: 600.0, pwm_step_deg: 0.18 }
+        Self { max_slew_deg_per_s: 600.0 }
     }
+}
+
+/// The angle a servo turns to for pulse `us` on `range`, which maps `[lo, hi]`
+/// (radians) linearly onto its µs span; pulses outside the span go to the end stop.
+pub fn decode_pulse(range: PulseRange, us: u16, lo: f32, hi: f32) -> f32 {
+    let (a, b) = (f32::from(range.at_min_us()), f32::from(range.at_max_us()));
+    let t = if a == b { 0.5 } else { ((f32::from(us) - a) / (b - a)).clamp(0.0, 1.0) };
+    lo + t * (hi - lo)
+}
+
+/// The angles a tile's servos turn to for `pulses`.
+pub fn decode_pulses(
+    config: &PulseConfig,
+    pulses: PulseWidths,
+    limits: &ServoLimits,
+) -> TileAngles {
+    TileAngles::new(
+        decode_pulse(config.theta, pulses.theta_us, limits.theta_min, limits.theta_max),
+        decode_pulse(config.phi, pulses.phi_us, limits.phi_min, limits.phi_max),
+    )
 }
 
 /// A fault of one tile.
@@ -34,10 +53,6 @@ pub struct ServoBank {
     model: ServoModel,
     actual: Vec<TileAngles>,
     faults: Vec<Option<ServoFault>>,
-}
-
-fn quantize(x: f32, step: f32) -> f32 {
-    if step > 0.0 { (x / step).round() * step } else { x }
 }
 
 impl ServoBank {
@@ -64,21 +79,17 @@ impl ServoBank {
         self.faults.get(tile).is_some_and(|f| *f != Some(ServoFault::Dead))
     }
 
-    /// Moves every healthy tile towards its command for `dt_s` seconds: each axis by at
-    /// most the slew limit, the target quantized to the PWM step, the result clamped to
-    /// that tile's `limits` (the mechanical end stops).
-    pub fn advance(&mut self, commanded: &[TileAngles], limits: &[ServoLimits], dt_s: f32) {
+    /// Moves every healthy tile towards its target (the decoded pulse) for `dt_s`
+    /// seconds: each axis by at most the slew limit, the result clamped to that tile's
+    /// `limits` (the mechanical end stops).
+    pub fn advance(&mut self, targets: &[TileAngles], limits: &[ServoLimits], dt_s: f32) {
         let max_step = (self.model.max_slew_deg_per_s * dt_s).to_radians().max(0.0);
-        let q = self.model.pwm_step_deg.to_radians();
         for (i, actual) in self.actual.iter_mut().enumerate() {
-            let (Some(cmd), Some(lim)) = (commanded.get(i), limits.get(i)) else { continue };
+            let (Some(cmd), Some(lim)) = (targets.get(i), limits.get(i)) else { continue };
             if self.faults[i].is_some() {
                 continue;
             }
-            let follow = |from: f32, to: f32| {
-                let target = quantize(to, q);
-                from + (target - from).clamp(-max_step, max_step)
-            };
+            let follow = |from: f32, to: f32| from + (to - from).clamp(-max_step, max_step);
             *actual = lim.clamp(TileAngles::new(
                 follow(actual.theta, cmd.theta),
                 follow(actual.phi, cmd.phi),
@@ -103,10 +114,10 @@ mod tests {
     }
 
     #[test]
-    fn slew_limits_each_tick_and_quantization_rounds_the_target() {
+    fn slew_limits_each_tick() {
         let rest = TileAngles::from_degrees(90.0, 0.0);
         let mut bank = ServoBank::new(ServoModel::default(), vec![rest]);
-        let cmd = [TileAngles::from_degrees(115.0, -20.05)];
+        let cmd = [TileAngles::from_degrees(115.0, -20.0)];
         bank.advance(&cmd, &[limits()], 0.02); // 12° per 20 ms
         let (t, p) = bank.actual()[0].to_degrees();
         assert!((t - 102.0).abs() < 1e-3 && (p + 12.0).abs() < 1e-3, "{t} {p}");
@@ -114,8 +125,22 @@ mod tests {
             bank.advance(&cmd, &[limits()], 0.02);
         }
         let (t, p) = bank.actual()[0].to_degrees();
-        assert!((t - 115.02).abs() < 1e-3, "{t}"); // 115° rounded to the 0.18° grid
-        assert!((p + 19.98).abs() < 1e-3, "{p}");
+        assert!((t - 115.0).abs() < 1e-3 && (p + 20.0).abs() < 1e-3, "{t} {p}");
+    }
+
+    #[test]
+    fn pulses_quantize_to_one_microsecond_and_round_trip() {
+        let l = limits();
+        let config = PulseConfig::default();
+        let step = (l.theta_max - l.theta_min) / 1000.0; // 1 µs of a 1000 µs span
+        for deg in [60.1f32, 75.3, 90.0, 104.97, 119.9] {
+            let a = TileAngles::from_degrees(deg, 3.21);
+            let back = decode_pulses(&config, config.pulses(a, &l), &l);
+            assert!((back.theta - a.theta).abs() <= 0.5 * step + 1e-6, "{deg}");
+            assert!(l.contains(back));
+        }
+        // A pulse beyond the span drives the servo to its end stop.
+        assert_eq!(decode_pulse(PulseRange::DEFAULT, 2500, -1.0, 1.0), 1.0);
     }
 
     #[test]

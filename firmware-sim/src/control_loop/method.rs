@@ -1,0 +1,97 @@
+//! The methods `tessera-sim run` knows, by name.
+
+use core::fmt;
+use core::str::FromStr;
+
+use tessera_controller::{BootOutcome, Controller};
+use tessera_shared::Scenario;
+use tessera_shared::image::VerifyingKey;
+
+use super::commander::{Commander, DeviceCommander, NoReflectorCommander, StaticCommander};
+use super::oracle::OracleCommander;
+
+/// A control method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// The controller booted from a policy image (learned allocator + focal policies).
+    Policy,
+    /// The controller's fallback: compatibility-greedy allocation, focal point on user.
+    Heuristic,
+    /// Full-knowledge search with the tracer (upper bound).
+    Oracle,
+    /// Tiles at rest angles.
+    Static,
+    /// No reflectors (the NLOS floor).
+    None,
+}
+
+impl Method {
+    /// Every method, in report order.
+    pub const ALL: [Method; 5] =
+        [Method::Policy, Method::Heuristic, Method::Oracle, Method::Static, Method::None];
+
+    /// The name on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Policy => "policy",
+            Method::Heuristic => "heuristic",
+            Method::Oracle => "oracle",
+            Method::Static => "static",
+            Method::None => "none",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
+            format!(
+                "unknown method `{s}` (expected one of: policy, heuristic, oracle, static, none)"
+            )
+        })
+    }
+}
+
+/// The commander for `method`, and for `policy` the controller's boot outcome.
+/// `image` is the booted slot's bytes (`policy` only); without one the controller
+/// boots into its fallback, which is exactly the `heuristic` method.
+pub fn commander_for<'a>(
+    method: Method,
+    scenario: &'a Scenario,
+    image: Option<&'static [u8]>,
+    key: Option<&VerifyingKey>,
+) -> (Box<dyn Commander + 'a>, Option<BootOutcome>) {
+    match method {
+        Method::Policy | Method::Heuristic => {
+            let bytes = if method == Method::Policy { image.unwrap_or(&[]) } else { &[] };
+            let (controller, outcome) = Controller::boot(bytes, scenario, key);
+            let report = (method == Method::Policy).then_some(outcome);
+            (Box::new(DeviceCommander::new(method.name(), controller)), report)
+        }
+        Method::Oracle => (Box::new(OracleCommander::new()), None),
+        Method::Static => (Box::new(StaticCommander), None),
+        Method::None => (Box::new(NoReflectorCommander), None),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_unknown_is_a_clear_error() {
+        for m in Method::ALL {
+            assert_eq!(m.name().parse::<Method>(), Ok(m));
+        }
+        let e = "greedy".parse::<Method>().unwrap_err();
+        assert!(e.contains("greedy") && e.contains("heuristic"), "{e}");
+    }
+}

@@ -1,0 +1,228 @@
+//! The control loop: tick by tick, users move, localization produces fixes, a
+//! [`Commander`] decides the tile angles, the PWM pulses drive slew-limited servos, and
+//! the ray tracer scores the power the users get from the servos' *actual* angles.
+//! Every tick checks the device invariants and counts violations (which must stay 0).
+//!
+//! Randomness: user placement and motion draw from one RNG seeded with `seed`, the
+//! localization error from another, so every method run with the same seed sees the
+//! same users on the same trajectories.
+
+pub mod commander;
+pub mod method;
+pub mod oracle;
+
+use anyhow::Context;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use tessera_controller::Fix;
+use tessera_controller::servo::PulseConfig;
+use tessera_shared::limits::MAX_USERS;
+use tessera_shared::{ServoLimits, TileAngles, Vec3};
+
+pub use commander::{
+    Command, Commander, DeviceCommander, NoReflectorCommander, StaticCommander, TickContext,
+};
+pub use method::{Method, commander_for};
+pub use oracle::OracleCommander;
+
+use crate::rt::{PowerReport, UserLink, World};
+use crate::world::servos::decode_pulses;
+use crate::world::{Localizer, ServoBank, ServoFault, ServoModel, move_users, sample_users};
+
+/// Salt that separates the localization RNG stream from the users' stream.
+const LOCALIZATION_STREAM: u64 = 0x6c6f_6361_6c69_7a65;
+/// Angle given to a dead tile: the tracer skips non-finite angles, so it reflects nothing.
+const DEAD_TILE: TileAngles = TileAngles::new(f32::NAN, f32::NAN);
+
+/// How one run is set up.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunConfig {
+    /// Ticks to run.
+    pub ticks: u32,
+    /// Tick period, seconds (the servos' slew budget per tick).
+    pub tick_s: f32,
+    /// Seed of the users' placement/motion and of the localization error.
+    pub seed: u64,
+    /// Localization error σ per horizontal axis, metres.
+    pub loc_sigma_m: f32,
+    /// Probability that a user's fix is missing on a tick.
+    pub dropout_probability: f32,
+    /// Servo dynamics.
+    pub servo: ServoModel,
+    /// PWM pulse ranges of the servos (must match the controller's).
+    pub pulses: PulseConfig,
+    /// Faulty tiles (global index) and their fault.
+    pub faults: Vec<(usize, ServoFault)>,
+}
+
+impl RunConfig {
+    /// The evaluation protocol of `world`'s scenario: its evaluation length, 100 ms
+    /// ticks, its localization σ, no dropouts, no faults.
+    pub fn evaluation(world: &World, seed: u64) -> Self {
+        let s = world.scenario();
+        Self {
+            ticks: u32::from(s.control.evaluation_ticks),
+            tick_s: 0.1,
+            seed,
+            loc_sigma_m: s.localization.sigma_m,
+            dropout_probability: 0.0,
+            servo: ServoModel::default(),
+            pulses: PulseConfig::default(),
+            faults: Vec::new(),
+        }
+    }
+}
+
+/// What happened on one tick.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TickRecord {
+    /// Tick number.
+    pub tick: u32,
+    /// True user positions, metres.
+    pub users: Vec<Vec3>,
+    /// Received power per user, dBm.
+    pub rssi_dbm: Vec<f64>,
+    /// The allocation in force (empty when the method has none).
+    pub allocation: Vec<u8>,
+    /// Focal points (empty when the method has none), metres.
+    pub focal_points: Vec<Vec3>,
+}
+
+/// The invariant counters of a run; all must be 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Violations {
+    /// (tick, tile) pairs whose commanded or actual angles were outside the limits,
+    /// or whose command was missing.
+    pub angle: u64,
+    /// (tick, segment) pairs whose focal point was outside its feasible box.
+    pub focal: u64,
+}
+
+/// A finished run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunResult {
+    /// Method name.
+    pub method: String,
+    /// One record per tick.
+    pub ticks: Vec<TickRecord>,
+    /// Invariant counters.
+    pub violations: Violations,
+}
+
+impl RunResult {
+    /// `rssi[tick][user]`, dBm.
+    pub fn rssi_matrix(&self) -> Vec<Vec<f64>> {
+        self.ticks.iter().map(|t| t.rssi_dbm.clone()).collect()
+    }
+
+    /// Mean and standard deviation over every (tick, user) sample, dBm.
+    pub fn mean_std_dbm(&self) -> (f64, f64) {
+        let all: Vec<f64> = self.ticks.iter().flat_map(|t| t.rssi_dbm.iter().copied()).collect();
+        let n = all.len().max(1) as f64;
+        let mean = all.iter().sum::<f64>() / n;
+        let var = all.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+        (mean, var.sqrt())
+    }
+
+    /// Mean RSSI of each user over the run, dBm.
+    pub fn per_user_mean_dbm(&self) -> Vec<f64> {
+        let users = self.ticks.first().map_or(0, |t| t.rssi_dbm.len());
+        let n = self.ticks.len().max(1) as f64;
+        (0..users).map(|k| self.ticks.iter().map(|t| t.rssi_dbm[k]).sum::<f64>() / n).collect()
+    }
+}
+
+fn limits_per_tile(world: &World) -> Vec<ServoLimits> {
+    world.tiles().iter().map(|t| t.limits).collect()
+}
+
+/// Runs `commander` in `world` for `config.ticks` ticks.
+pub fn run(
+    world: &World,
+    commander: &mut dyn Commander,
+    config: &RunConfig,
+) -> anyhow::Result<RunResult> {
+    let scenario = world.scenario();
+    let limits = limits_per_tile(world);
+    let mut users_rng = StdRng::seed_from_u64(config.seed);
+    let mut loc_rng = StdRng::seed_from_u64(config.seed ^ LOCALIZATION_STREAM);
+    let localizer = Localizer::new(config.loc_sigma_m, config.dropout_probability);
+    let is_free = |p: &Vec3| world.is_free(p);
+    let mut users = sample_users(&mut users_rng, &scenario.users, is_free);
+    let mut links: Vec<UserLink> = users
+        .iter()
+        .map(|u| world.link(u))
+        .collect::<Result<_, _>>()
+        .context("initial user position")?;
+    let mut servos = ServoBank::new(config.servo, world.rest_angles());
+    for &(tile, fault) in &config.faults {
+        servos.set_fault(tile, Some(fault));
+    }
+    let mut command = Command {
+        angles: Vec::new(),
+        focal_points: Vec::new(),
+        allocation: Vec::new(),
+        reflectors: true,
+    };
+    let mut targets = world.rest_angles();
+    let mut effective = targets.clone();
+    let mut report = PowerReport::default();
+    let mut violations = Violations::default();
+    let mut records = Vec::with_capacity(config.ticks as usize);
+    for tick in 0..config.ticks {
+        let before = users.clone();
+        move_users(&mut users_rng, tick, &scenario.mobility, &scenario.users, &mut users, is_free);
+        for ((link, u), b) in links.iter_mut().zip(&users).zip(&before) {
+            if u != b {
+                world.relink(link, u).context("moved user position")?;
+            }
+        }
+        let mut fix = Fix::NONE;
+        for (slot, u) in fix.users.iter_mut().zip(&users).take(MAX_USERS) {
+            *slot = localizer.fix(&mut loc_rng, u);
+        }
+        let observed: Vec<Vec3> = fix.users.iter().take(users.len()).flatten().copied().collect();
+        let visibility = match observed.iter().map(|u| world.link(u)).collect::<Result<Vec<_>, _>>()
+        {
+            Ok(l) if l.len() == users.len() => world.visibility(&l),
+            _ => world.visibility(&links),
+        };
+        let ctx = TickContext { tick, fix: &fix, visibility, truth: &users, links: &links, world };
+        commander.command(&ctx, &mut command);
+
+        // Device invariants on what was commanded.
+        for (i, lim) in limits.iter().enumerate() {
+            let ok = command.angles.get(i).is_some_and(|a| lim.contains(*a));
+            violations.angle += u64::from(!ok);
+        }
+        for (l, f) in command.focal_points.iter().enumerate() {
+            let inside = scenario.segment(l).is_some_and(|s| s.focal_box.contains(f));
+            violations.focal += u64::from(!inside);
+        }
+        // PWM out, servos in: what the servos turn to is the decoded pulse.
+        for (i, (t, lim)) in targets.iter_mut().zip(&limits).enumerate() {
+            if let Some(a) = command.angles.get(i) {
+                *t = decode_pulses(&config.pulses, config.pulses.pulses(*a, lim), lim);
+            }
+        }
+        servos.advance(&targets, &limits, config.tick_s);
+        for (i, (e, a)) in effective.iter_mut().zip(servos.actual()).enumerate() {
+            violations.angle += u64::from(!limits[i].contains(*a));
+            *e = if servos.is_alive(i) { *a } else { DEAD_TILE };
+        }
+        world.received_power(&links, &effective, &mut report)?;
+        let rssi_dbm = (0..users.len())
+            .map(
+                |k| if command.reflectors { report.power_dbm[k] } else { report.wall_power_dbm(k) },
+            )
+            .collect();
+        records.push(TickRecord {
+            tick,
+            users: users.clone(),
+            rssi_dbm,
+            allocation: command.allocation.clone(),
+            focal_points: command.focal_points.clone(),
+        });
+    }
+    Ok(RunResult { method: commander.name().to_string(), ticks: records, violations })
+}
