@@ -24,6 +24,13 @@ enum Command {
         #[arg(long, default_value = "conference-2ue")]
         scenario: String,
     },
+    /// Benchmark the ray tracer (PO and GO tiles) on conference-2ue r7: evaluations per
+    /// second on one and on all cores, environment steps per second, cached vs uncached.
+    Bench {
+        /// One JSON line per tile model instead of text.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() -> std::process::ExitCode {
@@ -41,6 +48,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Summary { scenario } => {
             let scenario = Scenario::from_name_or_path(&scenario)?;
             print!("{}", tessera_firmware_sim::summary::scenario_summary(&scenario));
+        }
+        Command::Bench { json } => {
+            for r in tessera_firmware_sim::rt::bench::bench_all()? {
+                println!("{}", if json { r.to_json() } else { r.to_text() });
+            }
         }
     }
     Ok(())

@@ -18,6 +18,7 @@
 //! and do not block wall paths), no diffraction and no diffuse scattering.
 
 pub mod antenna;
+pub mod bench;
 pub mod direct;
 pub mod fresnel;
 pub mod image_method;
@@ -26,6 +27,7 @@ pub mod path;
 pub mod scene;
 pub mod tile_go;
 pub mod tile_po;
+pub mod trig;
 pub mod world;
 
 pub use path::WallPath;

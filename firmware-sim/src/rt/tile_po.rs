@@ -29,8 +29,12 @@
 //! The phase is referenced to the fan centre, so h carries no absolute phase (only |h|²
 //! is used: tiles add incoherently).
 
+use core::cell::RefCell;
+
 use glam::{DVec2, DVec3};
 use num_complex::Complex64;
+
+use crate::rt::trig::sin_cos;
 
 /// Below this spread of the three vertex phases (radians) the divided difference is
 /// summed as a Taylor series.
@@ -63,7 +67,7 @@ fn phi1_imaginary(x: f64) -> Complex64 {
         let x2 = x * x;
         Complex64::new(1.0 - x2 / 6.0, x * (0.5 - x2 / 24.0))
     } else {
-        let (s, c) = x.sin_cos();
+        let (s, c) = sin_cos(x);
         Complex64::new(s / x, (1.0 - c) / x)
     }
 }
@@ -137,7 +141,7 @@ pub fn exp_second_divided_difference_with(phases_rad: [f64; 3], exps: [Complex64
 /// [`exp_second_divided_difference_with`], computing the exponentials itself.
 pub fn exp_second_divided_difference(phases_rad: [f64; 3]) -> Complex64 {
     let exps = phases_rad.map(|p| {
-        let (s, c) = p.sin_cos();
+        let (s, c) = sin_cos(p);
         Complex64::new(c, s)
     });
     exp_second_divided_difference_with(phases_rad, exps)
@@ -195,7 +199,7 @@ fn sample(q: DVec2, source: DVec3, receiver: DVec3, k: f64, ref1: f64, ref2: f64
     let delta1 = (q2 - 2.0 * (q.x * source.x + q.y * source.y)) / (d1 + ref1);
     let delta2 = (q2 - 2.0 * (q.x * receiver.x + q.y * receiver.y)) / (d2 + ref2);
     let phase = -k * (delta1 + delta2);
-    let (s, c) = phase.sin_cos();
+    let (s, c) = sin_cos(phase);
     let (inv1, inv2) = (1.0 / d1, 1.0 / d2);
     Sample {
         phase,
@@ -211,6 +215,12 @@ fn sub_triangle(a: &Sample, b: &Sample, c: &Sample) -> Complex64 {
     dd * ((a.amplitude + b.amplitude + c.amplitude) / 3.0)
 }
 
+thread_local! {
+    /// Per-thread sample buffer of [`po_plate_channel`]: grows to the largest plate grid
+    /// seen, then is reused, so evaluating allocates nothing.
+    static SCRATCH: RefCell<Vec<Sample>> = const { RefCell::new(Vec::new()) };
+}
+
 /// The physical-optics channel h of a convex plate, local frame.
 ///
 /// `vertices` are the plate's corners in the local x-y plane, in order around it,
@@ -218,6 +228,9 @@ fn sub_triangle(a: &Sample, b: &Sample, c: &Sample) -> Complex64 {
 /// both must be in front (z > 0), else the plate is seen from behind and h = 0.
 /// `wavenumber_rad_per_m` is k = 2π/λ and `subdivisions` the n of the 6·n² rule (n²
 /// sub-triangles per fan triangle, at most [`MAX_PLATE_SUBDIVISIONS`]).
+///
+/// The integrand is sampled once per grid vertex: the centre, n per spoke (centre to
+/// polygon vertex), and the interior of each fan triangle row by row.
 pub fn po_plate_channel(
     vertices: &[DVec2],
     source: DVec3,
@@ -225,44 +238,64 @@ pub fn po_plate_channel(
     wavenumber_rad_per_m: f64,
     subdivisions: usize,
 ) -> Complex64 {
-    if source.z <= 0.0 || receiver.z <= 0.0 || vertices.len() < 3 {
+    let m = vertices.len();
+    if source.z <= 0.0 || receiver.z <= 0.0 || m < 3 {
         return Complex64::new(0.0, 0.0);
     }
     let k = wavenumber_rad_per_m;
     let n = subdivisions.clamp(1, MAX_PLATE_SUBDIVISIONS);
     let inv_n = 1.0 / n as f64;
     let (ref1, ref2) = (source.length(), receiver.length());
-    // Two rows of the barycentric grid P(i, j) = i·a + j·b, j = 0 ..= n − i.
-    let mut lower = [Sample::default(); MAX_PLATE_SUBDIVISIONS + 1];
-    let mut upper = [Sample::default(); MAX_PLATE_SUBDIVISIONS + 1];
-    let mut sum = Complex64::new(0.0, 0.0);
-    for e in 0..vertices.len() {
-        let a = vertices[e] * inv_n;
-        let b = vertices[(e + 1) % vertices.len()] * inv_n;
-        let sub_area = 0.5 * (a.x * b.y - a.y * b.x).abs();
-        for (j, s) in lower.iter_mut().enumerate().take(n + 1) {
-            *s = sample(b * j as f64, source, receiver, k, ref1, ref2);
+    let at = |q: DVec2| sample(q, source, receiver, k, ref1, ref2);
+    let stride = n + 1;
+    SCRATCH.with_borrow_mut(|buf| {
+        let needed = (m + 2) * stride;
+        if buf.len() < needed {
+            buf.resize(needed, Sample::default());
         }
-        let mut fan_sum = Complex64::new(0.0, 0.0);
-        for i in 0..n {
-            let row = a * (i + 1) as f64;
-            for (j, s) in upper.iter_mut().enumerate().take(n - i) {
-                *s = sample(row + b * j as f64, source, receiver, k, ref1, ref2);
+        let (spokes, rows) = buf.split_at_mut(m * stride);
+        let (lower, upper) = rows.split_at_mut(stride);
+        let (mut lower, mut upper) = (lower, &mut upper[..stride]);
+        // spokes[e·stride + i] = the integrand at vertices[e]·i/n.
+        let centre = at(DVec2::ZERO);
+        for (e, v) in vertices.iter().enumerate() {
+            spokes[e * stride] = centre;
+            for i in 1..=n {
+                spokes[e * stride + i] = at(*v * (i as f64 * inv_n));
             }
-            for j in 0..n - i {
-                // Up: P(i, j), P(i+1, j), P(i, j+1).
-                fan_sum += sub_triangle(&lower[j], &upper[j], &lower[j + 1]);
-                if j + 1 < n - i {
-                    // Down: P(i+1, j), P(i+1, j+1), P(i, j+1).
-                    fan_sum += sub_triangle(&upper[j], &upper[j + 1], &lower[j + 1]);
+        }
+        let mut sum = Complex64::new(0.0, 0.0);
+        for e in 0..m {
+            let next = (e + 1) % m;
+            let a = vertices[e] * inv_n;
+            let b = vertices[next] * inv_n;
+            let sub_area = 0.5 * (a.x * b.y - a.y * b.x).abs();
+            // Grid P(i, j) = i·a + j·b; row 0 is the spoke towards `next`, and P(i, 0)
+            // is on the spoke towards `e`.
+            lower.copy_from_slice(&spokes[next * stride..(next + 1) * stride]);
+            let mut fan_sum = Complex64::new(0.0, 0.0);
+            for i in 0..n {
+                let width = n - i; // row i + 1 has `width` points
+                upper[0] = spokes[e * stride + i + 1];
+                let row = a * (i + 1) as f64;
+                for (j, s) in upper.iter_mut().enumerate().take(width).skip(1) {
+                    *s = at(row + b * j as f64);
                 }
+                for j in 0..width {
+                    // Up: P(i, j), P(i+1, j), P(i, j+1).
+                    fan_sum += sub_triangle(&lower[j], &upper[j], &lower[j + 1]);
+                    if j + 1 < width {
+                        // Down: P(i+1, j), P(i+1, j+1), P(i, j+1).
+                        fan_sum += sub_triangle(&upper[j], &upper[j + 1], &lower[j + 1]);
+                    }
+                }
+                core::mem::swap(&mut lower, &mut upper);
             }
-            core::mem::swap(&mut lower, &mut upper);
+            sum += fan_sum * (2.0 * sub_area);
         }
-        sum += fan_sum * (2.0 * sub_area);
-    }
-    // (j/4π) · Σ.
-    Complex64::new(0.0, 1.0 / (4.0 * core::f64::consts::PI)) * sum
+        // (j/4π) · Σ.
+        Complex64::new(0.0, 1.0 / (4.0 * core::f64::consts::PI)) * sum
+    })
 }
 
 #[cfg(test)]
