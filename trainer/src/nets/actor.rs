@@ -10,15 +10,11 @@ use core::f32::consts::{LN_2, PI};
 use burn::module::Param;
 use burn::prelude::*;
 use burn::tensor::activation::softplus;
-use tessera_shared::obs::LOW_LEVEL_OBS_LEN;
+use tessera_shared::image::PolicyWeights;
+use tessera_shared::nets::{POLICY_HIDDEN, POLICY_INPUT, POLICY_OUTPUT};
 
-use super::mlp::{Mlp, MlpConfig, MlpWeights};
+use super::mlp::{Mlp, MlpConfig};
 use super::{Init, tensor_to_vec};
-
-/// Hidden width of the device's low-level policy.
-pub const FOCAL_HIDDEN: usize = 256;
-/// Action width of the device's low-level policy: Δf in world x, y, z.
-pub const FOCAL_ACTIONS: usize = 3;
 
 /// Sizes, action bound and initial exploration of an [`Actor`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,9 +37,9 @@ impl ActorConfig {
     /// The device's focal-point policy: 9 → 256 → 256 → 3, actions in `(-δmax, δmax)³`.
     pub fn focal_point(delta_max_m: f32) -> Self {
         Self {
-            obs_dim: LOW_LEVEL_OBS_LEN,
-            hidden: FOCAL_HIDDEN,
-            action_dim: FOCAL_ACTIONS,
+            obs_dim: POLICY_INPUT,
+            hidden: POLICY_HIDDEN,
+            action_dim: POLICY_OUTPUT,
             action_scale: delta_max_m,
             init_log_std: 0.0,
             output_gain: 0.01,
@@ -135,8 +131,9 @@ impl Actor {
         self.action_scale
     }
 
-    /// The mean network's weights in the image layout (`l1, l2, l3`).
-    pub fn export(&self) -> MlpWeights {
+    /// The mean network's weights in the image layout (`l1, l2, l3`), ready for
+    /// `tessera_shared::image::write_image`.
+    pub fn export(&self) -> PolicyWeights {
         self.mean.export()
     }
 }
@@ -274,8 +271,12 @@ mod tests {
         // Gain 1 on the mean head so that the outputs are O(1) and 1e-5 is a real test.
         let actor = ActorConfig { output_gain: 1.0, ..ActorConfig::focal_point(0.3) }.init(&d);
         let w = actor.export();
-        assert_eq!((w.l1.inputs, w.l1.outputs, w.l3.outputs), (9, 256, 3));
-        assert_eq!((w.l1.weight.len(), w.l2.weight.len(), w.l3.bias.len()), (9 * 256, 65_536, 3));
+        // Sizes as the contract lists them (tessera_shared::nets::POLICY_PARAMS).
+        let layers = [&w.l1, &w.l2, &w.l3];
+        for ((name, param), layer) in tessera_shared::nets::POLICY_PARAMS.iter().zip(layers) {
+            assert_eq!(layer.weight.len() + layer.bias.len(), param.scalars(), "{name}");
+        }
+        assert_eq!((w.l1.weight.len(), w.l1.bias.len(), w.l3.bias.len()), (9 * 256, 256, 3));
         let obs: Vec<f32> = (0..4 * 9).map(|i| ((i * 37 % 19) as f32 - 9.0) / 9.0).collect();
         let burn_out = tensor_to_vec(
             actor.deterministic_action(Tensor::from_data(TensorData::new(obs.clone(), [4, 9]), &d)),

@@ -11,15 +11,11 @@ use burn::nn::Linear;
 use burn::prelude::*;
 use burn::tensor::Int;
 use burn::tensor::activation::{log_softmax, relu};
-use tessera_shared::limits::MAX_SEGMENTS;
+use tessera_shared::image::AllocatorWeights;
+use tessera_shared::nets::{COUNT_TABLE_LEN, PAIR_HIDDEN};
 
-use super::encoder::{EncoderConfig, EncoderWeights, EntityEncoder};
-use super::{DenseWeights, Init, dense, tensor_to_vec};
-
-/// Hidden width `P` of the pair-score MLP.
-pub const PAIR_HIDDEN: usize = 128;
-/// Entries of the count table: `n_k ∈ 0..=MAX_SEGMENTS`.
-pub const COUNT_TABLE_LEN: usize = MAX_SEGMENTS + 1;
+use super::encoder::{EncoderConfig, EntityEncoder};
+use super::{Init, dense, dense_weights, tensor_to_vec};
 
 /// Sizes of an [`Allocator`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -119,60 +115,6 @@ fn gather_per_segment(x: Tensor<3>, allocations: Tensor<3, Int>) -> Tensor<3> {
         .reshape([batch, candidates, segments])
 }
 
-/// The exported allocator, fields in the image's storage order.
-#[derive(Clone, Debug, PartialEq)]
-pub struct AllocatorWeights {
-    /// `embed, q, k, v, o, ln.gamma, ln.beta`.
-    pub encoder: EncoderWeights,
-    /// `Dense_ps(D→D)`.
-    pub ps: DenseWeights,
-    /// `Dense_pu(D→D)`.
-    pub pu: DenseWeights,
-    /// `Dense_qs(D→P)`.
-    pub qs: DenseWeights,
-    /// `Dense_qu(D→P)`.
-    pub qu: DenseWeights,
-    /// `w_pair`, `c_pair`: `Dense(P→1)`.
-    pub pair: DenseWeights,
-    /// `Dense_v0(D→1)`.
-    pub v0: DenseWeights,
-    /// `t[0..=MAX_SEGMENTS]`.
-    pub count_table: Vec<f32>,
-}
-
-impl AllocatorWeights {
-    /// Every weight vector in the order of `docs/NETWORKS.md`:
-    /// `embed, q, k, v, o, ln.gamma, ln.beta, ps, pu, qs, qu, pair, v0, count_table`,
-    /// each `Dense` as its weight then its bias.
-    pub fn storage_order(&self) -> Vec<(&'static str, &[f32])> {
-        fn dense<'a>(
-            out: &mut Vec<(&'static str, &'a [f32])>,
-            names: [&'static str; 2],
-            w: &'a DenseWeights,
-        ) {
-            out.push((names[0], w.weight.as_slice()));
-            out.push((names[1], w.bias.as_slice()));
-        }
-        let e = &self.encoder;
-        let mut out = Vec::with_capacity(26);
-        dense(&mut out, ["embed.weight", "embed.bias"], &e.embed);
-        dense(&mut out, ["q.weight", "q.bias"], &e.q);
-        dense(&mut out, ["k.weight", "k.bias"], &e.k);
-        dense(&mut out, ["v.weight", "v.bias"], &e.v);
-        dense(&mut out, ["o.weight", "o.bias"], &e.o);
-        out.push(("ln.gamma", e.ln_gamma.as_slice()));
-        out.push(("ln.beta", e.ln_beta.as_slice()));
-        dense(&mut out, ["ps.weight", "ps.bias"], &self.ps);
-        dense(&mut out, ["pu.weight", "pu.bias"], &self.pu);
-        dense(&mut out, ["qs.weight", "qs.bias"], &self.qs);
-        dense(&mut out, ["qu.weight", "qu.bias"], &self.qu);
-        dense(&mut out, ["pair.weight", "pair.bias"], &self.pair);
-        dense(&mut out, ["v0.weight", "v0.bias"], &self.v0);
-        out.push(("count_table", self.count_table.as_slice()));
-        out
-    }
-}
-
 impl Allocator {
     /// One pass over `entities` `[batch, K + L, features]` (users first, as in
     /// `GlobalState::rows`) with `users` = K.
@@ -206,18 +148,20 @@ impl Allocator {
         }
     }
 
-    /// The weights in the image layout.
+    /// The weights in the image layout, ready for `tessera_shared::image::write_image`.
     pub fn export(&self) -> AllocatorWeights {
-        AllocatorWeights {
-            encoder: self.encoder.export(),
-            ps: DenseWeights::from_linear(&self.ps),
-            pu: DenseWeights::from_linear(&self.pu),
-            qs: DenseWeights::from_linear(&self.qs),
-            qu: DenseWeights::from_linear(&self.qu),
-            pair: DenseWeights::from_linear(&self.pair),
-            v0: DenseWeights::from_linear(&self.v0),
+        let mut out = AllocatorWeights {
+            ps: dense_weights(&self.ps),
+            pu: dense_weights(&self.pu),
+            qs: dense_weights(&self.qs),
+            qu: dense_weights(&self.qu),
+            pair: dense_weights(&self.pair),
+            v0: dense_weights(&self.v0),
             count_table: tensor_to_vec(self.count_table.val()),
-        }
+            ..AllocatorWeights::default()
+        };
+        self.encoder.export_into(&mut out);
+        out
     }
 }
 
@@ -315,26 +259,30 @@ mod tests {
     }
 
     #[test]
-    fn export_follows_the_storage_order_and_sizes() {
+    fn export_goes_through_the_image_writer_and_parser_unchanged() {
+        use tessera_shared::image::{Image, ImageOptions, NetworkWeights, write_image};
+        use tessera_shared::scenario::{Preset, Scenario};
         let d = Device::flex();
-        let w = allocator(&d, 4).export();
-        let order = w.storage_order();
-        let names: Vec<&str> = order.iter().map(|(n, _)| *n).collect();
-        assert_eq!(names.first(), Some(&"embed.weight"));
-        assert_eq!(names[10..12], ["ln.gamma", "ln.beta"]);
-        assert_eq!(names.last(), Some(&"count_table"));
-        let (dm, p) = (64, 128);
-        let expected = (8 * dm + dm)
-            + 4 * (dm * dm + dm)
-            + 2 * dm
-            + 2 * (dm * dm + dm)
-            + 2 * (dm * p + p)
-            + (p + 1)
-            + (dm + 1)
-            + 9;
-        assert_eq!(order.iter().map(|(_, v)| v.len()).sum::<usize>(), expected);
-        // Row-major [out][in]: qs has 128 rows of 64.
-        assert_eq!((w.qs.outputs, w.qs.inputs, w.qs.weight.len()), (128, 64, 128 * 64));
+        let scenario = Scenario::preset(Preset::Conference2Ue);
+        let alloc = allocator(&d, 4).export();
+        let policies: Vec<_> = (0..scenario.segment_count())
+            .map(|_| crate::nets::actor::ActorConfig::focal_point(0.3).init(&d).export())
+            .collect();
+        let weights = NetworkWeights { allocator: alloc.clone(), policies: policies.clone() };
+        // The writer checks every parameter's size against tessera_shared::nets.
+        let bytes = write_image(&scenario, &weights, &ImageOptions::default()).expect("writes");
+        let image = Image::new_checked(bytes.as_slice(), &scenario).expect("parses");
+        let view = image.allocator();
+        // Row-major [out][in]: qs is 128 rows of 64.
+        assert_eq!((view.qs.outputs(), view.qs.inputs()), (128, 64));
+        assert_eq!(view.qs.weight_at(5, 7), Some(alloc.qs.weight[5 * 64 + 7]));
+        assert_eq!(view.embed.weight_at(63, 2), Some(alloc.embed.weight[63 * 8 + 2]));
+        assert_eq!(view.ln_beta.get(9), Some(alloc.ln_beta[9]));
+        assert_eq!(view.count_table.iter().collect::<Vec<_>>(), alloc.count_table);
+        let l = scenario.segment_count() - 1;
+        let last = image.policy(l).expect("policy");
+        assert_eq!(last.l2.weight_at(200, 13), Some(policies[l].l2.weight[200 * 256 + 13]));
+        assert_eq!(last.l3.bias().iter().collect::<Vec<_>>(), policies[l].l3.bias);
     }
 
     #[test]

@@ -5,16 +5,10 @@
 use burn::nn::{LayerNorm, LayerNormConfig, Linear};
 use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
-use tessera_shared::obs::ENTITY_FEATURES;
+use tessera_shared::image::AllocatorWeights;
+use tessera_shared::nets::{ENTITY_INPUT, HEADS, LAYER_NORM_EPS, MODEL_DIM};
 
-use super::{DenseWeights, Init, dense, tensor_to_vec};
-
-/// Model width `D` of the device's allocator.
-pub const MODEL_WIDTH: usize = 64;
-/// Attention heads `H` of the device's allocator (each `D / H` = 16 wide).
-pub const HEADS: usize = 4;
-/// Layer-norm ε of the contract.
-pub const LAYER_NORM_EPS: f64 = 1e-5;
+use super::{Init, dense, dense_weights, tensor_to_vec};
 
 /// Sizes of an [`EntityEncoder`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -30,7 +24,7 @@ pub struct EncoderConfig {
 impl EncoderConfig {
     /// The device contract: 8 features, D = 64, H = 4.
     pub const fn device() -> Self {
-        Self { features: ENTITY_FEATURES, width: MODEL_WIDTH, heads: HEADS }
+        Self { features: ENTITY_INPUT, width: MODEL_DIM, heads: HEADS }
     }
 
     /// Builds the encoder on `device` (burn's default initialisation, γ = 1, β = 0).
@@ -38,7 +32,10 @@ impl EncoderConfig {
     /// # Panics
     /// If `heads` does not divide `width`.
     pub fn init(&self, device: &Device) -> EntityEncoder {
-        assert!(self.heads > 0 && self.width.is_multiple_of(self.heads), "heads must divide the width");
+        assert!(
+            self.heads > 0 && self.width.is_multiple_of(self.heads),
+            "heads must divide the width"
+        );
         let d = self.width;
         EntityEncoder {
             embed: dense(self.features, d, Init::Default, device),
@@ -46,7 +43,7 @@ impl EncoderConfig {
             k: dense(d, d, Init::Default, device),
             v: dense(d, d, Init::Default, device),
             o: dense(d, d, Init::Default, device),
-            ln: LayerNormConfig::new(d).with_epsilon(LAYER_NORM_EPS).init(device),
+            ln: LayerNormConfig::new(d).with_epsilon(LAYER_NORM_EPS.into()).init(device),
             heads: self.heads,
         }
     }
@@ -62,27 +59,6 @@ pub struct EntityEncoder {
     o: Linear,
     ln: LayerNorm,
     heads: usize,
-}
-
-/// The exported encoder, in storage order.
-#[derive(Clone, Debug, PartialEq)]
-pub struct EncoderWeights {
-    /// `Dense_embed(F→D)`.
-    pub embed: DenseWeights,
-    /// `Dense_q(D→D)`.
-    pub q: DenseWeights,
-    /// `Dense_k(D→D)`.
-    pub k: DenseWeights,
-    /// `Dense_v(D→D)`.
-    pub v: DenseWeights,
-    /// `Dense_o(D→D)`.
-    pub o: DenseWeights,
-    /// Layer-norm γ `[D]`.
-    pub ln_gamma: Vec<f32>,
-    /// Layer-norm β `[D]`.
-    pub ln_beta: Vec<f32>,
-    /// Number of heads (a shape, not a weight).
-    pub heads: usize,
 }
 
 impl EntityEncoder {
@@ -103,17 +79,14 @@ impl EntityEncoder {
         self.ln.forward(e + self.o.forward(attended))
     }
 
-    /// The weights in the image layout.
-    pub fn export(&self) -> EncoderWeights {
-        EncoderWeights {
-            embed: DenseWeights::from_linear(&self.embed),
-            q: DenseWeights::from_linear(&self.q),
-            k: DenseWeights::from_linear(&self.k),
-            v: DenseWeights::from_linear(&self.v),
-            o: DenseWeights::from_linear(&self.o),
-            ln_gamma: tensor_to_vec(self.ln.gamma.val()),
-            ln_beta: tensor_to_vec(self.ln.beta.as_ref().expect("layer norm has β").val()),
-            heads: self.heads,
-        }
+    /// Writes `embed, q, k, v, o, ln.gamma, ln.beta` of the image layout into `out`.
+    pub fn export_into(&self, out: &mut AllocatorWeights) {
+        out.embed = dense_weights(&self.embed);
+        out.q = dense_weights(&self.q);
+        out.k = dense_weights(&self.k);
+        out.v = dense_weights(&self.v);
+        out.o = dense_weights(&self.o);
+        out.ln_gamma = tensor_to_vec(self.ln.gamma.val());
+        out.ln_beta = tensor_to_vec(self.ln.beta.as_ref().expect("layer norm has β").val());
     }
 }

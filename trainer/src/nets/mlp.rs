@@ -5,7 +5,9 @@ use burn::nn::Linear;
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
-use super::{DenseWeights, Init, dense};
+use tessera_shared::image::PolicyWeights;
+
+use super::{Init, dense, dense_weights};
 
 /// Sizes and initialisation of an [`Mlp`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,17 +43,6 @@ pub struct Mlp {
     l3: Linear,
 }
 
-/// The exported layers of an [`Mlp`], in storage order `l1, l2, l3`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct MlpWeights {
-    /// `Dense(i→h)`.
-    pub l1: DenseWeights,
-    /// `Dense(h→h)`.
-    pub l2: DenseWeights,
-    /// `Dense(h→o)`.
-    pub l3: DenseWeights,
-}
-
 impl Mlp {
     /// `[..., inputs] → [..., outputs]`.
     pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
@@ -60,12 +51,12 @@ impl Mlp {
         self.l3.forward(x)
     }
 
-    /// The weights in the image layout.
-    pub fn export(&self) -> MlpWeights {
-        MlpWeights {
-            l1: DenseWeights::from_linear(&self.l1),
-            l2: DenseWeights::from_linear(&self.l2),
-            l3: DenseWeights::from_linear(&self.l3),
+    /// The layers `l1, l2, l3` in the image layout (that of a low-level policy).
+    pub fn export(&self) -> PolicyWeights {
+        PolicyWeights {
+            l1: dense_weights(&self.l1),
+            l2: dense_weights(&self.l2),
+            l3: dense_weights(&self.l3),
         }
     }
 }

@@ -8,9 +8,11 @@
 //! - [`critic`]: the centralized critic (per-agent values from the global state).
 //! - [`allocator`]: the high-level allocator (proposal head and Q head).
 //!
-//! Weight export: every network the device runs hands its parameters out as
-//! [`DenseWeights`] (row-major `[out][in]` then bias, the image's layout) in the order of
-//! `docs/NETWORKS.md`.
+//! Weight export: every network the device runs hands its parameters out in the image
+//! writer's own types (`tessera_shared::image::{PolicyWeights, AllocatorWeights}`: one
+//! `Vec<f32>` per layer, `Dense` weights row-major `[out][in]` then bias), so an export
+//! goes into `tessera_shared::image::write_image` as it is. Sizes come from
+//! `tessera_shared::nets`, the single definition of the shapes.
 
 pub mod actor;
 pub mod allocator;
@@ -22,30 +24,17 @@ mod reference;
 
 use burn::nn::{Initializer, Linear};
 use burn::prelude::*;
+use tessera_shared::image::DenseWeights;
 
-/// One exported `Dense(i→o)` layer: `y = W x + b`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DenseWeights {
-    /// Input width `i`.
-    pub inputs: usize,
-    /// Output width `o`.
-    pub outputs: usize,
-    /// `W`, row-major `[o][i]` (`weight[r * inputs + c]` multiplies input `c` into output `r`).
-    pub weight: Vec<f32>,
-    /// `b[o]`.
-    pub bias: Vec<f32>,
-}
-
-impl DenseWeights {
-    /// Reads a burn [`Linear`] (which stores `W` as `[in][out]`) into the image layout.
-    ///
-    /// # Panics
-    /// If the layer has no bias: every `Dense` of the contract has one.
-    pub fn from_linear(layer: &Linear) -> Self {
-        let [inputs, outputs] = layer.weight.dims();
-        let weight = tensor_to_vec(layer.weight.val().transpose());
-        let bias = tensor_to_vec(layer.bias.as_ref().expect("every Dense has a bias").val());
-        Self { inputs, outputs, weight, bias }
+/// Reads a burn [`Linear`] (which stores `W` as `[in][out]`) into the image layout:
+/// `W` row-major `[out][in]`, then `b[out]`.
+///
+/// # Panics
+/// If the layer has no bias: every `Dense` of the contract has one.
+pub(crate) fn dense_weights(layer: &Linear) -> DenseWeights {
+    DenseWeights {
+        weight: tensor_to_vec(layer.weight.val().transpose()),
+        bias: tensor_to_vec(layer.bias.as_ref().expect("every Dense has a bias").val()),
     }
 }
 
@@ -64,7 +53,7 @@ pub enum Init {
     Orthogonal(f64),
 }
 
-/// A biased `Dense(inputs→outputs)` in the layout [`DenseWeights::from_linear`] reads.
+/// A biased `Dense(inputs→outputs)` in the layout [`dense_weights`] reads.
 fn dense(inputs: usize, outputs: usize, init: Init, device: &Device) -> Linear {
     match init {
         Init::Default => burn::nn::LinearConfig::new(inputs, outputs).init(device),

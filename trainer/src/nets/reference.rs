@@ -1,16 +1,16 @@
 //! Plain-Rust f64 forward passes over *exported* weights, written from `docs/NETWORKS.md`
 //! alone: the check the device parity test does, run here against the burn networks.
 
-use super::DenseWeights;
-use super::allocator::AllocatorWeights;
-use super::encoder::EncoderWeights;
-use super::mlp::MlpWeights;
+use tessera_shared::image::{AllocatorWeights, DenseWeights, PolicyWeights};
+use tessera_shared::nets::HEADS;
 
+/// `W x + b` with `W` row-major `[outputs][inputs]`, `outputs = b.len()`.
 fn dense(w: &DenseWeights, x: &[f64]) -> Vec<f64> {
-    assert_eq!(x.len(), w.inputs);
-    (0..w.outputs)
+    let inputs = x.len();
+    assert_eq!(w.weight.len(), inputs * w.bias.len());
+    (0..w.bias.len())
         .map(|r| {
-            let row = &w.weight[r * w.inputs..(r + 1) * w.inputs];
+            let row = &w.weight[r * inputs..(r + 1) * inputs];
             f64::from(w.bias[r]) + row.iter().zip(x).map(|(&a, &b)| f64::from(a) * b).sum::<f64>()
         })
         .collect()
@@ -25,13 +25,13 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// `l3(ReLU(l2(ReLU(l1 x))))`.
-pub fn mlp(w: &MlpWeights, x: &[f32]) -> Vec<f64> {
+pub fn mlp(w: &PolicyWeights, x: &[f32]) -> Vec<f64> {
     let x: Vec<f64> = x.iter().map(|&v| v.into()).collect();
     dense(&w.l3, &relu(dense(&w.l2, &relu(dense(&w.l1, &x)))))
 }
 
 /// Encoder steps 1–3: `h_i` for every entity row.
-pub fn encoder(w: &EncoderWeights, rows: &[&[f32]]) -> Vec<Vec<f64>> {
+pub fn encoder(w: &AllocatorWeights, rows: &[&[f32]]) -> Vec<Vec<f64>> {
     let e: Vec<Vec<f64>> = rows
         .iter()
         .map(|r| relu(dense(&w.embed, &r.iter().map(|&v| v.into()).collect::<Vec<_>>())))
@@ -39,13 +39,13 @@ pub fn encoder(w: &EncoderWeights, rows: &[&[f32]]) -> Vec<Vec<f64>> {
     let q: Vec<Vec<f64>> = e.iter().map(|x| dense(&w.q, x)).collect();
     let k: Vec<Vec<f64>> = e.iter().map(|x| dense(&w.k, x)).collect();
     let v: Vec<Vec<f64>> = e.iter().map(|x| dense(&w.v, x)).collect();
-    let d = w.embed.outputs;
-    let hw = d / w.heads;
+    let d = w.embed.bias.len();
+    let hw = d / HEADS;
     e.iter()
         .enumerate()
         .map(|(i, ei)| {
             let mut o = vec![0.0; d];
-            for h in 0..w.heads {
+            for h in 0..HEADS {
                 let cols = h * hw..(h + 1) * hw;
                 let scores: Vec<f64> = k
                     .iter()
@@ -99,7 +99,7 @@ impl AllocatorOut {
 
 /// Allocator steps 1–5 for one state of `rows` (users first).
 pub fn allocator(w: &AllocatorWeights, rows: &[&[f32]], users: usize) -> AllocatorOut {
-    let h = encoder(&w.encoder, rows);
+    let h = encoder(w, rows);
     let d = h[0].len();
     let (hu, hs) = h.split_at(users);
     let logits = hs
