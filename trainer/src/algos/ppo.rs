@@ -481,6 +481,126 @@ mod tests {
         );
     }
 
+    /// Two agents per environment, one step per episode: agent a sees its own target
+    /// `x_a ~ U[-1, 1]`; agent 0 is rewarded `−(a − x_0)²`, agent 1 `−(a + x_1)²`. The global
+    /// state is two user rows carrying the targets and two segment rows, as the entity
+    /// critic reads them. Any mix-up of agents' observations, actions, rewards or values
+    /// keeps an agent from learning its own mapping.
+    struct MatchTargets {
+        targets: Vec<f32>,
+        rng: StdRng,
+    }
+
+    impl MatchTargets {
+        const ROW: usize = 8;
+
+        fn write(&mut self, obs: &mut [f32], states: &mut [f32]) {
+            for (x, o) in self.targets.iter_mut().zip(obs.iter_mut()) {
+                *x = self.rng.random_range(-1.0..=1.0);
+                *o = *x;
+            }
+            for (e, state) in states.chunks_mut(4 * Self::ROW).enumerate() {
+                state.fill(0.0);
+                for k in 0..2 {
+                    state[k * Self::ROW] = 1.0;
+                    state[k * Self::ROW + 2] = self.targets[e * 2 + k];
+                }
+                for l in 0..2 {
+                    state[(2 + l) * Self::ROW + 1] = 1.0;
+                    state[(2 + l) * Self::ROW + 2] = l as f32;
+                }
+            }
+        }
+    }
+
+    impl VecEnv for MatchTargets {
+        fn spec(&self) -> crate::envs::EnvSpec {
+            crate::envs::EnvSpec {
+                num_envs: self.targets.len() / 2,
+                num_agents: 2,
+                obs_dim: 1,
+                action_dim: 1,
+                state_dim: 4 * Self::ROW,
+                action_bound: 1.0,
+            }
+        }
+
+        fn reset(&mut self, seed: u64, obs: &mut [f32], states: &mut [f32]) {
+            self.rng = StdRng::seed_from_u64(seed);
+            self.write(obs, states);
+        }
+
+        fn step(&mut self, actions: &[f32], out: &mut VecStep) {
+            out.episodes.clear();
+            for (i, (&a, &x)) in actions.iter().zip(&self.targets).enumerate() {
+                let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+                out.rewards[i] = -(a - sign * x).powi(2);
+            }
+            for (e, r) in out.rewards.chunks(2).enumerate() {
+                let episodic_return = f64::from(r[0] + r[1]) / 2.0;
+                out.episodes.push(EpisodeStats {
+                    env: e,
+                    episodic_return,
+                    length: 1,
+                    mean_rssi_dbm: None,
+                });
+            }
+            out.terminated.fill(true);
+            out.truncated.fill(false);
+            let (mut obs, mut states) =
+                (core::mem::take(&mut out.obs), core::mem::take(&mut out.states));
+            self.write(&mut obs, &mut states);
+            (out.obs, out.states) = (obs, states);
+        }
+    }
+
+    #[test]
+    fn mappo_with_the_entity_critic_trains_each_agent_on_its_own_data() {
+        use crate::nets::actor::ActorConfig;
+        use crate::nets::critic::EntityCriticConfig;
+        use crate::nets::encoder::EncoderConfig;
+        let device = Device::flex().autodiff();
+        device.seed(8);
+        let actor = ActorConfig {
+            obs_dim: 1,
+            hidden: 32,
+            action_dim: 1,
+            action_scale: 1.0,
+            init_log_std: -0.5,
+            output_gain: 0.01,
+        };
+        let critic = EntityCriticConfig {
+            encoder: EncoderConfig { features: 8, width: 16, heads: 2 },
+            users: 2,
+            segments: 2,
+            hidden: 32,
+        };
+        let learner =
+            Learner::new(vec![actor.init(&device), actor.init(&device)], critic.init(&device));
+        let args = PpoArgs {
+            total_timesteps: 8 * 16 * 40,
+            num_envs: 8,
+            num_steps: 16,
+            num_minibatches: 2,
+            update_epochs: 4,
+            learning_rate: 3e-3,
+            ent_coef: 0.0,
+            ..PpoArgs::default()
+        };
+        let mut env = MatchTargets { targets: vec![0.0; 16], rng: StdRng::seed_from_u64(0) };
+        let mut returns = Vec::new();
+        let learner = train(&args, &mut env, learner, &device, |m, _| {
+            returns.push(m.episodic_return.expect("every step ends episodes"))
+        });
+        // Random actions score about −(E[a²] + E[x²]) ≈ −0.6.
+        assert!(returns[0] < -0.3, "first iteration {}", returns[0]);
+        assert!(*returns.last().expect("rows") > -0.1, "last iteration {returns:?}");
+        let probe = Tensor::<2>::from_data([[0.5f32]], &device);
+        let a0 = tensor_to_vec(learner.actors[0].deterministic_action(probe.clone()))[0];
+        let a1 = tensor_to_vec(learner.actors[1].deterministic_action(probe))[0];
+        assert!((a0 - 0.5).abs() < 0.2 && (a1 + 0.5).abs() < 0.2, "a0 {a0}, a1 {a1}");
+    }
+
     #[test]
     fn training_is_deterministic_for_a_seed() {
         // The same start trained twice (the initialisation is burn's, seeded by the caller
