@@ -75,3 +75,53 @@ pub fn describe_boot(boot: &BootReport) -> String {
     }
     out
 }
+
+/// `tessera-sim deploy`: write a policy image into the inactive slot of a flash file,
+/// verify it, flip the boot record, and say what boots.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DeployArgs {
+    /// The policy image (.tsrf) to deploy.
+    #[arg(long)]
+    pub image: std::path::PathBuf,
+    /// The flash file; created fully erased when it does not exist.
+    #[arg(long)]
+    pub flash: std::path::PathBuf,
+    /// Preset name or scenario TOML the image must be for (its fingerprint is checked).
+    #[arg(long, default_value = "conference-2ue")]
+    pub scenario: String,
+    /// Simulate a power cut after this many bytes of flash work (erase + program).
+    #[arg(long)]
+    pub cut_after_bytes: Option<usize>,
+    /// Erase-sector size, bytes.
+    #[arg(long, default_value_t = FlashLayout::default().sector_size)]
+    pub sector_size: usize,
+    /// Sectors per image slot (the default fits the conference-4ue f32 image).
+    #[arg(long, default_value_t = FlashLayout::default().slot_sectors)]
+    pub slot_sectors: usize,
+}
+
+/// Runs `tessera-sim deploy` and returns what to print.
+pub fn execute_deploy(args: &DeployArgs) -> anyhow::Result<String> {
+    let scenario = Scenario::from_name_or_path(&args.scenario)?;
+    let layout = FlashLayout {
+        sector_size: args.sector_size.max(1),
+        slot_sectors: args.slot_sectors.max(1),
+    };
+    let r =
+        deploy_image_file(&args.image, &args.flash, &scenario, None, layout, args.cut_after_bytes)?;
+    let head = if r.completed {
+        format!(
+            "deployed {} into slot {} of {}\n",
+            args.image.display(),
+            r.slot,
+            args.flash.display()
+        )
+    } else {
+        format!(
+            "power cut during the deploy into slot {} of {}: the boot record was not flipped\n",
+            r.slot,
+            args.flash.display()
+        )
+    };
+    Ok(head + &describe_boot(&r.boot))
+}

@@ -6,5 +6,6 @@ pub mod deploy;
 pub mod flash;
 pub mod report;
 pub mod rt;
+pub mod session;
 pub mod summary;
 pub mod world;

@@ -49,6 +49,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let scenario = Scenario::from_name_or_path(&scenario)?;
             print!("{}", tessera_firmware_sim::summary::scenario_summary(&scenario));
         }
+        Command::Run(args) => print!("{}", tessera_firmware_sim::session::execute_run(&args)?),
+        Command::Deploy(args) => print!("{}", tessera_firmware_sim::deploy::execute_deploy(&args)?),
         Command::Bench { json } => {
             for r in tessera_firmware_sim::rt::bench::bench_all()? {
                 println!("{}", if json { r.to_json() } else { r.to_text() });

@@ -1,0 +1,300 @@
+//! One simulator session, as `tessera-sim run` and `cargo sim` drive it: get the policy
+//! image (from a flash file, an image file or the shipped one, deployed into a fresh
+//! flash), boot, run each method on the same seed with a progress bar, and write the
+//! per-tick CSV, summary JSON and figures.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::Value;
+use tessera_controller::BootOutcome;
+use tessera_shared::Scenario;
+
+use crate::control_loop::{Method, RunConfig, RunResult, commander_for, run};
+use crate::flash::{
+    BootChoice, FlashLayout, Slots, load_flash_file, policy_image_check, save_flash_file,
+};
+use crate::report::rssi_plot::{RssiSeries, plot_rssi_comparison, plot_rssi_per_user};
+use crate::report::run_report::{summary_json, write_ticks_csv};
+use crate::rt::World;
+
+/// The policy image shipped with the simulator for `conference-2ue` (regenerate with
+/// the command in the README).
+pub const SHIPPED_POLICY: &str =
+    concat!(env!("CARGO_MANIFEST_DIR"), "/policies/conference-2ue.tsrf");
+
+/// Where the `policy` method gets its image.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PolicySource {
+    /// Boot from an existing flash file (as the device would).
+    Flash(PathBuf),
+    /// Deploy this image file into a fresh flash file under the output folder, then boot.
+    Image(PathBuf),
+}
+
+/// How the policy came up: the booted slot, and a sentence for reports.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Boot {
+    /// The booted image bytes (`None`: no valid image, heuristic fallback).
+    pub image: Option<&'static [u8]>,
+    /// The slot booted.
+    pub slot: Option<usize>,
+    /// What happened, one line per fact.
+    pub description: String,
+}
+
+/// Boots from `source` for `scenario`: a flash file is read as is; an image file is
+/// first deployed into `out_dir/flash.bin` (created fresh). A missing or unreadable
+/// file is an error; a flash file whose slots are all invalid boots the fallback.
+pub fn boot_policy(
+    source: &PolicySource,
+    scenario: &Scenario,
+    out_dir: &Path,
+) -> anyhow::Result<Boot> {
+    let layout = FlashLayout::default();
+    let check = policy_image_check(scenario, None);
+    let slots = match source {
+        PolicySource::Flash(path) => load_flash_file(path, layout)?,
+        PolicySource::Image(path) => {
+            let image = std::fs::read(path)
+                .with_context(|| format!("cannot read image {}", path.display()))?;
+            check(&image).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            let mut slots = Slots::new(layout.erased_flash(), layout);
+            slots.deploy(&image, &check).context("deploy into the simulated flash")?;
+            save_flash_file(&out_dir.join("flash.bin"), &slots)?;
+            slots
+        }
+    };
+    let report = slots.boot(&check);
+    let description = crate::deploy::describe_boot(&report);
+    Ok(match report.choice {
+        BootChoice::Slot { slot, image, .. } => {
+            Boot { image: Some(Box::leak(image.into_boxed_slice())), slot: Some(slot), description }
+        }
+        BootChoice::NoValidImage => Boot { image: None, slot: None, description },
+    })
+}
+
+/// The result of one method in a session, with its summary.
+#[derive(Clone, Debug)]
+pub struct MethodRun {
+    /// The run.
+    pub result: RunResult,
+    /// Its summary JSON (`report::run_report::summary_json`).
+    pub summary: Value,
+}
+
+fn outcome_text(outcome: Option<BootOutcome>) -> String {
+    match outcome {
+        Some(BootOutcome::Policy { quantization, signature_verified }) => format!(
+            "controller runs the learned policy ({quantization:?} weights{})",
+            if signature_verified { ", signature verified" } else { "" }
+        ),
+        Some(BootOutcome::Fallback(e)) => {
+            format!("controller refused the image ({e}) and runs its heuristic fallback")
+        }
+        Some(BootOutcome::InvalidScenario(e)) => format!("scenario invalid: {e}"),
+        None => String::new(),
+    }
+}
+
+/// Runs every method in `methods` on the same seed and writes, under `out_dir`,
+/// `<method>_ticks.csv`, `<method>_summary.json`, `<method>_rssi.png`, and with
+/// several methods `comparison.png`.
+pub fn run_methods(
+    world: &World,
+    methods: &[Method],
+    boot: Option<&Boot>,
+    config: &RunConfig,
+    out_dir: &Path,
+    progress: bool,
+) -> anyhow::Result<Vec<MethodRun>> {
+    std::fs::create_dir_all(out_dir)
+        .with_context(|| format!("cannot create {}", out_dir.display()))?;
+    let bar = if progress {
+        let bar = ProgressBar::new(u64::from(config.ticks) * methods.len() as u64);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>10} [{bar:40}] {pos}/{len} ticks {per_sec} eta {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut runs = Vec::new();
+    for &method in methods {
+        if method == Method::Policy && boot.is_none() {
+            bail!("method `policy` needs an image: pass --image or --flash");
+        }
+        bar.set_prefix(method.name());
+        let image = boot.and_then(|b| b.image);
+        let (mut commander, outcome) = commander_for(method, world.scenario(), image, None);
+        let mut stepped = ProgressCommander { inner: commander.as_mut(), bar: &bar };
+        let result = run(world, &mut stepped, config)?;
+        let boot_text = match (method, boot) {
+            (Method::Policy, Some(b)) => format!("{}{}", b.description.trim_end(), {
+                let o = outcome_text(outcome);
+                if o.is_empty() { o } else { format!("; {o}") }
+            }),
+            _ => String::new(),
+        };
+        let slot = if method == Method::Policy { boot.and_then(|b| b.slot) } else { None };
+        let summary = summary_json(&result, slot, &boot_text);
+        let name = method.name();
+        write_ticks_csv(&out_dir.join(format!("{name}_ticks.csv")), &result)?;
+        let json = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(out_dir.join(format!("{name}_summary.json")), json + "\n")?;
+        let title = format!("{} — {name}", world.scenario().name);
+        plot_rssi_per_user(
+            &out_dir.join(format!("{name}_rssi.png")),
+            &title,
+            &result.rssi_matrix(),
+        )?;
+        runs.push(MethodRun { result, summary });
+    }
+    bar.finish_and_clear();
+    if runs.len() > 1 {
+        let matrices: Vec<Vec<Vec<f64>>> = runs.iter().map(|r| r.result.rssi_matrix()).collect();
+        let series: Vec<RssiSeries<'_>> = runs
+            .iter()
+            .zip(&matrices)
+            .map(|(r, m)| RssiSeries { label: r.result.method.as_str(), rssi_dbm: m })
+            .collect();
+        let title = format!("{}: RSSI per method (mean over users ± std)", world.scenario().name);
+        plot_rssi_comparison(&out_dir.join("comparison.png"), &title, &series)?;
+    }
+    Ok(runs)
+}
+
+/// Advances the progress bar once per tick of the wrapped commander.
+struct ProgressCommander<'a, 'b> {
+    inner: &'a mut (dyn crate::control_loop::Commander + 'b),
+    bar: &'a ProgressBar,
+}
+
+impl crate::control_loop::Commander for ProgressCommander<'_, '_> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn command(
+        &mut self,
+        ctx: &crate::control_loop::TickContext<'_>,
+        out: &mut crate::control_loop::Command,
+    ) {
+        self.inner.command(ctx, out);
+        self.bar.inc(1);
+    }
+}
+
+/// `tessera-sim run`: run one method (or several with `--compare`) in the control loop
+/// against the ray tracer, and write the per-tick CSV, summary JSON and figures.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RunArgs {
+    /// Control method: policy, heuristic, oracle, static or none.
+    #[arg(long, default_value = "policy")]
+    pub method: Method,
+    /// Several methods on the same seeds, drawn in one figure with one table
+    /// (e.g. `policy,heuristic,static,none`); overrides --method.
+    #[arg(long, value_delimiter = ',')]
+    pub compare: Vec<Method>,
+    /// Boot the policy from this flash file (see `tessera-sim deploy`).
+    #[arg(long, conflicts_with = "image")]
+    pub flash: Option<PathBuf>,
+    /// Deploy this policy image into a fresh flash file under --out, then boot it.
+    /// Default: the shipped conference-2ue policy.
+    #[arg(long)]
+    pub image: Option<PathBuf>,
+    /// Preset name (conference-2ue, conference-4ue, r5, r7, r9, r11) or a scenario TOML file.
+    #[arg(long, default_value = "conference-2ue")]
+    pub scenario: String,
+    /// Ticks to run (default: the scenario's evaluation length, 300).
+    #[arg(long)]
+    pub steps: Option<u32>,
+    /// Localization error σ per horizontal axis, metres (default: the scenario's).
+    #[arg(long)]
+    pub loc_sigma: Option<f32>,
+    /// Probability that a user's fix is missing on a tick.
+    #[arg(long, default_value_t = 0.0)]
+    pub dropout: f32,
+    /// Seed of the users' placement, motion and localization error.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Tile model of the tracer: po (physical optics) or go (geometric optics).
+    #[arg(long, default_value = "po")]
+    pub tile_model: String,
+    /// Servo slew limit, degrees per second.
+    #[arg(long, default_value_t = 600.0)]
+    pub slew_deg_per_s: f32,
+    /// A tile (global index) whose servos are stuck; repeatable.
+    #[arg(long)]
+    pub stuck_tile: Vec<usize>,
+    /// A tile (global index) that is gone; repeatable.
+    #[arg(long)]
+    pub dead_tile: Vec<usize>,
+    /// Output folder.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Print each method's summary as one JSON line on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `tessera-sim run` and returns what to print.
+pub fn execute_run(args: &RunArgs) -> anyhow::Result<String> {
+    use crate::rt::{TileModel, TracerOptions};
+    use crate::world::{ServoFault, ServoModel};
+
+    let scenario = Scenario::from_name_or_path(&args.scenario)?;
+    let tile_model = TileModel::from_name(&args.tile_model).ok_or_else(|| {
+        anyhow::anyhow!("unknown tile model `{}` (expected po or go)", args.tile_model)
+    })?;
+    let world = World::new(&scenario, TracerOptions::with_tile_model(tile_model))?;
+    let methods: Vec<Method> =
+        if args.compare.is_empty() { vec![args.method] } else { args.compare.clone() };
+    let needs_policy = methods.contains(&Method::Policy);
+    let source = match (&args.flash, &args.image) {
+        (Some(f), _) => Some(PolicySource::Flash(f.clone())),
+        (None, Some(i)) => Some(PolicySource::Image(i.clone())),
+        (None, None) if needs_policy => Some(PolicySource::Image(PathBuf::from(SHIPPED_POLICY))),
+        (None, None) => None,
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let boot = match (&source, needs_policy) {
+        (Some(s), true) => Some(boot_policy(s, &scenario, &args.out)?),
+        _ => None,
+    };
+    let mut config = RunConfig::evaluation(&world, args.seed);
+    if let Some(t) = args.steps {
+        config.ticks = t;
+    }
+    if let Some(s) = args.loc_sigma {
+        config.loc_sigma_m = s;
+    }
+    config.dropout_probability = args.dropout;
+    config.servo = ServoModel { max_slew_deg_per_s: args.slew_deg_per_s };
+    for &t in &args.stuck_tile {
+        config.faults.push((t, ServoFault::Stuck));
+    }
+    for &t in &args.dead_tile {
+        config.faults.push((t, ServoFault::Dead));
+    }
+    let runs = run_methods(&world, &methods, boot.as_ref(), &config, &args.out, !args.json)?;
+    Ok(if args.json {
+        runs.iter().map(|r| format!("{}\n", r.summary)).collect()
+    } else {
+        let mut text = String::new();
+        if let Some(b) = &boot {
+            text.push_str(&b.description);
+        }
+        let refs: Vec<&RunResult> = runs.iter().map(|r| &r.result).collect();
+        text.push_str(&crate::report::run_report::comparison_table(&refs));
+        text.push_str(&format!("files written to {}\n", args.out.display()));
+        text
+    })
+}
