@@ -298,3 +298,46 @@ pub fn execute_run(args: &RunArgs) -> anyhow::Result<String> {
         text
     })
 }
+
+/// The arguments of the main job (`cargo sim` with no arguments): conference-2ue, 300
+/// ticks, the shipped policy deployed into a fresh `out/flash.bin` and booted, compared
+/// with heuristic, static and none. Without a shipped policy the comparison runs
+/// without it (and says so).
+pub fn main_job_args() -> RunArgs {
+    let shipped = Path::new(SHIPPED_POLICY).exists();
+    let compare = if shipped {
+        vec![Method::Policy, Method::Heuristic, Method::Static, Method::None]
+    } else {
+        vec![Method::Heuristic, Method::Static, Method::None]
+    };
+    RunArgs {
+        method: Method::Policy,
+        compare,
+        flash: None,
+        image: shipped.then(|| PathBuf::from(SHIPPED_POLICY)),
+        scenario: "conference-2ue".into(),
+        steps: None,
+        loc_sigma: None,
+        dropout: 0.0,
+        seed: 0,
+        tile_model: "po".into(),
+        slew_deg_per_s: 600.0,
+        stuck_tile: Vec::new(),
+        dead_tile: Vec::new(),
+        out: PathBuf::from("out"),
+        json: false,
+    }
+}
+
+/// Runs the main job and returns what to print.
+pub fn execute_main_job() -> anyhow::Result<String> {
+    let args = main_job_args();
+    let mut text = String::new();
+    if args.image.is_none() {
+        text.push_str(&format!(
+            "note: no shipped policy image at {SHIPPED_POLICY}; comparing the reference methods only\n"
+        ));
+    }
+    text.push_str(&execute_run(&args)?);
+    Ok(text)
+}
