@@ -6,6 +6,7 @@ pub mod deploy;
 pub mod flash;
 pub mod report;
 pub mod rt;
+pub mod scene_export;
 pub mod session;
 pub mod summary;
 pub mod world;

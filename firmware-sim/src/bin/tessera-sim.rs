@@ -24,6 +24,69 @@ enum Command {
         #[arg(long, default_value = "conference-2ue")]
         scenario: String,
     },
+    /// Run the control loop: boot the controller (or a reference method), drive the
+    /// servos tick by tick against the ray tracer, write CSV, JSON and figures.
+    Run(tessera_firmware_sim::session::RunArgs),
+    /// Deploy a policy image into a simulated NOR-flash file (power-cut safe).
+    Deploy(tessera_firmware_sim::deploy::DeployArgs),
+    /// Draw a coverage heat map at user height (walls, AP, arrays, users, dBm colour bar).
+    Radiomap {
+        /// Preset name or a scenario TOML file.
+        #[arg(long, default_value = "conference-2ue")]
+        scenario: String,
+        /// Focal point X,Y[,Z] (Z defaults to the user height); repeat once per segment,
+        /// or give one for all. Without it the tiles are at rest.
+        #[arg(long, value_name = "X,Y[,Z]", allow_hyphen_values = true)]
+        focus: Vec<String>,
+        /// Tile model: po (physical optics) or go (geometric optics).
+        #[arg(long, default_value = "po", value_parser = ["po", "go"])]
+        tile_model: String,
+        /// Output file (.png, or .svg).
+        #[arg(long, default_value = "radiomap.png")]
+        out: std::path::PathBuf,
+    },
+    /// Write a Mitsuba 3 XML + PLY scene (and devices.json) that Sionna RT can load.
+    ExportScene {
+        /// Preset name or a scenario TOML file.
+        #[arg(long, default_value = "conference-2ue")]
+        scenario: String,
+        /// Focal points X,Y[,Z][;X,Y[,Z]…], one per segment or one for all; the focal
+        /// points are also written as receivers. Without it the tiles are at rest.
+        #[arg(long, value_name = "X,Y,Z[;…]", allow_hyphen_values = true)]
+        focus: Option<String>,
+        /// Output directory.
+        #[arg(long)]
+        out: std::path::PathBuf,
+    },
+    /// Ask the tracer one question: each user's power and its per-segment breakdown.
+    Power {
+        /// Preset name or a scenario TOML file.
+        #[arg(long, default_value = "conference-2ue")]
+        scenario: String,
+        /// User positions X,Y,Z[;X,Y,Z…] (Z defaults to the user height).
+        #[arg(long, value_name = "X,Y,Z[;…]", allow_hyphen_values = true)]
+        users: String,
+        /// Focal points X,Y,Z[;…], one per segment or one for all.
+        #[arg(
+            long,
+            value_name = "X,Y,Z[;…]",
+            allow_hyphen_values = true,
+            conflicts_with_all = ["rest", "no_reflectors"]
+        )]
+        focus: Option<String>,
+        /// Tiles at rest angles (the default).
+        #[arg(long, conflicts_with = "no_reflectors")]
+        rest: bool,
+        /// No reflectors: wall paths only.
+        #[arg(long)]
+        no_reflectors: bool,
+        /// Tile model: po (physical optics) or go (geometric optics).
+        #[arg(long, default_value = "po", value_parser = ["po", "go"])]
+        tile_model: String,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Benchmark the ray tracer (PO and GO tiles) on conference-2ue r7: evaluations per
     /// second on one and on all cores, environment steps per second, cached vs uncached.
     Bench {
@@ -51,6 +114,41 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Run(args) => print!("{}", tessera_firmware_sim::session::execute_run(&args)?),
         Command::Deploy(args) => print!("{}", tessera_firmware_sim::deploy::execute_deploy(&args)?),
+        Command::Radiomap { scenario, focus, tile_model, out } => {
+            let scenario = Scenario::from_name_or_path(&scenario)?;
+            let focus = focus.join(";");
+            tessera_firmware_sim::report::radio_map::radio_map_command(
+                &scenario,
+                &focus,
+                &tile_model,
+                &out,
+            )?;
+            println!("wrote {}", out.display());
+        }
+        Command::ExportScene { scenario, focus, out } => {
+            let scenario = Scenario::from_name_or_path(&scenario)?;
+            let focus = focus.as_deref().unwrap_or("");
+            tessera_firmware_sim::scene_export::export_scene_command(&scenario, focus, &out)?;
+            println!("wrote {}", out.join("scene.xml").display());
+        }
+        Command::Power { scenario, users, focus, rest: _, no_reflectors, tile_model, json } => {
+            use tessera_firmware_sim::rt::probe::{Reflectors, parse_points, probe_power};
+            let scenario = Scenario::from_name_or_path(&scenario)?;
+            let h = scenario.users.height_m;
+            let reflectors = match (focus, no_reflectors) {
+                (Some(f), _) => Reflectors::Focus(parse_points(&f, h)?),
+                (None, true) => Reflectors::Absent,
+                (None, false) => Reflectors::Rest,
+            };
+            let model =
+                tessera_firmware_sim::rt::TileModel::from_name(&tile_model).unwrap_or_default();
+            let probe = probe_power(&scenario, &parse_points(&users, h)?, &reflectors, model)?;
+            if json {
+                println!("{}", probe.to_json());
+            } else {
+                print!("{}", probe.to_text());
+            }
+        }
         Command::Bench { json } => {
             for r in tessera_firmware_sim::rt::bench::bench_all()? {
                 println!("{}", if json { r.to_json() } else { r.to_text() });

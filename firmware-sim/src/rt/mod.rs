@@ -24,6 +24,8 @@ pub mod fresnel;
 pub mod image_method;
 pub mod material;
 pub mod path;
+pub mod probe;
+pub mod radio_map;
 pub mod scene;
 pub mod tile_go;
 pub mod tile_po;

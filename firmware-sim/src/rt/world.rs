@@ -339,6 +339,24 @@ pub struct World {
     segment_centroids: Vec<(DVec3, bool)>,
 }
 
+/// Writes into `out` (one entry per tile of `tiles`) the servo angles that focus every
+/// tile of segment l on `focal_points[l]`, or all tiles on `focal_points[0]` when fewer
+/// points than segments are given, clamped to the servo limits
+/// (`tessera_shared::focus::tile_angles`, AP at `access_point`). Tiles past `out.len()`
+/// are left alone; with no focal point `out` is unchanged.
+pub fn focus_tile_angles(
+    tiles: &[Tile],
+    access_point: &Vec3,
+    focal_points: &[Vec3],
+    out: &mut [TileAngles],
+) {
+    let Some(first) = focal_points.first() else { return };
+    for (t, a) in tiles.iter().zip(out.iter_mut()) {
+        let f = focal_points.get(t.segment).unwrap_or(first);
+        *a = tessera_shared::focus::tile_angles(&t.centre, access_point, f, &t.limits);
+    }
+}
+
 fn dvec(v: &Vec3) -> DVec3 {
     DVec3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z))
 }
@@ -594,18 +612,10 @@ impl World {
     }
 
     /// Writes into `out` (one entry per tile) the servo angles that focus every tile of
-    /// segment l on `focal_points[l]`, or all tiles on `focal_points[0]` when one point
-    /// is given (clamped to the servo limits; `tessera_shared::focus::tile_angles`).
-    /// Tiles past `out.len()` are left alone; with no focal point `out` is unchanged.
+    /// segment l on `focal_points[l]`, or all tiles on `focal_points[0]` (see
+    /// [`focus_tile_angles`]).
     pub fn focus_angles_into(&self, focal_points: &[Vec3], out: &mut [TileAngles]) {
-        if focal_points.is_empty() {
-            return;
-        }
-        let ap = self.scenario.access_point();
-        for (t, a) in self.layout.iter().zip(out.iter_mut()) {
-            let f = focal_points.get(t.segment).unwrap_or(&focal_points[0]);
-            *a = tessera_shared::focus::tile_angles(&t.centre, &ap, f, &t.limits);
-        }
+        focus_tile_angles(&self.layout, &self.scenario.access_point(), focal_points, out);
     }
 
     /// The angles of [`World::focus_angles_into`] as a new vector.
