@@ -36,13 +36,21 @@ pub fn radio_map_command(
         if points.is_empty() { Reflectors::Rest } else { Reflectors::Focus(points.clone()) };
     let angles = reflectors.angles(&world)?;
     let map = compute_radio_map(&world, angles.as_deref(), f64::from(height), CELL_M);
-    let title = format!(
-        "{} at z = {height} m, tiles {} ({})",
-        scenario.name,
-        reflectors.describe(),
-        model.name()
-    );
-    plot_radio_map(out, &title, &world, &map, &points)
+    let mut marked: Vec<Vec3> = Vec::new();
+    for p in &points {
+        if !marked.contains(p) {
+            marked.push(*p);
+        }
+    }
+    let focus_text = if marked.is_empty() {
+        "tiles at rest".to_string()
+    } else {
+        let list: Vec<String> =
+            marked.iter().map(|p| format!("({:.1}, {:.1})", p.x, p.y)).collect();
+        format!("focused on {}", list.join(", "))
+    };
+    let title = format!("{}, {}, z = {height} m, {focus_text}", scenario.name, model.name());
+    plot_radio_map(out, &title, &world, &map, &marked)
 }
 
 /// A perceptually ordered colour for `t` in [0, 1] (dark blue → green → yellow).
@@ -163,7 +171,11 @@ where
             EmptyElement::at((f64::from(u.x), f64::from(u.y)))
                 + Circle::new((0, 0), 7, WHITE.filled())
                 + Circle::new((0, 0), 7, BLACK.stroke_width(2))
-                + Text::new(format!("user {k}"), (10, -8), (super::font::FAMILY, 15).into_font())
+                + Text::new(
+                    format!("user {k}"),
+                    (10, -8),
+                    (super::font::FAMILY, 15).into_font().color(&WHITE),
+                )
         }))
         .map_err(err)?;
 

@@ -777,6 +777,18 @@ mod tests {
     }
 
     #[test]
+    fn dbm_is_floored_and_finite() {
+        assert_eq!(mw_to_dbm(1.0), 0.0);
+        assert!((mw_to_dbm(1e-9) + 90.0).abs() < 1e-9);
+        for bad in [0.0, -1.0, f64::NAN, 1e-300] {
+            assert_eq!(mw_to_dbm(bad), POWER_FLOOR_DBM);
+        }
+        let r = PowerReport::default();
+        assert_eq!(r.mean_power_dbm(), POWER_FLOOR_DBM);
+        assert_eq!(r.segment_power_dbm(99, 99), POWER_FLOOR_DBM);
+    }
+
+    #[test]
     fn bad_positions_are_clear_errors() {
         let w = world(TileModel::GeometricOptics);
         assert_eq!(
