@@ -208,6 +208,29 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tessera_shared::{Preset, Scenario};
+
+    #[test]
+    fn figures_are_written_as_png_and_svg() {
+        let s = Scenario::preset(Preset::Conference2Ue);
+        let options = TracerOptions {
+            reflection_order: 1,
+            ..TracerOptions::with_tile_model(TileModel::GeometricOptics)
+        };
+        let w = World::new(&s, options).unwrap();
+        let user = Vec3::new(1.0, -2.0, 1.5);
+        let angles = w.focus_angles(&[user]);
+        let map = compute_radio_map(&w, Some(&angles), 1.5, 0.5);
+        let dir = std::env::temp_dir().join(format!("tessera-radiomap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (png, svg) = (dir.join("map.png"), dir.join("map.svg"));
+        plot_radio_map(&png, "test", &w, &map, &[user]).unwrap();
+        plot_radio_map(&svg, "test", &w, &map, &[user]).unwrap();
+        assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+        let text = std::fs::read_to_string(&svg).unwrap();
+        assert!(text.starts_with("<svg") && text.contains("dBm") && text.contains("user 0"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn colour_scale_runs_dark_to_bright() {
