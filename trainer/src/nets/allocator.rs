@@ -15,7 +15,7 @@ use tessera_shared::image::AllocatorWeights;
 use tessera_shared::nets::{COUNT_TABLE_LEN, PAIR_HIDDEN};
 
 use super::encoder::{EncoderConfig, EntityEncoder};
-use super::{Init, dense, dense_weights, tensor_to_vec};
+use super::{Init, dense, dense_forward, dense_weights, tensor_to_vec};
 
 /// Sizes of an [`Allocator`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -130,16 +130,15 @@ impl Allocator {
         let hu = h.clone().narrow(1, 0, users);
         let hs = h.clone().narrow(1, users, segments);
 
-        let proposal_logits = self
-            .ps
-            .forward(hs.clone())
-            .matmul(self.pu.forward(hu.clone()).swap_dims(1, 2))
+        let proposal_logits = dense_forward(&self.ps, hs.clone())
+            .matmul(dense_forward(&self.pu, hu.clone()).swap_dims(1, 2))
             .div_scalar((d as f32).sqrt());
         let hidden = relu(
-            self.qs.forward(hs).unsqueeze_dim::<4>(2) + self.qu.forward(hu).unsqueeze_dim::<4>(1),
+            dense_forward(&self.qs, hs).unsqueeze_dim::<4>(2)
+                + dense_forward(&self.qu, hu).unsqueeze_dim::<4>(1),
         );
-        let pair_scores = self.pair.forward(hidden).reshape([batch, segments, users]);
-        let state_value = self.v0.forward(h.mean_dim(1)).reshape([batch]);
+        let pair_scores = dense_forward(&self.pair, hidden).reshape([batch, segments, users]);
+        let state_value = dense_forward(&self.v0, h.mean_dim(1)).reshape([batch]);
         AllocatorHeads {
             proposal_logits,
             pair_scores,

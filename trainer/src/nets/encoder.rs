@@ -8,7 +8,7 @@ use burn::tensor::activation::{relu, softmax};
 use tessera_shared::image::AllocatorWeights;
 use tessera_shared::nets::{ENTITY_INPUT, HEADS, LAYER_NORM_EPS, MODEL_DIM};
 
-use super::{Init, dense, dense_weights, tensor_to_vec};
+use super::{Init, dense, dense_forward, dense_weights, tensor_to_vec};
 
 /// Sizes of an [`EntityEncoder`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -65,18 +65,18 @@ impl EntityEncoder {
     /// `[batch, entities, features] → [batch, entities, D]`.
     pub fn forward(&self, entities: Tensor<3>) -> Tensor<3> {
         let [batch, n, _] = entities.dims();
-        let e = relu(self.embed.forward(entities));
+        let e = relu(dense_forward(&self.embed, entities));
         let [.., d] = e.dims();
         let head_width = d / self.heads;
         let split = |x: Tensor<3>| x.reshape([batch, n, self.heads, head_width]).swap_dims(1, 2);
         let (q, k, v) = (
-            split(self.q.forward(e.clone())),
-            split(self.k.forward(e.clone())),
-            split(self.v.forward(e.clone())),
+            split(dense_forward(&self.q, e.clone())),
+            split(dense_forward(&self.k, e.clone())),
+            split(dense_forward(&self.v, e.clone())),
         );
         let scores = q.matmul(k.swap_dims(2, 3)).div_scalar((head_width as f32).sqrt());
         let attended = softmax(scores, 3).matmul(v).swap_dims(1, 2).reshape([batch, n, d]);
-        self.ln.forward(e + self.o.forward(attended))
+        self.ln.forward(e + dense_forward(&self.o, attended))
     }
 
     /// Writes `embed, q, k, v, o, ln.gamma, ln.beta` of the image layout into `out`.

@@ -7,7 +7,7 @@ use burn::tensor::activation::relu;
 
 use tessera_shared::image::PolicyWeights;
 
-use super::{Init, dense, dense_weights};
+use super::{Init, dense, dense_forward, dense_weights};
 
 /// Sizes and initialisation of an [`Mlp`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,9 +46,9 @@ pub struct Mlp {
 impl Mlp {
     /// `[..., inputs] → [..., outputs]`.
     pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
-        let x = relu(self.l1.forward(x));
-        let x = relu(self.l2.forward(x));
-        self.l3.forward(x)
+        let x = relu(dense_forward(&self.l1, x));
+        let x = relu(dense_forward(&self.l2, x));
+        dense_forward(&self.l3, x)
     }
 
     /// The layers `l1, l2, l3` in the image layout (that of a low-level policy).

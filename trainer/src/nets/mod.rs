@@ -38,6 +38,16 @@ pub(crate) fn dense_weights(layer: &Linear) -> DenseWeights {
     }
 }
 
+/// `layer` applied to the last axis of `x`, with the leading axes folded into one so that
+/// burn runs one 2-D matmul (its batched path is ~4× slower here, mostly in backward).
+pub(crate) fn dense_forward<const D: usize>(layer: &Linear, x: Tensor<D>) -> Tensor<D> {
+    let mut dims = x.dims();
+    let rows = dims[..D - 1].iter().product();
+    let y = layer.forward(x.reshape([rows, dims[D - 1]]));
+    dims[D - 1] = y.dims()[1];
+    y.reshape(dims)
+}
+
 /// Reads any float tensor into a flat `Vec<f32>` in row-major order.
 pub fn tensor_to_vec<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
     tensor.into_data().try_to_vec::<f32>().expect("float tensor reads as f32")
