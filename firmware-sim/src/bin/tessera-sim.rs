@@ -34,7 +34,7 @@ enum Command {
         /// Preset name or a scenario TOML file.
         #[arg(long, default_value = "conference-2ue")]
         scenario: String,
-        /// Focal point X,Y[,Z] (Z defaults to the user height); repeat once per segment,
+        /// Focal point `X,Y[,Z]` (Z defaults to the user height); repeat once per segment,
         /// or give one for all. Without it the tiles are at rest.
         #[arg(long, value_name = "X,Y[,Z]", allow_hyphen_values = true)]
         focus: Vec<String>,
@@ -50,7 +50,7 @@ enum Command {
         /// Preset name or a scenario TOML file.
         #[arg(long, default_value = "conference-2ue")]
         scenario: String,
-        /// Focal points X,Y[,Z][;X,Y[,Z]…], one per segment or one for all; the focal
+        /// Focal points `X,Y[,Z][;X,Y[,Z]…]`, one per segment or one for all; the focal
         /// points are also written as receivers. Without it the tiles are at rest.
         #[arg(long, value_name = "X,Y,Z[;…]", allow_hyphen_values = true)]
         focus: Option<String>,

@@ -12,7 +12,7 @@
 //!   ([`World::new`], [`World::link`], [`World::received_power`],
 //!   [`World::received_power_batch`], [`World::visibility`]);
 //! - [`radio_map`]: coverage on a grid; [`probe`]: the `power` what-if query;
-//!   [`bench`]: the `bench` measurement.
+//!   [`bench`](mod@bench): the `bench` measurement.
 //!
 //! The field is scalar; there is no tile-to-tile shadowing (tiles are not in the BVH
 //! and do not block wall paths), no diffraction and no diffuse scattering.
