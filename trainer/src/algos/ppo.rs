@@ -178,8 +178,10 @@ fn tensor1(data: Vec<f32>, device: &Device) -> Tensor<1> {
 }
 
 /// Trains `learner` on `env` from its current iteration up to `args.num_iterations()`,
-/// calling `log` after every iteration with its metrics and the episodes that finished. `device` is the autodiff device the networks
-/// live on; every update runs on the calling thread.
+/// calling `log` after every iteration with its metrics and the episodes that finished.
+/// `device` is the autodiff device the networks live on; every update runs on the calling
+/// thread. The environments are reset from `seed ^ iteration` when the call starts; the
+/// policy noise and minibatch order are seeded per iteration.
 ///
 /// # Panics
 /// If the environment's sizes disagree with `args` or the learner (number of envs, agents).
