@@ -35,6 +35,6 @@ pub mod world;
 pub use path::WallPath;
 pub use scene::{Scene, SceneError};
 pub use world::{
-    Environment, POWER_FLOOR_DBM, PowerError, PowerReport, TileModel, TracerOptions, UserLink,
-    UserPositionError, World,
+    Environment, POWER_FLOOR_DBM, PowerError, PowerReport, TileFrame, TileModel, TracerOptions,
+    UserLink, UserPositionError, World,
 };

@@ -339,6 +339,37 @@ pub struct World {
     segment_centroids: Vec<(DVec3, bool)>,
 }
 
+/// The pose of a tile: its local axes in the world frame, the columns of Rz(φ)·Ry(θ)
+/// (the frame of `tessera_shared::geometry::tile_frame`, in f64). The plate is the
+/// local z = 0 plane and its normal is local +z.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TileFrame {
+    /// Local x axis, world frame.
+    pub x: DVec3,
+    /// Local y axis, world frame.
+    pub y: DVec3,
+    /// Local z axis (the tile normal), world frame.
+    pub normal: DVec3,
+}
+
+impl TileFrame {
+    /// The frame of a tile at `angles`.
+    pub fn new(angles: TileAngles) -> Self {
+        let (st, ct) = f64::from(angles.theta).sin_cos();
+        let (sp, cp) = f64::from(angles.phi).sin_cos();
+        Self {
+            x: DVec3::new(cp * ct, sp * ct, -st),
+            y: DVec3::new(-sp, cp, 0.0),
+            normal: DVec3::new(cp * st, sp * st, ct),
+        }
+    }
+
+    /// World-frame vector `v` (relative to the tile centre) in local coordinates.
+    pub fn to_local(&self, v: DVec3) -> DVec3 {
+        DVec3::new(v.dot(self.x), v.dot(self.y), v.dot(self.normal))
+    }
+}
+
 /// Writes into `out` (one entry per tile of `tiles`) the servo angles that focus every
 /// tile of segment l on `focal_points[l]`, or all tiles on `focal_points[0]` when fewer
 /// points than segments are given, clamped to the servo limits
@@ -701,13 +732,8 @@ impl World {
             if !(source.access_point_visible && a.theta.is_finite() && a.phi.is_finite()) {
                 continue;
             }
-            let (st, ct) = f64::from(a.theta).sin_cos();
-            let (sp, cp) = f64::from(a.phi).sin_cos();
-            // Columns of Rz(φ)·Ry(θ): the tile's local axes in the world frame.
-            let ex = DVec3::new(cp * ct, sp * ct, -st);
-            let ey = DVec3::new(-sp, cp, 0.0);
-            let normal = DVec3::new(cp * st, sp * st, ct);
-            let local = |v: DVec3| DVec3::new(v.dot(ex), v.dot(ey), v.dot(normal));
+            let frame = TileFrame::new(*a);
+            let local = |v: DVec3| frame.to_local(v);
             let src = local(source.to_access_point);
             if src.z <= 0.0 {
                 continue;
@@ -774,6 +800,25 @@ mod tests {
     fn world(model: TileModel) -> World {
         World::new(&Scenario::preset(Preset::Conference2Ue), TracerOptions::with_tile_model(model))
             .unwrap()
+    }
+
+    #[test]
+    fn tile_frame_agrees_with_the_shared_hexagon() {
+        let w = world(TileModel::GeometricOptics);
+        let tile = w.tiles()[40];
+        for a in [tile.limits.rest(), TileAngles::from_degrees(75.0, -20.0)] {
+            let frame = TileFrame::new(a);
+            assert!((frame.normal - dvec(&a.normal())).length() < 1e-6);
+            let world_vertices = tessera_shared::geometry::hexagon_vertices(
+                &tile.centre,
+                w.scenario().tiles.circumradius_m,
+                a,
+            );
+            for (v, want) in world_vertices.iter().zip(&w.hexagon) {
+                let local = frame.to_local(dvec(v) - dvec(&tile.centre));
+                assert!((local.truncate() - *want).length() < 1e-6 && local.z.abs() < 1e-6);
+            }
+        }
     }
 
     #[test]
