@@ -822,6 +822,14 @@ mod tests {
     }
 
     #[test]
+    fn worlds_and_links_can_be_shared_across_threads() {
+        fn shareable<T: Send + Sync>() {}
+        shareable::<World>();
+        shareable::<UserLink>();
+        shareable::<PowerReport>();
+    }
+
+    #[test]
     fn dbm_is_floored_and_finite() {
         assert_eq!(mw_to_dbm(1.0), 0.0);
         assert!((mw_to_dbm(1e-9) + 90.0).abs() < 1e-9);
