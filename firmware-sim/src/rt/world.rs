@@ -821,6 +821,36 @@ mod tests {
         }
     }
 
+    fn any_angle() -> impl proptest::strategy::Strategy<Value = f32> {
+        use proptest::prelude::*;
+        prop_oneof![-7.0f32..7.0, Just(f32::NAN), Just(f32::INFINITY), proptest::num::f32::ANY]
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config::with_cases(24))]
+        #[test]
+        fn any_user_and_angles_give_finite_floored_power(
+            x in -8.3f32..8.3, y in -8.1f32..10.7, z in -0.2f32..4.2,
+            theta in any_angle(), phi in any_angle(), po in proptest::bool::ANY,
+        ) {
+            let model = if po { TileModel::PhysicalOptics } else { TileModel::GeometricOptics };
+            let w = World::new(
+                &Scenario::preset(Preset::Conference2Ue),
+                TracerOptions { reflection_order: 1, ..TracerOptions::with_tile_model(model) },
+            ).unwrap();
+            let Ok(link) = w.link(&Vec3::new(x, y, z)) else { return Ok(()) };
+            let mut angles = w.rest_angles();
+            for (i, a) in angles.iter_mut().enumerate().filter(|(i, _)| i % 3 == 0) {
+                *a = TileAngles::new(theta + i as f32 * 0.01, phi);
+            }
+            let mut r = PowerReport::default();
+            w.received_power(core::slice::from_ref(&link), &angles, &mut r).unwrap();
+            proptest::prop_assert!(r.power_dbm[0].is_finite() && r.power_dbm[0] >= POWER_FLOOR_DBM);
+            proptest::prop_assert!(r.segment_power_mw[0].iter().all(|p| p.is_finite() && *p >= 0.0));
+            proptest::prop_assert!(r.wall_power_mw[0].is_finite() && r.wall_power_mw[0] >= 0.0);
+        }
+    }
+
     #[test]
     fn worlds_and_links_can_be_shared_across_threads() {
         fn shareable<T: Send + Sync>() {}
