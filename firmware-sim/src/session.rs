@@ -15,9 +15,11 @@ use crate::control_loop::{Method, RunConfig, RunResult, commander_for, run};
 use crate::flash::{
     BootChoice, FlashLayout, Slots, load_flash_file, policy_image_check, save_flash_file,
 };
+use crate::report::radio_map::plot_radio_map;
 use crate::report::rssi_plot::{RssiSeries, plot_rssi_comparison, plot_rssi_per_user};
 use crate::report::run_report::{summary_json, write_ticks_csv};
 use crate::rt::World;
+use crate::rt::radio_map::compute_radio_map;
 
 /// The policy image shipped with the simulator for `conference-2ue` (regenerate with
 /// the command in the README).
@@ -100,7 +102,8 @@ fn outcome_text(outcome: Option<BootOutcome>) -> String {
 }
 
 /// Runs every method in `methods` on the same seed and writes, under `out_dir`,
-/// `<method>_ticks.csv`, `<method>_summary.json`, `<method>_rssi.png`, and with
+/// `<method>_ticks.csv`, `<method>_summary.json`, `<method>_rssi.png` (RSSI per user
+/// vs tick), `<method>_radiomap.png` (coverage with the final tile angles), and with
 /// several methods `comparison.png`.
 pub fn run_methods(
     world: &World,
@@ -154,6 +157,7 @@ pub fn run_methods(
             &title,
             &result.rssi_matrix(),
         )?;
+        write_radio_map_snapshot(world, &result, &out_dir.join(format!("{name}_radiomap.png")))?;
         runs.push(MethodRun { result, summary });
     }
     bar.finish_and_clear();
@@ -168,6 +172,24 @@ pub fn run_methods(
         plot_rssi_comparison(&out_dir.join("comparison.png"), &title, &series)?;
     }
     Ok(runs)
+}
+
+/// Cell edge of the radio-map snapshot, metres.
+const SNAPSHOT_CELL_M: f64 = 0.25;
+
+/// The coverage at user height with the tiles where the run left them, the users'
+/// final positions marked.
+fn write_radio_map_snapshot(world: &World, result: &RunResult, path: &Path) -> anyhow::Result<()> {
+    let height = f64::from(world.scenario().users.height_m);
+    let map = compute_radio_map(world, result.final_angles.as_deref(), height, SNAPSHOT_CELL_M);
+    let users = result.ticks.last().map(|t| t.users.clone()).unwrap_or_default();
+    let title = format!(
+        "{}, {}: coverage after tick {}",
+        world.scenario().name,
+        result.method,
+        result.ticks.len().saturating_sub(1)
+    );
+    plot_radio_map(path, &title, world, &map, &users)
 }
 
 /// Advances the progress bar once per tick of the wrapped commander.

@@ -7,8 +7,10 @@ use tessera_shared::Scenario;
 /// Tessera firmware simulator: the simulated 60 GHz room, its reflectors and the
 /// device's control loop.
 ///
-/// With no subcommand it prints the default scenario's summary (the control loop that
-/// `cargo sim` will run is not built yet).
+/// With no subcommand it runs the main job (what `cargo sim` runs): conference-2ue,
+/// the shipped policy image deployed into a fresh `out/flash.bin` and booted, 300
+/// ticks, compared with the heuristic, static and no-reflector references; the table
+/// is printed and CSV, JSON and PNG files are written under `out/`.
 #[derive(Parser, Debug)]
 #[command(version, about)]
 struct Cli {
@@ -107,7 +109,11 @@ fn main() -> std::process::ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    match cli.command.unwrap_or(Command::Summary { scenario: "conference-2ue".into() }) {
+    let Some(command) = cli.command else {
+        print!("{}", tessera_firmware_sim::session::execute_main_job()?);
+        return Ok(());
+    };
+    match command {
         Command::Summary { scenario } => {
             let scenario = Scenario::from_name_or_path(&scenario)?;
             print!("{}", tessera_firmware_sim::summary::scenario_summary(&scenario));

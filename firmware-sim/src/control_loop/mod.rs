@@ -107,6 +107,9 @@ pub struct RunResult {
     pub ticks: Vec<TickRecord>,
     /// Invariant counters.
     pub violations: Violations,
+    /// The tiles' actual angles after the last tick (dead tiles NaN), radians; `None`
+    /// when the method has no reflectors.
+    pub final_angles: Option<Vec<TileAngles>>,
 }
 
 impl RunResult {
@@ -224,5 +227,6 @@ pub fn run(
             focal_points: command.focal_points.clone(),
         });
     }
-    Ok(RunResult { method: commander.name().to_string(), ticks: records, violations })
+    let final_angles = command.reflectors.then_some(effective);
+    Ok(RunResult { method: commander.name().to_string(), ticks: records, violations, final_angles })
 }

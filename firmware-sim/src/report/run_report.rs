@@ -101,6 +101,7 @@ mod tests {
             method: "heuristic".into(),
             ticks: vec![tick(0, -60.0, -70.0), tick(1, -62.0, -68.0)],
             violations: Violations::default(),
+            final_angles: None,
         }
     }
 
