@@ -38,7 +38,7 @@ pub enum PolicySource {
 /// How the policy came up: the booted slot, and a sentence for reports.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Boot {
-    /// The booted image bytes (`None`: no valid image, heuristic fallback).
+    /// The booted image bytes.
     pub image: Option<&'static [u8]>,
     /// The slot booted.
     pub slot: Option<usize>,
@@ -47,8 +47,9 @@ pub struct Boot {
 }
 
 /// Boots from `source` for `scenario`: a flash file is read as is; an image file is
-/// first deployed into `out_dir/flash.bin` (created fresh). A missing or unreadable
-/// file is an error; a flash file whose slots are all invalid boots the fallback.
+/// first deployed into `out_dir/flash.bin` (created fresh). A missing, unreadable or
+/// wrongly sized file is an error, and so is a flash with no valid image in either
+/// slot (the message lists why each slot was refused).
 pub fn boot_policy(
     source: &PolicySource,
     scenario: &Scenario,
@@ -74,8 +75,27 @@ pub fn boot_policy(
         BootChoice::Slot { slot, image, .. } => {
             Boot { image: Some(Box::leak(image.into_boxed_slice())), slot: Some(slot), description }
         }
-        BootChoice::NoValidImage => Boot { image: None, slot: None, description },
+        BootChoice::NoValidImage => {
+            let reasons: Vec<String> =
+                report.rejected.iter().map(|r| format!("slot {}: {}", r.slot, r.reason)).collect();
+            bail!(
+                "{} holds no valid policy image for {} ({}); the device would run its heuristic \
+                 fallback, which `--method heuristic` simulates",
+                source.path().display(),
+                scenario.name,
+                reasons.join("; ")
+            )
+        }
     })
+}
+
+impl PolicySource {
+    /// The file behind the source.
+    pub fn path(&self) -> &Path {
+        match self {
+            PolicySource::Flash(p) | PolicySource::Image(p) => p,
+        }
+    }
 }
 
 /// The result of one method in a session, with its summary.
