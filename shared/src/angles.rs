@@ -63,6 +63,18 @@ pub struct ServoLimits {
 }
 
 impl ServoLimits {
+    /// θ ∈ 90° ± `half_range` and φ ∈ `rest_phi` ± `half_range`, radians.
+    pub fn symmetric(rest_phi: f32, half_range: f32) -> Self {
+        let right = core::f32::consts::FRAC_PI_2;
+        Self {
+            theta_min: right - half_range,
+            theta_max: right + half_range,
+            phi_min: rest_phi - half_range,
+            phi_max: rest_phi + half_range,
+            rest_phi,
+        }
+    }
+
     /// True when both angles are inside the range (bounds included).
     pub fn contains(&self, a: TileAngles) -> bool {
         a.theta >= self.theta_min
@@ -95,15 +107,7 @@ mod tests {
     use super::*;
 
     fn east_limits() -> ServoLimits {
-        let phi0 = (-150f32).to_radians();
-        let r = 29.9f32.to_radians();
-        ServoLimits {
-            theta_min: 90f32.to_radians() - r,
-            theta_max: 90f32.to_radians() + r,
-            phi_min: phi0 - r,
-            phi_max: phi0 + r,
-            rest_phi: phi0,
-        }
+        ServoLimits::symmetric((-150f32).to_radians(), 29.9f32.to_radians())
     }
 
     #[test]

@@ -68,15 +68,7 @@ mod tests {
     use crate::geometry::vec3;
 
     fn limits(phi0_deg: f32) -> ServoLimits {
-        let r = 29.9f32.to_radians();
-        let phi0 = phi0_deg.to_radians();
-        ServoLimits {
-            theta_min: 90f32.to_radians() - r,
-            theta_max: 90f32.to_radians() + r,
-            phi_min: phi0 - r,
-            phi_max: phi0 + r,
-            rest_phi: phi0,
-        }
+        ServoLimits::symmetric(phi0_deg.to_radians(), 29.9f32.to_radians())
     }
 
     #[test]

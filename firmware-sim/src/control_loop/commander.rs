@@ -84,34 +84,28 @@ impl Commander for DeviceCommander<'_> {
     }
 }
 
-/// Every tile at its rest angles (θ = 90°, φ = φ0): the `static` reference.
-pub struct StaticCommander;
-
-impl Commander for StaticCommander {
-    fn name(&self) -> &str {
-        "static"
-    }
-
-    fn command(&mut self, ctx: &TickContext<'_>, out: &mut Command) {
-        out.angles = ctx.world.rest_angles();
-        out.focal_points.clear();
-        out.allocation.clear();
-        out.reflectors = true;
-    }
+/// Every tile at its rest angles (θ = 90°, φ = φ0): the `static` reference, or with
+/// the reflectors taken away, the `none` reference (the NLOS floor).
+pub struct RestCommander {
+    reflectors: bool,
 }
 
-/// No reflector in the room: the NLOS floor (`none` reference).
-pub struct NoReflectorCommander;
+impl RestCommander {
+    /// Tiles at rest: the `static` reference.
+    pub const STATIC: Self = Self { reflectors: true };
+    /// No reflector in the room: the `none` reference.
+    pub const NONE: Self = Self { reflectors: false };
+}
 
-impl Commander for NoReflectorCommander {
+impl Commander for RestCommander {
     fn name(&self) -> &str {
-        "none"
+        if self.reflectors { "static" } else { "none" }
     }
 
     fn command(&mut self, ctx: &TickContext<'_>, out: &mut Command) {
         out.angles = ctx.world.rest_angles();
         out.focal_points.clear();
         out.allocation.clear();
-        out.reflectors = false;
+        out.reflectors = self.reflectors;
     }
 }

@@ -7,7 +7,7 @@ use tessera_controller::{BootOutcome, Controller};
 use tessera_shared::Scenario;
 use tessera_shared::image::VerifyingKey;
 
-use super::commander::{Commander, DeviceCommander, NoReflectorCommander, StaticCommander};
+use super::commander::{Commander, DeviceCommander, RestCommander};
 use super::oracle::OracleCommander;
 
 /// A control method.
@@ -77,8 +77,8 @@ pub fn commander_for<'a>(
             (Box::new(DeviceCommander::new(method.name(), controller)), report)
         }
         Method::Oracle => (Box::new(OracleCommander::new()), None),
-        Method::Static => (Box::new(StaticCommander), None),
-        Method::None => (Box::new(NoReflectorCommander), None),
+        Method::Static => (Box::new(RestCommander::STATIC), None),
+        Method::None => (Box::new(RestCommander::NONE), None),
     }
 }
 

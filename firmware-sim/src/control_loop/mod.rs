@@ -19,9 +19,7 @@ use tessera_controller::servo::PulseConfig;
 use tessera_shared::limits::MAX_USERS;
 use tessera_shared::{ServoLimits, TileAngles, Vec3};
 
-pub use commander::{
-    Command, Commander, DeviceCommander, NoReflectorCommander, StaticCommander, TickContext,
-};
+pub use commander::{Command, Commander, DeviceCommander, RestCommander, TickContext};
 pub use method::{Method, commander_for};
 pub use oracle::OracleCommander;
 

@@ -103,14 +103,7 @@ mod tests {
     use super::*;
 
     fn limits() -> ServoLimits {
-        let r = 29.9f32.to_radians();
-        ServoLimits {
-            theta_min: 90f32.to_radians() - r,
-            theta_max: 90f32.to_radians() + r,
-            phi_min: -r,
-            phi_max: r,
-            rest_phi: 0.0,
-        }
+        ServoLimits::symmetric(0.0, 29.9f32.to_radians())
     }
 
     #[test]
