@@ -3,12 +3,11 @@
 //! returned [`AllocatorOutput`] then scores any allocation in O(L + K)
 //! ([`AllocatorOutput::q_value`]), which is what lets one pass serve every candidate.
 
+use tessera_shared::allocation::Candidates;
 use tessera_shared::compat::CompatMatrix;
 use tessera_shared::image::AllocatorView;
 use tessera_shared::limits::{MAX_ENTITIES, MAX_SEGMENTS, MAX_USERS};
-use tessera_shared::nets::{
-    COUNT_TABLE_LEN, LAYER_NORM_EPS, MAX_ENUMERATED_ALLOCATIONS, MODEL_DIM, PAIR_HIDDEN,
-};
+use tessera_shared::nets::{COUNT_TABLE_LEN, LAYER_NORM_EPS, MODEL_DIM, PAIR_HIDDEN};
 use tessera_shared::obs::GlobalState;
 
 use crate::kernels::activation::relu;
@@ -205,9 +204,9 @@ pub struct CompatPrior<'c> {
     pub alpha: f32,
 }
 
-/// The decision (`docs/NETWORKS.md`, "Decision"): the argmax over candidates of
-/// `Q_H(s, b) + α Σ_l C[b_l, l]`. Candidates are all K^L allocations when
-/// K^L ≤ [`MAX_ENUMERATED_ALLOCATIONS`] (index `Σ_l b_l K^l`, increasing), else the
+/// The decision (`docs/NETWORKS.md`, "Decision"): the argmax over
+/// [`Candidates`](tessera_shared::allocation::Candidates) of `Q_H(s, b) + α Σ_l C[b_l, l]`:
+/// all K^L allocations when K^L ≤ 256 (index `Σ_l b_l K^l`, increasing), else the
 /// proposal's mode followed by every single-segment change of it (l ascending, then k
 /// ascending). Ties (and NaN scores) keep the earlier candidate.
 pub fn decide(out: &AllocatorOutput, prior: Option<CompatPrior<'_>>) -> [u8; MAX_SEGMENTS] {
@@ -221,46 +220,10 @@ pub fn decide(out: &AllocatorOutput, prior: Option<CompatPrior<'_>>) -> [u8; MAX
             best = (b, s);
         }
     };
-    let (k_n, l_n) = (out.users.max(1), out.segments);
-    match enumerable(k_n, l_n) {
-        Some(total) => {
-            for index in 0..total {
-                let mut b = [0u8; MAX_SEGMENTS];
-                let mut rest = index;
-                for bl in b.iter_mut().take(l_n) {
-                    *bl = (rest % k_n) as u8;
-                    rest /= k_n;
-                }
-                consider(b);
-            }
-        }
-        None => {
-            let mode = out.proposal_mode();
-            consider(mode);
-            for l in 0..l_n.min(MAX_SEGMENTS) {
-                for k in 0..k_n {
-                    let mut b = mode;
-                    if let Some(bl) = b.get_mut(l).filter(|bl| usize::from(**bl) != k) {
-                        *bl = k as u8;
-                        consider(b);
-                    }
-                }
-            }
-        }
+    for b in Candidates::new(out.users, out.segments, out.proposal_mode()) {
+        consider(b);
     }
     best.0
-}
-
-/// K^L when it is at most [`MAX_ENUMERATED_ALLOCATIONS`].
-fn enumerable(k: usize, l: usize) -> Option<usize> {
-    let mut total: usize = 1;
-    for _ in 0..l {
-        total = total.checked_mul(k)?;
-        if total > MAX_ENUMERATED_ALLOCATIONS {
-            return None;
-        }
-    }
-    Some(total)
 }
 
 #[cfg(test)]

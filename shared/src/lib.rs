@@ -6,6 +6,7 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod allocation;
 pub mod angles;
 pub mod compat;
 pub mod fingerprint;

@@ -1,21 +1,20 @@
 //! The `oracle` reference: full knowledge (true user positions, the tracer itself) and
 //! search, an upper bound for any method that sees only noisy fixes.
 //!
-//! How it searches: every T ticks it scores every allocation (all K^L when K^L ≤ 256,
-//! else the compatibility-greedy one and each single-segment change of it) with every
+//! How it searches: every T ticks it scores the device's candidate allocations (all K^L
+//! when K^L ≤ 256, else the compatibility-greedy one and each single-segment change of
+//! it; `tessera_shared::allocation`) with every
 //! focal point on its user's true position, and keeps the best mean RSSI (dBm over
 //! users). Every tick it then hill-climbs each segment's focal point: it tries ±δmax
 //! along x, y and z from the current point and keeps any move that raises the mean.
 //! It evaluates commanded angles as if the servos were already there.
 
 use tessera_shared::Vec3;
+use tessera_shared::allocation::Candidates;
 use tessera_shared::compat::CompatMatrix;
 
 use super::commander::{Command, Commander, TickContext};
 use crate::rt::PowerReport;
-
-/// Largest number of allocations scored exhaustively.
-const MAX_ENUMERATED: usize = 256;
 
 /// The full-knowledge search reference.
 #[derive(Default)]
@@ -55,36 +54,14 @@ impl OracleCommander {
         }
     }
 
+    /// The device's candidate set, with the compatibility-greedy allocation as the
+    /// base when K^L is too large to enumerate.
     fn candidates(ctx: &TickContext<'_>) -> Vec<Vec<u8>> {
-        let k = ctx.truth.len().max(1);
         let l = ctx.world.segment_count();
-        let total = (k as u64).checked_pow(l as u32).unwrap_or(u64::MAX);
-        if total as usize <= MAX_ENUMERATED {
-            return (0..total as usize)
-                .map(|mut code| {
-                    (0..l)
-                        .map(|_| {
-                            let b = (code % k) as u8;
-                            code /= k;
-                            b
-                        })
-                        .collect()
-                })
-                .collect();
-        }
         let c = CompatMatrix::compute(ctx.world.scenario(), ctx.truth, &ctx.visibility);
-        let greedy: Vec<u8> = c.greedy_allocation()[..l].to_vec();
-        let mut out = vec![greedy.clone()];
-        for seg in 0..l {
-            for user in 0..k as u8 {
-                if user != greedy[seg] {
-                    let mut b = greedy.clone();
-                    b[seg] = user;
-                    out.push(b);
-                }
-            }
-        }
-        out
+        Candidates::new(ctx.truth.len(), l, c.greedy_allocation())
+            .map(|b| b[..l].to_vec())
+            .collect()
     }
 }
 

@@ -1,0 +1,116 @@
+//! Allocations (which user each segment serves) and the candidate set every decision
+//! maker scores — the device's allocator, the trainer and the simulator's oracle — so
+//! they all search the same allocations in the same order.
+//!
+//! When K^L ≤ [`MAX_ENUMERATED_ALLOCATIONS`] the candidates are every allocation, in
+//! increasing index `Σ_l b_l K^l` (segment 0 the fastest digit). Otherwise they are a
+//! base allocation followed by every change of exactly one segment (segment ascending,
+//! then user ascending).
+
+use crate::limits::MAX_SEGMENTS;
+pub use crate::nets::MAX_ENUMERATED_ALLOCATIONS;
+
+/// `b[l]` is the user segment l serves; entries past L are 0.
+pub type Allocation = [u8; MAX_SEGMENTS];
+
+/// K^L when it is at most [`MAX_ENUMERATED_ALLOCATIONS`], else `None`.
+pub fn enumerable_count(users: usize, segments: usize) -> Option<usize> {
+    (0..segments.min(MAX_SEGMENTS)).try_fold(1usize, |total, _| {
+        total.checked_mul(users.max(1)).filter(|&t| t <= MAX_ENUMERATED_ALLOCATIONS)
+    })
+}
+
+/// The allocation with index `index` (`Σ_l b_l K^l`).
+pub fn allocation_from_index(index: usize, users: usize, segments: usize) -> Allocation {
+    let k = users.max(1);
+    let mut b = [0u8; MAX_SEGMENTS];
+    let mut rest = index;
+    for bl in b.iter_mut().take(segments) {
+        *bl = (rest % k) as u8;
+        rest /= k;
+    }
+    b
+}
+
+/// The candidate allocations (module docs); `base` is used only when K^L is too large
+/// to enumerate.
+#[derive(Clone, Debug)]
+pub struct Candidates {
+    users: usize,
+    segments: usize,
+    base: Allocation,
+    enumerated: Option<usize>,
+    next: usize,
+}
+
+impl Candidates {
+    /// The candidates for K = `users`, L = `segments` (capped at [`MAX_SEGMENTS`]).
+    pub fn new(users: usize, segments: usize, base: Allocation) -> Self {
+        let segments = segments.min(MAX_SEGMENTS);
+        Self {
+            users: users.max(1),
+            segments,
+            base,
+            enumerated: enumerable_count(users, segments),
+            next: 0,
+        }
+    }
+}
+
+impl Iterator for Candidates {
+    type Item = Allocation;
+
+    fn next(&mut self) -> Option<Allocation> {
+        if let Some(total) = self.enumerated {
+            let i = self.next;
+            self.next += 1;
+            return (i < total).then(|| allocation_from_index(i, self.users, self.segments));
+        }
+        // 0 is the base; then candidate 1 + l·K + k changes segment l to user k, skipping
+        // the base's own user.
+        loop {
+            let i = self.next;
+            self.next += 1;
+            if i == 0 {
+                return Some(self.base);
+            }
+            let (l, k) = ((i - 1) / self.users, (i - 1) % self.users);
+            if l >= self.segments {
+                return None;
+            }
+            if usize::from(self.base[l]) != k {
+                let mut b = self.base;
+                b[l] = k as u8;
+                return Some(b);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_problems_enumerate_everything_in_index_order() {
+        let all: heapless::Vec<Allocation, 16> = Candidates::new(2, 4, [0; MAX_SEGMENTS]).collect();
+        assert_eq!(all.len(), 16);
+        assert_eq!(&all[1][..4], &[1, 0, 0, 0]);
+        assert_eq!(&all[2][..4], &[0, 1, 0, 0]);
+        assert_eq!(&all[15][..4], &[1, 1, 1, 1]);
+        assert_eq!(enumerable_count(4, 4), Some(256));
+        assert_eq!(enumerable_count(3, 6), None);
+    }
+
+    #[test]
+    fn large_problems_take_the_base_and_its_single_changes() {
+        let base: Allocation = [0, 1, 2, 0, 1, 2, 0, 0];
+        let c: heapless::Vec<Allocation, 64> = Candidates::new(3, 6, base).collect();
+        // The base, then 6 segments × 2 other users.
+        assert_eq!(c.len(), 1 + 6 * 2);
+        assert_eq!(c[0], base);
+        assert_eq!(&c[1][..6], &[1, 1, 2, 0, 1, 2]);
+        assert_eq!(&c[2][..6], &[2, 1, 2, 0, 1, 2]);
+        assert!(c.iter().skip(1).all(|b| b.iter().zip(&base).filter(|(x, y)| x != y).count() == 1));
+    }
+}
