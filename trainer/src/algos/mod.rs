@@ -5,6 +5,12 @@
 //! - [`ppo`]: PPO for continuous actions over a [`VecEnv`](crate::envs::VecEnv) with one
 //!   actor per agent and one critic on the global state: PPO when there is one agent,
 //!   MAPPO (CTDE) when there are several.
+//! - [`mappo`]: the reflector's low level (L focal-point actors, entity critic) on
+//!   [`ppo`], in checkpoint intervals.
+//! - [`allocator_q`]: the high-level allocator's amortized Q-learning with the
+//!   compatibility prior.
 
+pub mod allocator_q;
 pub mod common;
+pub mod mappo;
 pub mod ppo;

@@ -188,8 +188,21 @@ fn tensor1(data: Vec<f32>, device: &Device) -> Tensor<1> {
 pub fn train<E: VecEnv, C: Critic>(
     args: &PpoArgs,
     env: &mut E,
+    learner: Learner<C>,
+    device: &Device,
+    log: impl FnMut(&Metrics, &[EpisodeStats]),
+) -> Learner<C> {
+    train_until(args, env, learner, device, args.num_iterations(), log)
+}
+
+/// [`train`] that stops after iteration `stop` (at most `args.num_iterations()`), so a run
+/// can be cut into checkpoint intervals; the learning-rate schedule still spans the run.
+pub fn train_until<E: VecEnv, C: Critic>(
+    args: &PpoArgs,
+    env: &mut E,
     mut learner: Learner<C>,
     device: &Device,
+    stop: u64,
     mut log: impl FnMut(&Metrics, &[EpisodeStats]),
 ) -> Learner<C> {
     // TRY NOT TO MODIFY: sizes, buffers, seeding.
@@ -218,7 +231,7 @@ pub fn train<E: VecEnv, C: Critic>(
     let start = Instant::now();
     let start_step = learner.global_step;
 
-    while learner.iteration < args.num_iterations() {
+    while learner.iteration < stop.min(args.num_iterations()) {
         learner.iteration += 1;
         let mut rng = StdRng::seed_from_u64(
             args.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ learner.iteration,

@@ -1,0 +1,148 @@
+//! Low-level MAPPO on the reflector world: L focal-point actors (9 → 256 → 256 → 3,
+//! tanh-squashed Gaussian over Δf) and the centralized [`EntityCritic`] on the global
+//! state, trained by [`ppo::train_until`] — the same clipped surrogate, GAE and value loss
+//! as every PPO here. The high level (who serves whom, every T ticks) lives inside the
+//! [`ReflectorEnv`]: the learned allocator ([`QAllocator`](super::allocator_q::QAllocator))
+//! for `allocator` / `no-compat`, uniform draws for `random`.
+//!
+//! [`train`] cuts the run into checkpoint intervals. At the start of every interval the
+//! environments restart from `seed ^ iteration` (ppo) and the high level is reseeded from
+//! `(seed, iteration)`; with `num_steps` a multiple of the episode length every interval
+//! starts at an episode boundary, so an interrupted run resumed from its last checkpoint
+//! continues exactly as the uninterrupted one.
+
+use burn::prelude::*;
+
+use super::ppo::{self, Learner, PpoArgs};
+use crate::env::{HighLevel, ReflectorEnv};
+use crate::envs::EpisodeStats;
+use crate::metrics::Metrics;
+use crate::nets::actor::ActorConfig;
+use crate::nets::critic::{EntityCritic, EntityCriticConfig};
+use tessera_shared::Scenario;
+
+/// The low-level learner of `scenario`: one focal-point actor per segment and the entity
+/// critic with a value MLP `critic_hidden` wide; initialised from `device.seed(seed)`.
+pub fn learner(
+    scenario: &Scenario,
+    critic_hidden: usize,
+    device: &Device,
+    seed: u64,
+) -> Learner<EntityCritic> {
+    device.seed(seed);
+    let actor = ActorConfig::focal_point(scenario.control.max_focal_step_m);
+    let actors = (0..scenario.segment_count()).map(|_| actor.init(device)).collect();
+    let critic = EntityCriticConfig {
+        hidden: critic_hidden,
+        ..EntityCriticConfig::new(scenario.user_count(), scenario.segment_count())
+    };
+    Learner::new(actors, critic.init(device))
+}
+
+/// The seed of the high level for the interval starting after `iteration`.
+pub fn interval_seed(seed: u64, iteration: u64) -> u64 {
+    seed.wrapping_mul(0xD6E8_FEB8_6659_FD93) ^ iteration.wrapping_add(1)
+}
+
+/// Trains from `learner.iteration` to the end of the run, calling `log` every iteration
+/// and `boundary` after every `interval` iterations (and at the end) with the learner and
+/// the high level — where the caller checkpoints.
+///
+/// # Panics
+/// If `args.num_steps` is not a multiple of the episode length (intervals must start at
+/// episode boundaries).
+pub fn train<H: HighLevel>(
+    args: &PpoArgs,
+    env: &mut ReflectorEnv<H>,
+    mut learner: Learner<EntityCritic>,
+    device: &Device,
+    interval: u64,
+    mut log: impl FnMut(&Metrics, &[EpisodeStats]),
+    mut boundary: impl FnMut(&Learner<EntityCritic>, &H),
+) -> Learner<EntityCritic> {
+    let episode = usize::from(env.world().scenario().control.episode_ticks.max(1));
+    assert!(args.num_steps.is_multiple_of(episode), "num_steps must be whole episodes");
+    while learner.iteration < args.num_iterations() {
+        env.high_level.reseed(interval_seed(args.seed, learner.iteration));
+        let stop = learner.iteration + interval.max(1);
+        learner = ppo::train_until(args, env, learner, device, stop, &mut log);
+        boundary(&learner, &env.high_level);
+    }
+    learner
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::{EnvConfig, RandomAllocation};
+    use crate::nets::tensor_to_vec;
+    use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+    use tessera_shared::scenario::Preset;
+
+    fn args() -> PpoArgs {
+        PpoArgs {
+            total_timesteps: 2 * 100 * 2,
+            num_envs: 2,
+            num_steps: 100,
+            num_minibatches: 2,
+            update_epochs: 1,
+            ..PpoArgs::default()
+        }
+    }
+
+    fn env() -> ReflectorEnv<RandomAllocation> {
+        let s = Scenario::preset(Preset::Conference2Ue);
+        let world =
+            World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
+        let cfg = EnvConfig { num_envs: 2, reward_exponent: 2.0, loc_sigma_m: 0.0 };
+        ReflectorEnv::new(world, cfg, RandomAllocation::new(0))
+    }
+
+    /// Trains `start` up to `total_iterations`, one checkpoint interval per iteration.
+    fn run(
+        start: Learner<EntityCritic>,
+        total_iterations: u64,
+        device: &Device,
+    ) -> (Learner<EntityCritic>, Vec<f64>) {
+        let args = PpoArgs { total_timesteps: 200 * total_iterations, ..args() };
+        let mut returns = Vec::new();
+        let mut boundaries = 0;
+        let start_iteration = start.iteration;
+        let l = train(
+            &args,
+            &mut env(),
+            start,
+            device,
+            1,
+            |m, _| returns.push(m.episodic_return.expect("an episode per iteration")),
+            |_, _| boundaries += 1,
+        );
+        assert_eq!(boundaries, total_iterations - start_iteration);
+        (l, returns)
+    }
+
+    #[test]
+    fn mappo_on_the_reflector_resumes_exactly_from_a_checkpoint() {
+        let device = Device::flex().autodiff();
+        let s = Scenario::preset(Preset::Conference2Ue);
+        // The networks are initialised once (burn's init RNG is shared by parallel tests).
+        let start = learner(&s, 32, &device, 3);
+        let (full, full_returns) = run(start.clone(), 2, &device);
+        assert!(full_returns.iter().all(|r| r.is_finite()));
+
+        // "Killed" after the first interval, resumed from its checkpoint on disk.
+        let (first, mut returns) = run(start.clone(), 1, &device);
+        let dir = std::env::temp_dir().join(format!("tessera-mappo-resume-{}", std::process::id()));
+        crate::checkpoint::save(&first, &dir).expect("save");
+        let loaded = crate::checkpoint::load(start, &dir).expect("load");
+        let (resumed, rest) = run(loaded, 2, &device);
+        returns.extend(rest);
+        assert_eq!(full_returns, returns);
+        let probe = || Tensor::<2>::from_data([[0.1f32; 9]], &device);
+        assert_eq!(
+            tensor_to_vec(full.actors[0].mean(probe())),
+            tensor_to_vec(resumed.actors[0].mean(probe()))
+        );
+        let _ = std::fs::remove_dir_all(&dir); // after use: burnpack reads lazily
+    }
+}

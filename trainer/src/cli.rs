@@ -1,0 +1,824 @@
+//! `tessera-train`: `train`, `eval`, `export`, `bench`.
+//!
+//! - `train --scenario S --method M` trains into `runs/{scenario}__{method}__{seed}`:
+//!   `args.toml` (every setting, reusable with `--config`), `metrics.csv`, `curve.png`,
+//!   `checkpoint/` every `--checkpoint-every` iterations, `policy.tsrf` at the end.
+//!   `--resume` continues from `checkpoint/` (metrics rows after it are dropped and
+//!   recomputed; the continuation is identical to an uninterrupted run).
+//! - `eval` runs the evaluation protocol (`firmware_sim::control_loop::run`, servo
+//!   dynamics included) for a trained run (`--run DIR`, the burn networks) and the
+//!   reference methods; JSON + CSV with the simulator's summary keys.
+//! - `export --run DIR` writes the flash image (f32, or `--int8`).
+//! - `bench` measures environment steps/s and the update time of one iteration.
+
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use burn::prelude::*;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::Value;
+use tessera_firmware_sim::control_loop::{Method, RunConfig, RunResult, commander_for, run};
+use tessera_firmware_sim::report::run_report::{summary_json, write_ticks_csv};
+use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+use tessera_shared::Scenario;
+use tessera_shared::image::{ImageOptions, NetworkWeights, Quantization, write_image};
+
+use crate::algos::allocator_q::{AllocatorArgs, QAllocator};
+use crate::algos::mappo;
+use crate::algos::ppo::{Learner, PpoArgs};
+use crate::checkpoint;
+use crate::commander::{Allocation, TrainedCommander};
+use crate::env::{EnvConfig, HighLevel, RandomAllocation, ReflectorEnv};
+use crate::metrics::Metrics;
+use crate::nets::critic::EntityCritic;
+
+/// The command line.
+#[derive(Parser, Debug)]
+#[command(name = "tessera-train", version, about = "Train, evaluate and export Tessera policies")]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Train a method on a scenario.
+    Train(Box<TrainArgs>),
+    /// Run the evaluation protocol.
+    Eval(EvalArgs),
+    /// Write the flash image of a trained run.
+    Export(ExportArgs),
+    /// Environment steps/s and update time per iteration.
+    Bench(Box<BenchArgs>),
+}
+
+/// The learned methods.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TrainMethod {
+    /// HMARL: learned allocator with the compatibility prior + MAPPO focal points.
+    Allocator,
+    /// The allocator without the prior (α ≡ 0).
+    NoCompat,
+    /// Uniform random allocation + MAPPO focal points.
+    Random,
+}
+
+impl TrainMethod {
+    /// The name on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Allocator => "allocator",
+            Self::NoCompat => "no-compat",
+            Self::Random => "random",
+        }
+    }
+}
+
+/// The tracer's tile model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TileModelArg {
+    /// Physical optics (the evaluation's model).
+    Po,
+    /// Geometric optics (≈ 5× faster, coarser).
+    Go,
+}
+
+impl TileModelArg {
+    fn model(self) -> TileModel {
+        match self {
+            Self::Po => TileModel::PhysicalOptics,
+            Self::Go => TileModel::GeometricOptics,
+        }
+    }
+}
+
+/// `train`'s settings. Every flag can also come from `--config FILE.toml`
+/// (`key = value` with the flag's name); flags given on the command line win.
+#[derive(Args, Clone, Debug)]
+pub struct TrainArgs {
+    /// Scenario preset name or TOML path.
+    #[arg(long, default_value = "conference-2ue")]
+    pub scenario: String,
+    /// Method to train.
+    #[arg(long, value_enum, default_value_t = TrainMethod::Allocator)]
+    pub method: TrainMethod,
+    /// Episodes to train for (all environments together; × episode length = steps).
+    #[arg(long, default_value_t = 3200)]
+    pub episodes: u64,
+    /// Path-loss exponent n of the reward (0..=4).
+    #[arg(long, default_value_t = 2.0)]
+    pub reward_exponent: f32,
+    /// Localization σ per horizontal axis, metres (default: the scenario's).
+    #[arg(long)]
+    pub loc_sigma: Option<f32>,
+    /// Tile model of the training tracer.
+    #[arg(long, value_enum, default_value_t = TileModelArg::Po)]
+    pub tile_model: TileModelArg,
+    /// Hidden width of the centralized critic's value MLP.
+    #[arg(long, default_value_t = 128)]
+    pub critic_hidden: usize,
+    /// Output folder (default `runs/{scenario}__{method}__{seed}`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// TOML file with any of these flags (`episodes = 800`); flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Checkpoint every this many iterations.
+    #[arg(long, default_value_t = 10)]
+    pub checkpoint_every: u64,
+    /// Continue from `OUT/checkpoint`.
+    #[arg(long, default_value_t = false)]
+    pub resume: bool,
+    /// No progress bar (logs a line per checkpoint instead).
+    #[arg(long, default_value_t = false)]
+    pub quiet: bool,
+    /// PPO (low level).
+    #[command(flatten)]
+    pub ppo: PpoArgs,
+    /// Allocator (high level).
+    #[command(flatten)]
+    pub allocator: AllocatorArgs,
+}
+
+impl TrainArgs {
+    /// The output folder.
+    pub fn out_dir(&self, scenario: &Scenario) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| {
+            PathBuf::from(format!(
+                "runs/{}__{}__{}",
+                scenario.name.as_str(),
+                self.method.name(),
+                self.ppo.seed
+            ))
+        })
+    }
+}
+
+/// `eval`'s settings.
+#[derive(Args, Clone, Debug)]
+pub struct EvalArgs {
+    /// A trained run folder (its `args.toml` and `checkpoint/`); adds its method.
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// Scenario (when no `--run`).
+    #[arg(long, default_value = "conference-2ue")]
+    pub scenario: String,
+    /// Reference methods to add: heuristic, oracle, static, none (comma separated).
+    #[arg(long, value_delimiter = ',', default_value = "heuristic,static,none")]
+    pub compare: Vec<String>,
+    /// Evaluation seeds (comma separated).
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    pub seeds: Vec<u64>,
+    /// Localization σ, metres (default: the scenario's).
+    #[arg(long)]
+    pub loc_sigma: Option<f32>,
+    /// Tile model of the evaluation tracer.
+    #[arg(long, value_enum, default_value_t = TileModelArg::Po)]
+    pub tile_model: TileModelArg,
+    /// Output folder (default `RUN/eval` or `runs/eval`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `export`'s settings.
+#[derive(Args, Clone, Debug)]
+pub struct ExportArgs {
+    /// A trained run folder.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Image file (default `RUN/policy.tsrf`, or `RUN/policy-int8.tsrf`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// int8 weight matrices.
+    #[arg(long, default_value_t = false)]
+    pub int8: bool,
+}
+
+/// `bench`'s settings.
+#[derive(Args, Clone, Debug)]
+pub struct BenchArgs {
+    /// Scenario preset name or TOML path.
+    #[arg(long, default_value = "conference-2ue")]
+    pub scenario: String,
+    /// Tile model.
+    #[arg(long, value_enum, default_value_t = TileModelArg::Po)]
+    pub tile_model: TileModelArg,
+    /// Environment steps (per environment) to time.
+    #[arg(long, default_value_t = 200)]
+    pub steps: usize,
+    /// Hidden width of the critic's value MLP.
+    #[arg(long, default_value_t = 128)]
+    pub critic_hidden: usize,
+    /// PPO settings of the timed iteration.
+    #[command(flatten)]
+    pub ppo: PpoArgs,
+}
+
+/// Parses `argv`, expanding `train --config FILE` into flags placed before the command
+/// line's own (so those override the file).
+pub fn parse(argv: Vec<String>) -> anyhow::Result<Cli> {
+    let mut argv = argv;
+    if argv.get(1).map(String::as_str) == Some("train")
+        && let Some(i) = argv.iter().position(|a| a == "--config" || a.starts_with("--config="))
+    {
+        let path = match argv[i].split_once('=') {
+            Some((_, p)) => p.to_string(),
+            None => argv.get(i + 1).cloned().context("--config needs a file")?,
+        };
+        let text = fs::read_to_string(&path).with_context(|| format!("cannot read {path}"))?;
+        let flags = config_flags(&text).with_context(|| format!("in {path}"))?;
+        argv.splice(2..2, flags);
+    }
+    use clap::{CommandFactory, FromArgMatches};
+    let matches = Cli::command().args_override_self(true).try_get_matches_from(argv)?;
+    Ok(Cli::from_arg_matches(&matches)?)
+}
+
+/// `key = value` lines of a TOML table as `--key=value` flags (`_` read as `-`).
+fn config_flags(text: &str) -> anyhow::Result<Vec<String>> {
+    let table: toml::Table = text.parse()?;
+    let mut out = Vec::new();
+    for (k, v) in table {
+        let key = k.replace('_', "-");
+        if key == "config" || key == "resume" {
+            continue;
+        }
+        let value = match v {
+            toml::Value::String(s) => s,
+            toml::Value::Integer(i) => i.to_string(),
+            toml::Value::Float(f) => f.to_string(),
+            toml::Value::Boolean(b) => b.to_string(),
+            other => bail!("`{k}`: unsupported value {other}"),
+        };
+        out.push(format!("--{key}={value}"));
+    }
+    Ok(out)
+}
+
+/// Every effective setting of `train` as TOML (what `--config` reads back).
+fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
+    use clap::CommandFactory;
+    let cmd = Cli::command();
+    let train = cmd.find_subcommand("train").context("train subcommand")?;
+    let mut out = String::from("# tessera-train train settings (reusable with --config)\n");
+    let dbg = |id: &str| -> Option<String> {
+        Some(match id {
+            "scenario" => format!("{:?}", args.scenario),
+            "method" => format!("{:?}", args.method.name()),
+            "episodes" => args.episodes.to_string(),
+            "reward_exponent" => args.reward_exponent.to_string(),
+            "loc_sigma" => args.loc_sigma?.to_string(),
+            "tile_model" => format!("{:?}", format!("{:?}", args.tile_model).to_lowercase()),
+            "critic_hidden" => args.critic_hidden.to_string(),
+            "out" => format!("{:?}", args.out.as_ref()?.display().to_string()),
+            "checkpoint_every" => args.checkpoint_every.to_string(),
+            _ => return None,
+        })
+    };
+    for arg in train.get_arguments() {
+        let id = arg.get_id().as_str();
+        if let Some(v) = dbg(id) {
+            out.push_str(&format!("{id} = {v}\n"));
+        }
+    }
+    let p = &args.ppo;
+    let a = &args.allocator;
+    out.push_str(&format!(
+        "seed = {}\nlearning_rate = {}\nnum_envs = {}\nnum_steps = {}\nanneal_lr = {}\n\
+         gamma = {}\ngae_lambda = {}\nnum_minibatches = {}\nupdate_epochs = {}\nnorm_adv = {}\n\
+         clip_coef = {}\nclip_vloss = {}\nent_coef = {}\nvf_coef = {}\nmax_grad_norm = {}\n\
+         reward_scale = {}\n",
+        p.seed,
+        p.learning_rate,
+        p.num_envs,
+        p.num_steps,
+        p.anneal_lr,
+        p.gamma,
+        p.gae_lambda,
+        p.num_minibatches,
+        p.update_epochs,
+        p.norm_adv,
+        p.clip_coef,
+        p.clip_vloss,
+        p.ent_coef,
+        p.vf_coef,
+        p.max_grad_norm,
+        p.reward_scale
+    ));
+    if let Some(kl) = p.target_kl {
+        out.push_str(&format!("target_kl = {kl}\n"));
+    }
+    out.push_str(&format!(
+        "allocator_lr = {}\nallocator_epochs = {}\nproposal_coef = {}\nepsilon_start = {}\n\
+         epsilon_end = {}\nepsilon_decay_episodes = {}\ncompat_threshold_episodes = {}\n\
+         proposal_samples = {}\n",
+        a.allocator_lr,
+        a.allocator_epochs,
+        a.proposal_coef,
+        a.epsilon_start,
+        a.epsilon_end,
+        a.epsilon_decay_episodes,
+        a.compat_threshold_episodes,
+        a.proposal_samples
+    ));
+    Ok(out)
+}
+
+/// Reads a run's `args.toml` back into [`TrainArgs`].
+pub fn load_run_args(run: &Path) -> anyhow::Result<TrainArgs> {
+    let path = run.join("args.toml");
+    let text =
+        fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut argv = vec!["tessera-train".to_string(), "train".to_string()];
+    argv.extend(config_flags(&text)?);
+    match parse(argv)?.command {
+        Command::Train(a) => Ok(*a),
+        _ => unreachable!("parsed as train"),
+    }
+}
+
+fn world_for(scenario: &Scenario, model: TileModelArg) -> anyhow::Result<World> {
+    World::new(scenario, TracerOptions::with_tile_model(model.model()))
+        .map_err(|e| anyhow::anyhow!("scenario `{}`: {e:?}", scenario.name.as_str()))
+}
+
+fn load_scenario(name: &str) -> anyhow::Result<Scenario> {
+    Scenario::from_name_or_path(name).map_err(|e| anyhow::anyhow!("scenario `{name}`: {e:?}"))
+}
+
+/// Everything a finished (or checkpointed) run holds.
+pub struct TrainedRun {
+    /// Its settings.
+    pub args: TrainArgs,
+    /// Its scenario.
+    pub scenario: Scenario,
+    /// The low level.
+    pub learner: Learner<EntityCritic>,
+    /// The allocator (`allocator`, `no-compat`).
+    pub allocator: Option<QAllocator>,
+}
+
+fn fresh_allocator(args: &TrainArgs, scenario: &Scenario, device: &Device) -> QAllocator {
+    QAllocator::new(
+        args.allocator.clone(),
+        args.method == TrainMethod::Allocator,
+        args.ppo.gamma,
+        scenario.user_count(),
+        scenario.segment_count(),
+        device,
+    )
+}
+
+/// Loads `run/checkpoint` onto `device`.
+pub fn load_run(run: &Path, device: &Device) -> anyhow::Result<TrainedRun> {
+    let args = load_run_args(run)?;
+    let scenario = load_scenario(&args.scenario)?;
+    let dir = run.join("checkpoint");
+    let template = mappo::learner(&scenario, args.critic_hidden, device, args.ppo.seed);
+    let learner =
+        checkpoint::load(template, &dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    let allocator = match args.method {
+        TrainMethod::Random => None,
+        _ => Some(
+            fresh_allocator(&args, &scenario, device)
+                .load(&dir)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?,
+        ),
+    };
+    Ok(TrainedRun { args, scenario, learner, allocator })
+}
+
+impl TrainedRun {
+    /// The image weights and options (`compat_prior` for `allocator`, α = α(t) at the end).
+    pub fn image(&self, quantization: Quantization) -> anyhow::Result<Vec<u8>> {
+        let device = Device::flex();
+        let allocator = match &self.allocator {
+            Some(a) => a.net.valid().export(),
+            // `random` has no learned allocator: the image carries a fresh one (its
+            // allocations are not what training used; evaluate `random` with `eval`).
+            None => {
+                device.seed(self.args.ppo.seed);
+                crate::nets::allocator::AllocatorConfig::device().init(&device).export()
+            }
+        };
+        let weights = NetworkWeights {
+            allocator,
+            policies: self.learner.actors.iter().map(|a| a.valid().export()).collect(),
+        };
+        let alpha = self.allocator.as_ref().map_or(0.0, QAllocator::alpha);
+        let options = ImageOptions {
+            quantization,
+            compat_prior: self.args.method == TrainMethod::Allocator,
+            compat_alpha: alpha,
+            signing_key: None,
+        };
+        write_image(&self.scenario, &weights, &options).map_err(|e| anyhow::anyhow!("image: {e:?}"))
+    }
+
+    /// The trainer-side commander of this run (burn networks, deterministic).
+    pub fn commander(&self, eval_seed: u64) -> TrainedCommander {
+        let device = Device::flex();
+        let actors = self.learner.actors.iter().map(|a| a.valid()).collect();
+        let allocation = match &self.allocator {
+            Some(a) => Allocation::Learned { net: Box::new(a.net.valid()), alpha: a.alpha() },
+            None => TrainedCommander::random_allocation(eval_seed),
+        };
+        TrainedCommander::new(self.args.method.name(), &self.scenario, actors, allocation, &device)
+    }
+}
+
+fn write_atomic_checkpoint<H: HighLevel>(
+    out: &Path,
+    learner: &Learner<EntityCritic>,
+    save_high: &dyn Fn(&H, &Path) -> anyhow::Result<()>,
+    high: &H,
+) -> anyhow::Result<()> {
+    let tmp = out.join("checkpoint.tmp");
+    if tmp.exists() {
+        fs::remove_dir_all(&tmp)?;
+    }
+    checkpoint::save(learner, &tmp).map_err(|e| anyhow::anyhow!("checkpoint: {e}"))?;
+    save_high(high, &tmp)?;
+    let dst = out.join("checkpoint");
+    if dst.exists() {
+        fs::remove_dir_all(&dst)?;
+    }
+    fs::rename(&tmp, &dst)?;
+    Ok(())
+}
+
+/// `train`: returns the run folder.
+pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
+    let scenario = load_scenario(&args.scenario)?;
+    let out = args.out_dir(&scenario);
+    let episode_ticks = u64::from(scenario.control.episode_ticks.max(1));
+    let mut ppo = args.ppo.clone();
+    ppo.total_timesteps = args.episodes * episode_ticks;
+    if ppo.num_iterations() == 0 {
+        bail!(
+            "--episodes {} is less than one iteration ({} episodes)",
+            args.episodes,
+            ppo.batch_size() as u64 / episode_ticks
+        );
+    }
+    let ckpt = out.join("checkpoint");
+    if args.resume {
+        if !ckpt.exists() {
+            bail!("--resume: no checkpoint in {}", out.display());
+        }
+    } else {
+        fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+        fs::write(out.join("args.toml"), args_toml(args)?)?;
+    }
+    let world = world_for(&scenario, args.tile_model)?;
+    let device = Device::flex().autodiff();
+    let env_cfg = EnvConfig {
+        num_envs: ppo.num_envs,
+        reward_exponent: args.reward_exponent,
+        loc_sigma_m: args.loc_sigma.unwrap_or(scenario.localization.sigma_m),
+    };
+    let start = Instant::now();
+    match args.method {
+        TrainMethod::Random => {
+            let high = RandomAllocation::new(0);
+            let env = (world, env_cfg, high);
+            train_with(args, &ppo, &scenario, &out, env, &device, &|_, _| Ok(()), &|h, _| Ok(h))?;
+        }
+        TrainMethod::Allocator | TrainMethod::NoCompat => {
+            let high = fresh_allocator(args, &scenario, &device);
+            let env = (world, env_cfg, high);
+            train_with(
+                args,
+                &ppo,
+                &scenario,
+                &out,
+                env,
+                &device,
+                &|h: &QAllocator, dir| h.save(dir).map_err(|e| anyhow::anyhow!("{e}")),
+                &|h: QAllocator, dir| h.load(dir).map_err(|e| anyhow::anyhow!("{e}")),
+            )?;
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let trained = load_run(&out, &Device::flex().autodiff())?;
+    fs::write(out.join("policy.tsrf"), trained.image(Quantization::F32)?)?;
+    fs::write(out.join("wall_time_s.txt"), format!("{wall:.1}\n"))?;
+    training_curve(&out.join("metrics.csv"), &out.join("curve.png"), episode_ticks)?;
+    Ok(out)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train_with<H: HighLevel>(
+    args: &TrainArgs,
+    ppo: &PpoArgs,
+    scenario: &Scenario,
+    out: &Path,
+    (world, env_cfg, high): (World, EnvConfig, H),
+    device: &Device,
+    save_high: &dyn Fn(&H, &Path) -> anyhow::Result<()>,
+    load_high: &dyn Fn(H, &Path) -> anyhow::Result<H>,
+) -> anyhow::Result<()> {
+    let ckpt = out.join("checkpoint");
+    let mut learner = mappo::learner(scenario, args.critic_hidden, device, ppo.seed);
+    let metrics_path = out.join("metrics.csv");
+    if args.resume {
+        learner = checkpoint::load(learner, &ckpt).map_err(|e| anyhow::anyhow!("resume: {e}"))?;
+        // Keep the metric rows up to the checkpoint.
+        let kept: Vec<String> = fs::read_to_string(&metrics_path)
+            .unwrap_or_default()
+            .lines()
+            .enumerate()
+            .filter(|(i, line)| {
+                *i == 0
+                    || line
+                        .split(',')
+                        .next()
+                        .and_then(|s| s.parse::<u64>().ok())
+                        .is_some_and(|s| s <= learner.global_step)
+            })
+            .map(|(_, l)| l.to_string())
+            .collect();
+        fs::write(&metrics_path, kept.join("\n") + "\n")?;
+    } else {
+        fs::write(&metrics_path, Metrics::csv_header() + "\n")?;
+    }
+    let high = if args.resume { load_high(high, &ckpt)? } else { high };
+    let mut env = ReflectorEnv::new(world, env_cfg, high);
+    let mut csv = fs::OpenOptions::new().append(true).open(&metrics_path)?;
+    let iterations = ppo.num_iterations();
+    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(iterations) };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} it  {msg}  (eta {eta})",
+        )
+        .expect("template")
+        .progress_chars("=> "),
+    );
+    bar.set_position(learner.iteration);
+    let episode_ticks = u64::from(scenario.control.episode_ticks.max(1));
+    let mut io_error = None;
+    let mut ckpt_error = None;
+    let _ = mappo::train(
+        ppo,
+        &mut env,
+        learner,
+        device,
+        args.checkpoint_every,
+        |m, _| {
+            if let Err(e) = writeln!(csv, "{}", m.csv_row()) {
+                io_error.get_or_insert(e);
+            }
+            bar.inc(1);
+            bar.set_message(format!(
+                "ep {:>5}  return {:>8.2}  rssi {:>7.2} dBm  {:>5.0} steps/s",
+                m.global_step / episode_ticks,
+                m.episodic_return.unwrap_or(f64::NAN),
+                m.mean_rssi_dbm.unwrap_or(f64::NAN),
+                m.sps
+            ));
+        },
+        |l, h| {
+            if let Err(e) = write_atomic_checkpoint(out, l, save_high, h) {
+                ckpt_error.get_or_insert(e);
+            }
+            if args.quiet {
+                eprintln!("checkpoint at iteration {} / {iterations}", l.iteration);
+            }
+        },
+    );
+    bar.finish();
+    if let Some(e) = io_error {
+        return Err(e.into());
+    }
+    if let Some(e) = ckpt_error {
+        return Err(e);
+    }
+    Ok(())
+}
+
+/// The training curve: episodic return and mean RSSI against episodes.
+pub fn training_curve(metrics: &Path, png: &Path, episode_ticks: u64) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    use tessera_firmware_sim::report::font;
+    let text = fs::read_to_string(metrics)?;
+    let mut ret = Vec::new();
+    let mut rssi = Vec::new();
+    for line in text.lines().skip(1) {
+        let c: Vec<&str> = line.split(',').collect();
+        let Some(step) = c.first().and_then(|s| s.parse::<f64>().ok()) else { continue };
+        let ep = step / episode_ticks as f64;
+        if let Some(r) = c.get(1).and_then(|s| s.parse::<f64>().ok()) {
+            ret.push((ep, r));
+        }
+        if let Some(r) = c.get(2).and_then(|s| s.parse::<f64>().ok()) {
+            rssi.push((ep, r));
+        }
+    }
+    if ret.is_empty() {
+        bail!("{}: no finished episodes to plot", metrics.display());
+    }
+    font::register();
+    let root = BitMapBackend::new(png, (960, 720)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (top, bottom) = root.split_vertically(360);
+    let x_max = ret.last().map_or(1.0, |p| p.0).max(1.0);
+    for (area, series, label) in
+        [(&top, &ret, "episodic return (normalized reward)"), (&bottom, &rssi, "mean RSSI (dBm)")]
+    {
+        let lo = series.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+        let hi = series.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+        let pad = ((hi - lo) * 0.05).max(0.1);
+        let mut chart = ChartBuilder::on(area)
+            .caption(label, (font::FAMILY, 20))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..x_max, (lo - pad)..(hi + pad))?;
+        chart.configure_mesh().x_desc("episodes").label_style((font::FAMILY, 14)).draw()?;
+        chart.draw_series(LineSeries::new(series.iter().copied(), &BLUE))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// One evaluation: the result and its summary JSON (the simulator's keys + `seed`).
+fn evaluate(
+    world: &World,
+    commander: &mut dyn tessera_firmware_sim::control_loop::Commander,
+    seed: u64,
+    loc_sigma: Option<f32>,
+) -> anyhow::Result<(RunResult, Value)> {
+    let mut cfg = RunConfig::evaluation(world, seed);
+    if let Some(s) = loc_sigma {
+        cfg.loc_sigma_m = s;
+    }
+    let result = run(world, commander, &cfg)?;
+    let mut summary = summary_json(&result, None, "trainer evaluation");
+    summary["seed"] = seed.into();
+    Ok((result, summary))
+}
+
+/// Evaluates the trained run's burn networks (deterministic) on `seeds`.
+pub fn eval_trained(
+    trained: &TrainedRun,
+    world: &World,
+    seeds: &[u64],
+    loc_sigma: Option<f32>,
+) -> anyhow::Result<Vec<(RunResult, Value)>> {
+    seeds
+        .iter()
+        .map(|&seed| evaluate(world, &mut trained.commander(seed), seed, loc_sigma))
+        .collect()
+}
+
+/// `eval`: writes `eval.json` and one ticks CSV per (method, seed); returns the JSON.
+pub fn eval(args: &EvalArgs) -> anyhow::Result<Value> {
+    let device = Device::flex().autodiff();
+    let trained = args.run.as_deref().map(|r| load_run(r, &device)).transpose()?;
+    let scenario = match &trained {
+        Some(t) => t.scenario.clone(),
+        None => load_scenario(&args.scenario)?,
+    };
+    let world = world_for(&scenario, args.tile_model)?;
+    let out = args.out.clone().unwrap_or_else(|| match &args.run {
+        Some(r) => r.join("eval"),
+        None => PathBuf::from("runs/eval"),
+    });
+    fs::create_dir_all(&out)?;
+    let mut results = Vec::new();
+    if let Some(t) = &trained {
+        results.extend(eval_trained(t, &world, &args.seeds, args.loc_sigma)?);
+    }
+    for name in args.compare.iter().filter(|s| !s.is_empty()) {
+        let method: Method = name.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+        if method == Method::Policy {
+            bail!("`policy` needs an image: use `tessera-sim run --image` or `--run` here");
+        }
+        for &seed in &args.seeds {
+            let (mut commander, _) = commander_for(method, &scenario, None, None);
+            results.push(evaluate(&world, commander.as_mut(), seed, args.loc_sigma)?);
+        }
+    }
+    let mut summaries = Vec::new();
+    for (result, summary) in &results {
+        let seed = summary["seed"].as_u64().unwrap_or(0);
+        write_ticks_csv(&out.join(format!("ticks_{}_{seed}.csv", result.method)), result)?;
+        summaries.push(summary.clone());
+    }
+    let mut csv =
+        String::from("method,seed,mean_rssi_dbm,std_rssi_dbm,angle_violations,focal_violations\n");
+    for s in &summaries {
+        csv.push_str(&format!(
+            "{},{},{:.3},{:.3},{},{}\n",
+            s["method"].as_str().unwrap_or(""),
+            s["seed"],
+            s["mean_rssi_dbm"].as_f64().unwrap_or(f64::NAN),
+            s["std_rssi_dbm"].as_f64().unwrap_or(f64::NAN),
+            s["angle_violations"],
+            s["focal_violations"]
+        ));
+    }
+    fs::write(out.join("eval.csv"), &csv)?;
+    let json = Value::Array(summaries);
+    fs::write(out.join("eval.json"), serde_json::to_string_pretty(&json)?)?;
+    Ok(json)
+}
+
+/// `export`: writes the image, returns its path.
+pub fn export(args: &ExportArgs) -> anyhow::Result<PathBuf> {
+    let trained = load_run(&args.run, &Device::flex().autodiff())?;
+    let q = if args.int8 { Quantization::Int8 } else { Quantization::F32 };
+    let path = args.out.clone().unwrap_or_else(|| {
+        args.run.join(if args.int8 { "policy-int8.tsrf" } else { "policy.tsrf" })
+    });
+    fs::write(&path, trained.image(q)?)?;
+    Ok(path)
+}
+
+/// `bench`: returns the report lines.
+pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
+    use crate::envs::{VecEnv, VecStep};
+    let scenario = load_scenario(&args.scenario)?;
+    let world = world_for(&scenario, args.tile_model)?;
+    let n = args.ppo.num_envs;
+    let cfg = EnvConfig { num_envs: n, reward_exponent: 2.0, loc_sigma_m: 0.0 };
+    let mut env = ReflectorEnv::new(world.clone(), cfg, RandomAllocation::new(0));
+    let spec = env.spec();
+    let mut obs = vec![0.0; n * spec.num_agents * spec.obs_dim];
+    let mut states = vec![0.0; n * spec.state_dim];
+    env.reset(0, &mut obs, &mut states);
+    let mut out = VecStep::new(&spec);
+    let actions: Vec<f32> =
+        (0..n * spec.num_agents * 3).map(|i| 0.05 * ((i % 7) as f32 - 3.0)).collect();
+    let t = Instant::now();
+    for _ in 0..args.steps {
+        env.step(&actions, &mut out);
+    }
+    let env_s = t.elapsed().as_secs_f64();
+    let sps = (args.steps * n) as f64 / env_s;
+
+    let device = Device::flex().autodiff();
+    let mut ppo = args.ppo.clone();
+    ppo.total_timesteps = ppo.batch_size() as u64;
+    let high = QAllocator::new(
+        AllocatorArgs::default(),
+        true,
+        ppo.gamma,
+        scenario.user_count(),
+        scenario.segment_count(),
+        &device,
+    );
+    let mut env = ReflectorEnv::new(world, cfg, high);
+    let learner = mappo::learner(&scenario, args.critic_hidden, &device, 1);
+    let t = Instant::now();
+    let mut rollout_sps = 0.0;
+    let _ = crate::algos::ppo::train(&ppo, &mut env, learner, &device, |m, _| rollout_sps = m.sps);
+    let iteration_s = t.elapsed().as_secs_f64();
+    let rollout_s = ppo.batch_size() as f64 / sps;
+    Ok(format!(
+        "scenario {}  tile model {:?}  envs {n}\n\
+         env steps/s (random actions, incl. allocation requests): {sps:.0}\n\
+         one iteration ({} steps, {} epochs x {} minibatches, critic hidden {}): {iteration_s:.2} s\n\
+         of which updates ≈ {:.2} s (iteration minus {rollout_s:.2} s of env steps)\n\
+         iteration throughput: {rollout_sps:.0} steps/s\n",
+        scenario.name.as_str(),
+        args.tile_model,
+        ppo.batch_size(),
+        ppo.update_epochs,
+        ppo.num_minibatches,
+        args.critic_hidden,
+        (iteration_s - rollout_s).max(0.0),
+    ))
+}
+
+/// Runs the parsed command; returns what to print.
+pub fn execute(cli: Cli) -> anyhow::Result<String> {
+    match cli.command {
+        Command::Train(args) => {
+            let out = train(&args)?;
+            Ok(format!("trained {} into {}\n", args.method.name(), out.display()))
+        }
+        Command::Eval(args) => {
+            let json = eval(&args)?;
+            let mut s = String::new();
+            for r in json.as_array().into_iter().flatten() {
+                s.push_str(&format!(
+                    "{:<10} seed {:>3}  {:>8.2} ± {:>5.2} dBm\n",
+                    r["method"].as_str().unwrap_or(""),
+                    r["seed"],
+                    r["mean_rssi_dbm"].as_f64().unwrap_or(f64::NAN),
+                    r["std_rssi_dbm"].as_f64().unwrap_or(f64::NAN)
+                ));
+            }
+            Ok(s)
+        }
+        Command::Export(args) => Ok(format!("wrote {}\n", export(&args)?.display())),
+        Command::Bench(args) => bench(&args),
+    }
+}

@@ -1,0 +1,117 @@
+//! The trainer's own deployed behaviour: a `firmware_sim` [`Commander`] that runs the
+//! burn networks deterministically, step for step what the controller does with an image
+//! of them (`docs/NETWORKS.md` "Device step": hold fixes, allocate every T ticks by the
+//! device's decision rule, `f ← clip_box(f + tanh(μ)·δmax)`, aim every tile). `eval` runs it
+//! in the evaluation protocol; the parity test checks the controller reproduces it.
+
+use burn::prelude::*;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use tessera_firmware_sim::control_loop::{Command, Commander, TickContext};
+use tessera_shared::compat::CompatMatrix;
+use tessera_shared::scenario::{Scenario, Segment};
+
+use crate::algos::allocator_q::{device_candidates, entity_tensor, greedy};
+use crate::env::{AllocationRequest, DeviceState, segments};
+use crate::nets::actor::Actor;
+use crate::nets::allocator::Allocator;
+use crate::nets::tensor_to_vec;
+
+/// Who allocates in a [`TrainedCommander`].
+pub enum Allocation {
+    /// The learned allocator with the prior weight α of the image (0: no prior).
+    Learned {
+        /// The network (inference copy).
+        net: Box<Allocator>,
+        /// α of the decision.
+        alpha: f32,
+    },
+    /// Uniform random allocations (the `random` method), seeded.
+    Random(Box<StdRng>),
+}
+
+/// Runs trained networks like the device does.
+pub struct TrainedCommander {
+    name: String,
+    scenario: Scenario,
+    segments: Vec<Segment>,
+    actors: Vec<Actor>,
+    allocation: Allocation,
+    state: DeviceState,
+    device: Device,
+}
+
+impl TrainedCommander {
+    /// `actors` (one per segment) and `allocation` on the inference `device`.
+    pub fn new(
+        name: &str,
+        scenario: &Scenario,
+        actors: Vec<Actor>,
+        allocation: Allocation,
+        device: &Device,
+    ) -> Self {
+        Self {
+            name: name.into(),
+            segments: segments(scenario),
+            state: DeviceState::new(scenario, DeviceState::device_focal_init(scenario)),
+            scenario: scenario.clone(),
+            actors,
+            allocation,
+            device: device.clone(),
+        }
+    }
+
+    /// A random-allocation commander's RNG for `seed`.
+    pub fn random_allocation(seed: u64) -> Allocation {
+        Allocation::Random(Box::new(StdRng::seed_from_u64(seed)))
+    }
+
+    fn allocate(&mut self, compat: CompatMatrix) {
+        let (k, l) = (self.scenario.user_count(), self.segments.len());
+        self.state.allocation = match &mut self.allocation {
+            Allocation::Random(rng) => (0..l).map(|_| rng.random_range(0..k) as u8).collect(),
+            Allocation::Learned { net, alpha } => {
+                let request = AllocationRequest {
+                    state: self.state.global_state(&self.scenario, &self.segments),
+                    compat,
+                };
+                let requests = [request];
+                let heads = net.forward(entity_tensor(&requests, &self.device), k);
+                let logits = tensor_to_vec(heads.proposal_logits.clone());
+                let candidates = vec![device_candidates(&logits, k, l)];
+                let mut b =
+                    greedy(&heads, &candidates, &[&requests[0].compat], *alpha, &self.device);
+                b.remove(0)
+            }
+        };
+    }
+}
+
+impl Commander for TrainedCommander {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn command(&mut self, ctx: &TickContext<'_>, out: &mut Command) {
+        self.state.hold_fixes(&self.scenario, ctx.fix);
+        if self.state.take_allocation_due(&self.scenario, ctx.tick) {
+            self.allocate(CompatMatrix::compute(
+                &self.scenario,
+                &self.state.users,
+                &ctx.visibility,
+            ));
+        }
+        for (l, actor) in self.actors.iter().enumerate() {
+            let obs = self.state.observation(&self.scenario, &self.segments, l);
+            let x =
+                Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [1, obs.len()]), &self.device);
+            let d = tensor_to_vec(actor.deterministic_action(x));
+            self.state.move_focal_point(&self.segments, l, [d[0], d[1], d[2]]);
+        }
+        out.angles = ctx.world.rest_angles();
+        self.state.aim(ctx.world, &mut out.angles);
+        out.focal_points.clone_from(&self.state.focal_points);
+        out.allocation.clone_from(&self.state.allocation);
+        out.reflectors = true;
+    }
+}

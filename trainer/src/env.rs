@@ -1,0 +1,620 @@
+//! The reflector environment: N copies of the firmware-sim world stepped together, as a
+//! [`VecEnv`] of N environments × L segment agents.
+//!
+//! One tick of one environment, in the order of the evaluation protocol
+//! (`tessera_firmware_sim::control_loop::run`) and of the device (`docs/NETWORKS.md`,
+//! "Device step"):
+//!
+//! 1. users move (0.3 m in a random direction every 2 ticks, tick 0 excluded) and their
+//!    tracer links are recomputed;
+//! 2. localization: each user's fix is its true position plus N(0, σ²) per horizontal
+//!    axis; the [`DeviceState`] holds the fixes as the controller does (out-of-region
+//!    fixes keep the last position) — agents only ever see fixes, the physics only
+//!    ever sees the true positions;
+//! 3. every T ticks the allocation is *asked of the algorithm* ([`HighLevel::allocate`],
+//!    batched over the environments, with the global state and the compatibility matrix
+//!    of the observed positions, visibility as the control loop computes it);
+//! 4. the agents observe `[u_π(l), r_l, f_l]` and act `Δf_l ∈ [-δmax, δmax]³`;
+//!    `f_l ← clip_box(f_l + Δf_l)`; every tile is aimed with
+//!    `World::focus_angles_into` (= `tessera_shared::focus::tile_angles`, the device's
+//!    function);
+//! 5. the tracer scores the true positions (in parallel over the environments, rayon);
+//!    the reward of segment l is its assigned user's RSSI, path-loss compensated and
+//!    normalized ([`reward`]).
+//!
+//! Simplification: the servos are ideal during training (the tiles reach the commanded
+//! angles within the tick); evaluation (`cli eval`) runs the control loop with servo
+//! slew and PWM quantisation.
+//!
+//! Episodes last the scenario's `episode_ticks` (100) and end as time-limit truncations;
+//! every environment then re-samples its users (`sample_users` with `World::is_free`) and
+//! its focal points from N(μ, σ²·I) of the scenario (`focal_init_mean`,
+//! `focal_init_variance_m2`) clipped to each segment's box. Episode j of environment e
+//! draws from an RNG seeded by `(reset seed, e, j)`, so runs are reproducible.
+
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+use tessera_controller::Fix;
+use tessera_firmware_sim::rt::{Environment, PowerReport, UserLink, World};
+use tessera_firmware_sim::world::{Localizer, move_users, sample_users};
+use tessera_shared::TileAngles;
+use tessera_shared::compat::{CompatMatrix, VisibilityMask};
+use tessera_shared::geometry::{Vec3, vec3};
+use tessera_shared::limits::MAX_USERS;
+use tessera_shared::obs::{ENTITY_FEATURES, GlobalState, LOW_LEVEL_OBS_LEN, low_level_observation};
+use tessera_shared::scenario::{Scenario, Segment};
+
+use crate::envs::{EnvSpec, EpisodeStats, VecEnv, VecStep};
+
+/// Reward normalization: a segment's shaped reward is
+/// `(RSSI_dBm + 10·n·log10(d) − (REWARD_CENTRE_DBM + 10·n·log10(REWARD_REF_DISTANCE_M))) / REWARD_SCALE_DB`,
+/// so for a user at the reference distance, −70 dBm maps to 0 and every 10 dB to 1.
+pub const REWARD_CENTRE_DBM: f64 = -70.0;
+/// dB per unit of normalized reward.
+pub const REWARD_SCALE_DB: f64 = 10.0;
+/// Distance at which the path-loss compensation is 0 dB, metres.
+pub const REWARD_REF_DISTANCE_M: f64 = 5.0;
+/// Distances below this are clamped before the logarithm, metres.
+const MIN_DISTANCE_M: f64 = 0.1;
+/// Salt between the users' and the localization RNG streams of an episode.
+const LOCALIZATION_STREAM: u64 = 0x6c6f_6361_6c69_7a65;
+
+/// The normalized reward of a segment whose user receives `rssi_dbm` at `distance_m`
+/// from the segment centroid, path-loss exponent `n` (0 = plain RSSI).
+pub fn reward(rssi_dbm: f64, distance_m: f64, n: f64) -> f32 {
+    let pl = |d: f64| 10.0 * n * d.max(MIN_DISTANCE_M).log10();
+    let centre = REWARD_CENTRE_DBM + pl(REWARD_REF_DISTANCE_M);
+    ((rssi_dbm + pl(distance_m) - centre) / REWARD_SCALE_DB) as f32
+}
+
+/// What the device keeps between ticks: the held user fixes, the focal points and the
+/// allocation. The training environment and the trainer's evaluation commander both step
+/// it, so they follow the controller's `step` (docs/NETWORKS.md "Device step") with one
+/// copy of the rules.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceState {
+    /// Last valid fix per user, metres (region centre at user height before the first).
+    pub users: Vec<Vec3>,
+    /// Focal point per segment, metres.
+    pub focal_points: Vec<Vec3>,
+    /// User of each segment.
+    pub allocation: Vec<u8>,
+    last_allocation: Option<u32>,
+}
+
+impl DeviceState {
+    /// The device's power-up state with the given initial focal points.
+    pub fn new(scenario: &Scenario, focal_points: Vec<Vec3>) -> Self {
+        let r = &scenario.users.region;
+        let centre =
+            Vec3::new(0.5 * (r.x[0] + r.x[1]), 0.5 * (r.y[0] + r.y[1]), scenario.users.height_m);
+        Self {
+            users: vec![centre; scenario.user_count()],
+            allocation: vec![0; focal_points.len()],
+            focal_points,
+            last_allocation: None,
+        }
+    }
+
+    /// The device's initial focal points: `focal_init_mean` clipped to each box.
+    pub fn device_focal_init(scenario: &Scenario) -> Vec<Vec3> {
+        let mean = vec3(scenario.control.focal_init_mean);
+        segments(scenario).iter().map(|s| s.focal_box.clamp_point(&mean)).collect()
+    }
+
+    /// Holds every fix with a finite position inside the user region.
+    pub fn hold_fixes(&mut self, scenario: &Scenario, fix: &Fix) {
+        let region = &scenario.users.region;
+        for (held, new) in self.users.iter_mut().zip(&fix.users) {
+            if let Some(p) =
+                new.filter(|p| p.iter().all(|v| v.is_finite()) && region.contains_xy(p))
+            {
+                *held = p;
+            }
+        }
+    }
+
+    /// True when the allocation is due at `tick` (first call, then every T ticks); marks
+    /// it as done.
+    pub fn take_allocation_due(&mut self, scenario: &Scenario, tick: u32) -> bool {
+        let period = u32::from(scenario.control.allocation_period_ticks.max(1));
+        let due = self.last_allocation.is_none_or(|t| tick.wrapping_sub(t) >= period);
+        if due {
+            self.last_allocation = Some(tick);
+        }
+        due
+    }
+
+    /// The allocator's input.
+    pub fn global_state(&self, scenario: &Scenario, segments: &[Segment]) -> GlobalState {
+        let centroids: Vec<Vec3> = segments.iter().map(|s| s.centroid).collect();
+        GlobalState::encode(&scenario.normalization, &self.users, &centroids, &self.focal_points)
+    }
+
+    /// The user segment l serves (its centroid when the allocation points nowhere).
+    pub fn user_of(&self, segments: &[Segment], l: usize) -> Vec3 {
+        self.users.get(usize::from(self.allocation[l])).copied().unwrap_or(segments[l].centroid)
+    }
+
+    /// Segment l's observation `[u_π(l), r_l, f_l]`, normalized.
+    pub fn observation(
+        &self,
+        scenario: &Scenario,
+        segments: &[Segment],
+        l: usize,
+    ) -> [f32; LOW_LEVEL_OBS_LEN] {
+        let user = self.user_of(segments, l);
+        low_level_observation(
+            &scenario.normalization,
+            &user,
+            &segments[l].centroid,
+            &self.focal_points[l],
+        )
+    }
+
+    /// `f_l ← clip_box(f_l + Δf)`, Δf in metres.
+    pub fn move_focal_point(&mut self, segments: &[Segment], l: usize, delta: [f32; 3]) {
+        let f = self.focal_points[l] + Vec3::new(delta[0], delta[1], delta[2]);
+        self.focal_points[l] = segments[l].focal_box.clamp_point(&f);
+    }
+
+    /// Every tile's angles for the current focal points.
+    pub fn aim(&self, world: &World, angles: &mut [TileAngles]) {
+        world.focus_angles_into(&self.focal_points, angles);
+    }
+}
+
+/// The scenario's segments, in order.
+pub fn segments(scenario: &Scenario) -> Vec<Segment> {
+    (0..scenario.segment_count()).filter_map(|l| scenario.segment(l)).collect()
+}
+
+/// The compatibility matrix of the held positions, with the visibility the control loop
+/// gives the firmware: traced from the observed positions when they can be traced, else
+/// from the true ones (`true_links`).
+pub fn compat_of_observed(
+    world: &World,
+    observed: &[Vec3],
+    true_links: &[UserLink],
+) -> CompatMatrix {
+    let visibility: VisibilityMask =
+        match observed.iter().map(|u| world.link(u)).collect::<Result<Vec<_>, _>>() {
+            Ok(l) => world.visibility(&l),
+            Err(_) => world.visibility(true_links),
+        };
+    CompatMatrix::compute(world.scenario(), observed, &visibility)
+}
+
+/// One allocation decision asked of the algorithm.
+#[derive(Clone, Debug)]
+pub struct AllocationRequest {
+    /// The global state of the observed positions.
+    pub state: GlobalState,
+    /// The compatibility matrix of the observed positions.
+    pub compat: CompatMatrix,
+}
+
+/// The high level seen from the environment: it chooses the allocations (every T ticks,
+/// for all environments at once — they step in lockstep) and hears the rewards.
+pub trait HighLevel {
+    /// Writes the allocation of environment i into `out[i]` (`out[i][l]` = user of l).
+    fn allocate(&mut self, requests: &[AllocationRequest], out: &mut [Vec<u8>]);
+    /// The team reward (mean over segments, normalized) of every environment this tick.
+    fn record(&mut self, team_rewards: &[f32]);
+    /// Every environment has just finished an episode.
+    fn episodes_ended(&mut self) {}
+    /// Restarts the high level's own randomness (at every checkpoint boundary, so that a
+    /// resumed run draws what the uninterrupted one did).
+    fn reseed(&mut self, seed: u64);
+}
+
+/// Settings of a [`ReflectorEnv`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EnvConfig {
+    /// N.
+    pub num_envs: usize,
+    /// Path-loss exponent n of the reward (0..=4).
+    pub reward_exponent: f32,
+    /// Localization error σ per horizontal axis, metres.
+    pub loc_sigma_m: f32,
+}
+
+struct Slot {
+    users: Vec<Vec3>,
+    links: Vec<UserLink>,
+    users_rng: StdRng,
+    loc_rng: StdRng,
+    device: DeviceState,
+    angles: Vec<TileAngles>,
+    tick: u32,
+    episode: u64,
+    episodic_return: f64,
+    rssi_sum: f64,
+}
+
+/// N reflector worlds × L segment agents (see the module docs), with the high level `H`
+/// deciding the allocations.
+pub struct ReflectorEnv<H> {
+    inner: Inner,
+    slots: Vec<Slot>,
+    reports: Vec<PowerReport>,
+    /// The high level.
+    pub high_level: H,
+}
+
+fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {
+    let mut x = seed ^ (env as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    x ^= episode.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 31)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 29)
+}
+
+/// The environment's fixed parts (shared by the parallel per-environment work).
+struct Inner {
+    world: World,
+    segments: Vec<Segment>,
+    config: EnvConfig,
+    localizer: Localizer,
+    seed: u64,
+}
+
+impl<H: HighLevel> ReflectorEnv<H> {
+    /// N environments over `world` (which fixes the scenario and the tile model).
+    pub fn new(world: World, config: EnvConfig, high_level: H) -> Self {
+        let scenario = world.scenario().clone();
+        let segments = segments(&scenario);
+        let slots = (0..config.num_envs)
+            .map(|_| Slot {
+                users: Vec::new(),
+                links: Vec::new(),
+                users_rng: StdRng::seed_from_u64(0),
+                loc_rng: StdRng::seed_from_u64(0),
+                device: DeviceState::new(&scenario, DeviceState::device_focal_init(&scenario)),
+                angles: world.rest_angles(),
+                tick: 0,
+                episode: 0,
+                episodic_return: 0.0,
+                rssi_sum: 0.0,
+            })
+            .collect();
+        Self {
+            reports: vec![PowerReport::default(); config.num_envs],
+            inner: Inner {
+                localizer: Localizer::new(config.loc_sigma_m, 0.0),
+                world,
+                segments,
+                config,
+                seed: 0,
+            },
+            slots,
+            high_level,
+        }
+    }
+
+    /// The traced world.
+    pub fn world(&self) -> &World {
+        &self.inner.world
+    }
+
+    /// Asks the high level for the allocations of the environments in `due`.
+    fn allocate(&mut self, due: &[usize]) {
+        if due.is_empty() {
+            return;
+        }
+        let (world, segments) = (&self.inner.world, &self.inner.segments);
+        let requests: Vec<AllocationRequest> = due
+            .par_iter()
+            .map(|&e| {
+                let slot = &self.slots[e];
+                AllocationRequest {
+                    state: slot.device.global_state(world.scenario(), segments),
+                    compat: compat_of_observed(world, &slot.device.users, &slot.links),
+                }
+            })
+            .collect();
+        let mut out = vec![Vec::new(); due.len()];
+        self.high_level.allocate(&requests, &mut out);
+        for (&e, b) in due.iter().zip(out) {
+            assert_eq!(b.len(), segments.len(), "one user per segment");
+            self.slots[e].device.allocation = b;
+        }
+    }
+
+    fn write_observations(&self, obs: &mut [f32], states: &mut [f32]) {
+        let (s, segs) = (self.inner.world.scenario(), &self.inner.segments);
+        let l_n = segs.len();
+        let state_dim = self.spec().state_dim;
+        for (e, slot) in self.slots.iter().enumerate() {
+            for l in 0..l_n {
+                let o = slot.device.observation(s, segs, l);
+                let at = (e * l_n + l) * LOW_LEVEL_OBS_LEN;
+                obs[at..at + LOW_LEVEL_OBS_LEN].copy_from_slice(&o);
+            }
+            write_state(
+                &slot.device.global_state(s, segs),
+                &mut states[e * state_dim..(e + 1) * state_dim],
+            );
+        }
+    }
+}
+
+impl Inner {
+    fn begin_episode(&self, slot: &mut Slot, env: usize) {
+        let s = self.world.scenario();
+        let seed = episode_seed(self.seed, env, slot.episode);
+        slot.users_rng = StdRng::seed_from_u64(seed);
+        slot.loc_rng = StdRng::seed_from_u64(seed ^ LOCALIZATION_STREAM);
+        let world = &self.world;
+        slot.users = sample_users(&mut slot.users_rng, &s.users, |p| world.is_free(p));
+        slot.links = slot
+            .users
+            .iter()
+            .map(|u| world.link(u).expect("sample_users returns traceable positions"))
+            .collect();
+        let sigma = s.control.focal_init_variance_m2.max(0.0).sqrt();
+        let mean = vec3(s.control.focal_init_mean);
+        let rng = &mut slot.users_rng;
+        let focal = self
+            .segments
+            .iter()
+            .map(|seg| {
+                let mut draw = || sigma * rng.sample::<f32, _>(StandardNormal);
+                let p = mean + Vec3::new(draw(), draw(), draw());
+                seg.focal_box.clamp_point(&p)
+            })
+            .collect();
+        slot.device = DeviceState::new(s, focal);
+        slot.tick = 0;
+        slot.episodic_return = 0.0;
+        slot.rssi_sum = 0.0;
+    }
+
+    /// Moves the users for `slot.tick` and holds the new fixes; true when the allocation
+    /// is due.
+    fn sense(&self, slot: &mut Slot) -> bool {
+        let s = self.world.scenario();
+        let world = &self.world;
+        let before = slot.users.clone();
+        move_users(&mut slot.users_rng, slot.tick, &s.mobility, &s.users, &mut slot.users, |p| {
+            world.is_free(p)
+        });
+        for ((link, u), b) in slot.links.iter_mut().zip(&slot.users).zip(&before) {
+            if u != b {
+                world.relink(link, u).expect("move_users keeps users traceable");
+            }
+        }
+        let mut fix = Fix::NONE;
+        for (f, u) in fix.users.iter_mut().zip(&slot.users).take(MAX_USERS) {
+            *f = self.localizer.fix(&mut slot.loc_rng, u);
+        }
+        slot.device.hold_fixes(s, &fix);
+        slot.device.take_allocation_due(s, slot.tick)
+    }
+}
+
+/// The flat critic input: the meaningful rows of `state`, concatenated.
+pub fn write_state(state: &GlobalState, out: &mut [f32]) {
+    for (chunk, row) in out.chunks_mut(ENTITY_FEATURES).zip(state.rows()) {
+        chunk.copy_from_slice(row);
+    }
+}
+
+impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
+    fn spec(&self) -> EnvSpec {
+        let s = self.inner.world.scenario();
+        EnvSpec {
+            num_envs: self.inner.config.num_envs,
+            num_agents: self.inner.segments.len(),
+            obs_dim: LOW_LEVEL_OBS_LEN,
+            action_dim: 3,
+            state_dim: (s.user_count() + self.inner.segments.len()) * ENTITY_FEATURES,
+            action_bound: s.control.max_focal_step_m,
+        }
+    }
+
+    fn reset(&mut self, seed: u64, obs: &mut [f32], states: &mut [f32]) {
+        self.inner.seed = seed;
+        let inner = &self.inner;
+        self.slots.par_iter_mut().enumerate().for_each(|(e, slot)| {
+            slot.episode = 0;
+            inner.begin_episode(slot, e);
+            inner.sense(slot);
+        });
+        let due: Vec<usize> = (0..self.slots.len()).collect();
+        self.allocate(&due);
+        self.write_observations(obs, states);
+    }
+
+    fn step(&mut self, actions: &[f32], out: &mut VecStep) {
+        let spec = self.spec();
+        let inner = &self.inner;
+        let (world, segments) = (&inner.world, &inner.segments);
+        let (l_n, k_n) = (spec.num_agents, world.scenario().user_count());
+        let episode_ticks = u32::from(world.scenario().control.episode_ticks.max(1));
+        let n_exp = f64::from(inner.config.reward_exponent);
+        out.episodes.clear();
+
+        // Act: move the focal points, aim the tiles.
+        self.slots.par_iter_mut().enumerate().for_each(|(e, slot)| {
+            for l in 0..l_n {
+                let a = &actions[(e * l_n + l) * 3..(e * l_n + l + 1) * 3];
+                slot.device.move_focal_point(segments, l, [a[0], a[1], a[2]]);
+            }
+            slot.device.aim(world, &mut slot.angles);
+        });
+
+        // Score the true positions.
+        let environments: Vec<Environment<'_>> =
+            self.slots.iter().map(|s| Environment { links: &s.links, angles: &s.angles }).collect();
+        world
+            .received_power_batch(&environments, &mut self.reports)
+            .expect("one report per environment, finite angles");
+
+        let mut team = vec![0.0f32; self.slots.len()];
+        for (e, (slot, report)) in self.slots.iter_mut().zip(&self.reports).enumerate() {
+            let mut sum = 0.0;
+            for (l, seg) in segments.iter().enumerate() {
+                let k = usize::from(slot.device.allocation[l]).min(k_n - 1);
+                let d = f64::from((slot.users[k] - seg.centroid).norm());
+                let r = reward(report.power_dbm[k], d, n_exp);
+                out.rewards[e * l_n + l] = r;
+                sum += r;
+            }
+            team[e] = sum / l_n as f32;
+            slot.episodic_return += f64::from(team[e]);
+            slot.rssi_sum += report.power_dbm[..k_n].iter().sum::<f64>() / k_n as f64;
+        }
+        self.high_level.record(&team);
+
+        // Advance; finished episodes restart.
+        let state_dim = spec.state_dim;
+        let mut ended = false;
+        for (e, slot) in self.slots.iter_mut().enumerate() {
+            slot.tick += 1;
+            let done = slot.tick >= episode_ticks;
+            out.terminated[e] = false;
+            out.truncated[e] = done;
+            if done {
+                ended = true;
+                write_state(
+                    &slot.device.global_state(world.scenario(), segments),
+                    &mut out.final_states[e * state_dim..(e + 1) * state_dim],
+                );
+                out.episodes.push(EpisodeStats {
+                    env: e,
+                    episodic_return: slot.episodic_return,
+                    length: slot.tick as usize,
+                    mean_rssi_dbm: Some(slot.rssi_sum / f64::from(slot.tick)),
+                });
+            }
+        }
+        if ended {
+            self.high_level.episodes_ended();
+        }
+        let due: Vec<bool> = self
+            .slots
+            .par_iter_mut()
+            .enumerate()
+            .map(|(e, slot)| {
+                if slot.tick >= episode_ticks {
+                    slot.episode += 1;
+                    inner.begin_episode(slot, e);
+                }
+                inner.sense(slot)
+            })
+            .collect();
+        let due: Vec<usize> = due.iter().enumerate().filter(|(_, d)| **d).map(|(e, _)| e).collect();
+        self.allocate(&due);
+        self.write_observations(&mut out.obs, &mut out.states);
+    }
+}
+
+/// A high level that draws every allocation uniformly at random (the `random` method,
+/// and the env's tests).
+pub struct RandomAllocation {
+    rng: StdRng,
+}
+
+impl RandomAllocation {
+    /// Seeded.
+    pub fn new(seed: u64) -> Self {
+        Self { rng: StdRng::seed_from_u64(seed) }
+    }
+}
+
+impl HighLevel for RandomAllocation {
+    fn reseed(&mut self, seed: u64) {
+        self.rng = StdRng::seed_from_u64(seed);
+    }
+
+    fn allocate(&mut self, requests: &[AllocationRequest], out: &mut [Vec<u8>]) {
+        for (r, b) in requests.iter().zip(out) {
+            let k = r.state.users.max(1);
+            *b = (0..r.state.segments).map(|_| self.rng.random_range(0..k) as u8).collect();
+        }
+    }
+
+    fn record(&mut self, _team_rewards: &[f32]) {}
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tessera_firmware_sim::rt::{TileModel, TracerOptions};
+    use tessera_shared::scenario::Preset;
+
+    fn world() -> World {
+        let s = Scenario::preset(Preset::Conference2Ue);
+        World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).expect("world")
+    }
+
+    #[test]
+    fn reward_is_normalized_and_compensates_path_loss() {
+        assert!((reward(-70.0, REWARD_REF_DISTANCE_M, 2.0)).abs() < 1e-6);
+        assert!((reward(-60.0, REWARD_REF_DISTANCE_M, 0.0) - 1.0).abs() < 1e-6);
+        // 10 m instead of 5 m with n = 2: +6.02 dB of compensation.
+        assert!((reward(-70.0, 10.0, 2.0) - 0.60206).abs() < 1e-4);
+        assert_eq!(reward(-70.0, 10.0, 0.0), reward(-70.0, 1.0, 0.0));
+    }
+
+    #[test]
+    fn episodes_truncate_reset_and_are_reproducible() {
+        let cfg = EnvConfig { num_envs: 2, reward_exponent: 2.0, loc_sigma_m: 0.1 };
+        let run = || {
+            let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(3));
+            let spec = env.spec();
+            assert_eq!((spec.num_agents, spec.obs_dim, spec.state_dim), (4, 9, 6 * 8));
+            let mut obs = vec![0.0; 2 * 4 * 9];
+            let mut states = vec![0.0; 2 * 48];
+            env.reset(5, &mut obs, &mut states);
+            let mut out = VecStep::new(&spec);
+            let actions = vec![0.1f32; 2 * 4 * 3];
+            let mut returns = Vec::new();
+            for t in 0..100 {
+                env.step(&actions, &mut out);
+                assert!(out.rewards.iter().all(|r| r.is_finite()));
+                assert_eq!(out.truncated, vec![t == 99; 2]);
+                returns.extend(out.episodes.iter().map(|e| e.episodic_return));
+            }
+            assert_eq!(returns.len(), 2);
+            // Focal points stay in their boxes; the new episode restarted at tick 0.
+            for slot in &env.slots {
+                assert_eq!(slot.tick, 0);
+                for (f, seg) in slot.device.focal_points.iter().zip(&env.inner.segments) {
+                    assert!(seg.focal_box.contains(f));
+                }
+            }
+            (returns, obs, out.obs.clone())
+        };
+        assert_eq!(run(), run());
+    }
+
+    #[test]
+    fn the_env_step_matches_the_device_heuristic_geometry() {
+        // With the focal points on the users (the heuristic's rule) the reward must be far
+        // above the rest pose's: checks that actions move the tiles the device's way.
+        let cfg = EnvConfig { num_envs: 1, reward_exponent: 0.0, loc_sigma_m: 0.0 };
+        let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(1));
+        let spec = env.spec();
+        let (mut obs, mut states) = (vec![0.0; 36], vec![0.0; 48]);
+        env.reset(2, &mut obs, &mut states);
+        let mut out = VecStep::new(&spec);
+        let mut focused = 0.0;
+        for _ in 0..20 {
+            // Δf toward the assigned user, as far as δmax allows.
+            let slot = &env.slots[0];
+            let actions: Vec<f32> = (0..4)
+                .flat_map(|l| {
+                    let d =
+                        slot.device.user_of(&env.inner.segments, l) - slot.device.focal_points[l];
+                    [d.x, d.y, d.z].map(|v| v.clamp(-0.3, 0.3))
+                })
+                .collect();
+            env.step(&actions, &mut out);
+            focused = out.rewards.iter().sum::<f32>() / 4.0;
+        }
+        assert!(focused > -1.5, "focused reward {focused}");
+    }
+}

@@ -1,0 +1,155 @@
+//! Device parity of an exported policy (issue 5 item 6).
+//!
+//! A policy is briefly trained with `tessera-train train` (GO tracer, a few iterations),
+//! exported through the real path (`TrainedRun::image` → `write_image`), parsed with
+//! `Image::new_checked` and then:
+//!
+//! 1. the controller's kernels on the image (`allocator_forward`, `policy_mean`) equal the
+//!    trainer's burn forward to 1e-5 on many random states;
+//! 2. the deployed controller (`DeviceCommander` booted from the image, in
+//!    `control_loop::run`) reproduces the trainer's `eval` of the burn networks: the same
+//!    allocation on every tick and the mean RSSI within 0.01 dB. Why not bit-equal: the two
+//!    forward passes round differently (≈ 1e-6 relative on μ), which moves focal points by
+//!    ≈ 1e-7 m and the received power by ≈ 1e-5 dB; an allocation flip would change the
+//!    RSSI by dBs and is refused outright.
+
+use burn::prelude::*;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use tessera_controller::{Controller, Scratch, allocator_forward, policy_mean};
+use tessera_firmware_sim::control_loop::{DeviceCommander, RunConfig, run};
+use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+use tessera_shared::geometry::Vec3;
+use tessera_shared::image::{Image, Quantization};
+use tessera_shared::obs::{GlobalState, low_level_observation};
+use tessera_trainer::algos::allocator_q::{allocation_tensor, enumerate_allocations};
+use tessera_trainer::cli::{self, TrainedRun};
+use tessera_trainer::env::segments;
+use tessera_trainer::nets::tensor_to_vec;
+
+fn trained_run(dir: &std::path::Path) -> TrainedRun {
+    let argv: Vec<String> = [
+        "tessera-train",
+        "train",
+        "--episodes",
+        "8",
+        "--num-envs",
+        "2",
+        "--num-steps",
+        "100",
+        "--update-epochs",
+        "2",
+        "--num-minibatches",
+        "2",
+        "--learning-rate",
+        "3e-3",
+        "--allocator-lr",
+        "3e-2",
+        "--tile-model",
+        "go",
+        "--quiet",
+        "--out",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([dir.display().to_string()])
+    .collect();
+    let cli::Command::Train(args) = cli::parse(argv).expect("parse").command else {
+        unreachable!()
+    };
+    cli::train(&args).expect("train");
+    cli::load_run(dir, &Device::flex().autodiff()).expect("load")
+}
+
+#[test]
+fn exported_policy_matches_the_controller_forward_and_closed_loop() {
+    let dir = std::env::temp_dir().join(format!("tessera-parity-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let trained = trained_run(&dir);
+    let scenario = trained.scenario.clone();
+    let bytes: &'static [u8] =
+        Box::leak(trained.image(Quantization::F32).expect("export").into_boxed_slice());
+    let image = Image::new_checked(bytes, &scenario).expect("the image parses and matches");
+
+    // 1. Forward passes on random states.
+    let device = Device::flex();
+    let alloc = trained.allocator.as_ref().expect("allocator method").net.valid();
+    let actors: Vec<_> = trained.learner.actors.iter().map(|a| a.valid()).collect();
+    let segs = segments(&scenario);
+    let centroids: Vec<Vec3> = segs.iter().map(|s| s.centroid).collect();
+    let (k_n, l_n) = (scenario.user_count(), segs.len());
+    let all = enumerate_allocations(k_n, l_n).expect("2^4 allocations");
+    let mut rng = StdRng::seed_from_u64(7);
+    let mut scratch = Scratch::new();
+    let mut worst = 0.0f32;
+    let mut close = |a: f32, b: f32| {
+        let e = (a - b).abs() / b.abs().max(1.0);
+        worst = worst.max(e);
+        assert!(e <= 1e-5, "{a} vs {b}");
+    };
+    for _ in 0..64 {
+        let mut p = || {
+            Vec3::new(
+                rng.random_range(-6.0..6.0),
+                rng.random_range(-8.0..8.0),
+                rng.random_range(0.0..3.0),
+            )
+        };
+        let users: Vec<Vec3> = (0..k_n).map(|_| p()).collect();
+        let focal: Vec<Vec3> = (0..l_n).map(|_| p()).collect();
+        let state = GlobalState::encode(&scenario.normalization, &users, &centroids, &focal);
+        let dev = allocator_forward(&image.allocator(), &state, &mut scratch);
+        let flat: Vec<f32> = state.rows().iter().flatten().copied().collect();
+        let x = Tensor::<3>::from_data(TensorData::new(flat, [1, k_n + l_n, 8]), &device);
+        let heads = alloc.forward(x, k_n);
+        let logits = tensor_to_vec(heads.proposal_logits.clone());
+        let pairs = tensor_to_vec(heads.pair_scores.clone());
+        for l in 0..l_n {
+            for k in 0..k_n {
+                close(dev.logits[l][k], logits[l * k_n + k]);
+                close(dev.pair_scores[l][k], pairs[l * k_n + k]);
+            }
+        }
+        close(dev.value, tensor_to_vec(heads.state_value.clone())[0]);
+        let q = tensor_to_vec(heads.q_values(allocation_tensor(&[all.clone()], &device)));
+        for (b, qb) in all.iter().zip(&q) {
+            close(dev.q_value(b), *qb);
+        }
+        for (l, actor) in actors.iter().enumerate() {
+            let obs = low_level_observation(
+                &scenario.normalization,
+                &users[l % k_n],
+                &centroids[l],
+                &focal[l],
+            );
+            let mu_dev = policy_mean(&image.policy(l).expect("policy"), &obs, &mut scratch);
+            let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [1, 9]), &device);
+            let mu = tensor_to_vec(actor.mean(x));
+            for (a, b) in mu_dev.iter().zip(&mu) {
+                close(*a, *b);
+            }
+        }
+    }
+    eprintln!("largest relative forward difference: {worst:e}");
+
+    // 2. Closed loop: the deployed controller against the trainer's evaluation.
+    let world = World::new(&scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
+        .expect("world");
+    let seeds = [0, 1];
+    let trainer_runs = cli::eval_trained(&trained, &world, &seeds, None).expect("eval");
+    for (&seed, (ours, _)) in seeds.iter().zip(&trainer_runs) {
+        let (controller, _) = Controller::boot(bytes, &scenario, None);
+        let mut device_commander = DeviceCommander::new("policy", controller);
+        let theirs =
+            run(&world, &mut device_commander, &RunConfig::evaluation(&world, seed)).expect("run");
+        for (a, b) in ours.ticks.iter().zip(&theirs.ticks) {
+            assert_eq!(a.allocation, b.allocation, "allocation at tick {}", a.tick);
+        }
+        let (m_ours, _) = ours.mean_std_dbm();
+        let (m_dev, _) = theirs.mean_std_dbm();
+        eprintln!("seed {seed}: trainer eval {m_ours:.4} dBm, deployed controller {m_dev:.4} dBm");
+        assert!((m_ours - m_dev).abs() < 0.01, "seed {seed}: {m_ours} vs {m_dev}");
+        assert_eq!(theirs.violations.angle + theirs.violations.focal, 0);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
