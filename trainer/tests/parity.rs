@@ -111,7 +111,7 @@ fn exported_policy_matches_the_controller_forward_and_closed_loop() {
             }
         }
         close(dev.value, tensor_to_vec(heads.state_value.clone())[0]);
-        let q = tensor_to_vec(heads.q_values(allocation_tensor(&[all.clone()], &device)));
+        let q = tensor_to_vec(heads.q_values(allocation_tensor(core::slice::from_ref(&all), &device)));
         for (b, qb) in all.iter().zip(&q) {
             close(dev.q_value(b), *qb);
         }

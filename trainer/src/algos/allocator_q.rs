@@ -32,11 +32,10 @@ use crate::checkpoint::CheckpointError;
 use crate::env::{AllocationRequest, HighLevel, write_state};
 use crate::nets::allocator::{Allocator, AllocatorConfig, AllocatorHeads};
 use crate::nets::tensor_to_vec;
+use tessera_shared::allocation::{Allocation as SharedAllocation, Candidates, enumerable_count};
 use tessera_shared::compat::CompatMatrix;
+use tessera_shared::limits::MAX_SEGMENTS;
 use tessera_shared::obs::ENTITY_FEATURES;
-
-/// Largest K^L that is enumerated (the device's rule).
-pub const MAX_ENUMERATED: usize = 256;
 
 /// The allocator's hyper-parameters.
 #[derive(clap::Args, Clone, Debug, PartialEq)]
@@ -77,61 +76,32 @@ impl Default for AllocatorArgs {
     }
 }
 
-/// Every allocation of L segments to K users in the device's order (index `Σ_l b_l K^l`,
-/// segment 0 the fastest digit), or `None` when K^L > [`MAX_ENUMERATED`].
+/// Every allocation of L segments to K users in the device's order
+/// (`tessera_shared::allocation`: index `Σ_l b_l K^l`), or `None` when K^L is too large.
 pub fn enumerate_allocations(users: usize, segments: usize) -> Option<Vec<Vec<u8>>> {
-    let k = users.max(1);
-    let total =
-        (0..segments).try_fold(1usize, |t, _| t.checked_mul(k).filter(|&t| t <= MAX_ENUMERATED))?;
-    Some(
-        (0..total)
-            .map(|mut n| {
-                (0..segments)
-                    .map(|_| {
-                        let b = (n % k) as u8;
-                        n /= k;
-                        b
-                    })
-                    .collect()
-            })
-            .collect(),
-    )
+    enumerable_count(users, segments)?;
+    Some(device_order(users, segments, [0; MAX_SEGMENTS]))
 }
 
-/// The proposal's mode (largest logit per segment, lowest index on ties) followed by
-/// every single-segment change of it, l ascending then k ascending (the device's
-/// candidates when K^L > 256). `logits` is `[L][K]` flat.
-pub fn mode_and_neighbours(logits: &[f32], users: usize, segments: usize) -> Vec<Vec<u8>> {
-    let mode: Vec<u8> = (0..segments)
-        .map(|l| {
-            let row = &logits[l * users..(l + 1) * users];
-            let mut best = 0;
-            for (k, v) in row.iter().enumerate() {
-                if *v > row[best] {
-                    best = k;
-                }
-            }
-            best as u8
-        })
-        .collect();
-    let mut out = vec![mode.clone()];
-    for l in 0..segments {
-        for k in 0..users as u8 {
-            if mode[l] != k {
-                let mut b = mode.clone();
-                b[l] = k;
-                out.push(b);
-            }
-        }
+fn device_order(users: usize, segments: usize, base: SharedAllocation) -> Vec<Vec<u8>> {
+    Candidates::new(users, segments, base).map(|b| b[..segments].to_vec()).collect()
+}
+
+/// The proposal's mode: per segment the user with the largest logit (lowest index on
+/// ties, NaN never wins). `logits` is `[L][K]` flat.
+pub fn proposal_mode(logits: &[f32], users: usize, segments: usize) -> SharedAllocation {
+    let mut b = [0u8; MAX_SEGMENTS];
+    for (l, bl) in b.iter_mut().enumerate().take(segments) {
+        *bl = argmax_first(&logits[l * users..(l + 1) * users]) as u8;
     }
-    out
+    b
 }
 
-/// The candidates the device scores for one state: all allocations, or the mode and its
-/// neighbours.
+/// The candidates the device scores for one state (`tessera_shared::allocation::Candidates`
+/// with the proposal's mode as the base): all allocations when K^L ≤ 256, else the mode
+/// and its single-segment changes.
 pub fn device_candidates(logits: &[f32], users: usize, segments: usize) -> Vec<Vec<u8>> {
-    enumerate_allocations(users, segments)
-        .unwrap_or_else(|| mode_and_neighbours(logits, users, segments))
+    device_order(users, segments, proposal_mode(logits, users, segments))
 }
 
 /// Index of the best score; ties keep the earlier candidate and NaN never wins (index 0,
@@ -331,8 +301,8 @@ impl HighLevel for QAllocator {
         let candidates: Vec<Vec<Vec<u8>>> = (0..requests.len())
             .map(|i| {
                 let lg = &logits[i * l * k..(i + 1) * l * k];
-                enumerate_allocations(k, l).unwrap_or_else(|| {
-                    let mut c = mode_and_neighbours(lg, k, l);
+                let mut c = device_candidates(lg, k, l);
+                if enumerable_count(k, l).is_none() {
                     for _ in 0..self.args.proposal_samples {
                         c.push(
                             (0..l)
@@ -340,8 +310,8 @@ impl HighLevel for QAllocator {
                                 .collect(),
                         );
                     }
-                    c
-                })
+                }
+                c
             })
             .collect();
         let compat: Vec<&CompatMatrix> = requests.iter().map(|r| &r.compat).collect();
@@ -396,22 +366,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn enumeration_follows_the_device_order() {
+    fn candidates_are_the_devices_in_its_order() {
         let all = enumerate_allocations(2, 3).expect("8 ≤ 256");
         assert_eq!(all.len(), 8);
-        assert_eq!(all[1], [1, 0, 0]);
-        assert_eq!(all[2], [0, 1, 0]);
-        assert_eq!(all[7], [1, 1, 1]);
-        assert!(enumerate_allocations(4, 4).is_some());
+        assert_eq!((all[1].clone(), all[2].clone()), (vec![1, 0, 0], vec![0, 1, 0]));
         assert!(enumerate_allocations(8, 4).is_none());
-    }
-
-    #[test]
-    fn mode_neighbours_and_argmax_rules() {
-        let logits = [0.0, 2.0, 1.0, 1.0, 1.0, 0.5];
-        let c = mode_and_neighbours(&logits, 3, 2);
-        assert_eq!(c[0], [1, 0], "largest logit, lowest index on ties");
-        assert_eq!(c[1..], [vec![0, 0], vec![2, 0], vec![1, 1], vec![1, 2]]);
+        // K^L = 4096 > 256: the mode (largest logit, lowest index on ties), then every
+        // single-segment change.
+        let mut logits = vec![0.0f32; 4 * 8];
+        logits[3] = 1.0;
+        logits[8 + 5] = f32::NAN;
+        let c = device_candidates(&logits, 8, 4);
+        assert_eq!(c.len(), 1 + 4 * 7);
+        assert_eq!(c[0], [3, 0, 0, 0]);
+        assert_eq!(c[1], [0, 0, 0, 0]);
         assert_eq!(argmax_first(&[1.0, 3.0, 3.0]), 1);
         assert_eq!(argmax_first(&[f32::NAN, 0.5, f32::NAN]), 1);
     }
