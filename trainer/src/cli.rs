@@ -822,3 +822,51 @@ pub fn execute(cli: Cli) -> anyhow::Result<String> {
         Command::Bench(args) => bench(&args),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn train_args(argv: &[&str]) -> TrainArgs {
+        let argv = ["tessera-train", "train"].iter().chain(argv).map(|s| s.to_string()).collect();
+        match parse(argv).expect("parse").command {
+            Command::Train(a) => *a,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn config_file_settings_apply_and_flags_override_them() {
+        let dir = std::env::temp_dir().join(format!("tessera-cli-config-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("run.toml");
+        fs::write(
+            &file,
+            "episodes = 800\nupdate_epochs = 10\nmethod = \"no-compat\"\nclip_vloss = false\n",
+        )
+        .unwrap();
+        let f = file.display().to_string();
+        let a = train_args(&["--config", &f, "--episodes", "64"]);
+        assert_eq!((a.episodes, a.ppo.update_epochs, a.method), (64, 10, TrainMethod::NoCompat));
+        assert!(!a.ppo.clip_vloss);
+        // args.toml round-trips every setting.
+        fs::write(dir.join("args.toml"), args_toml(&a).unwrap()).unwrap();
+        let b = load_run_args(&dir).unwrap();
+        assert_eq!(
+            (b.episodes, b.method, b.ppo.update_epochs, b.ppo.clip_vloss),
+            (64, a.method, 10, false)
+        );
+        assert_eq!(b.ppo, a.ppo);
+        assert_eq!(b.allocator, a.allocator);
+        let _ = fs::remove_dir_all(&dir);
+        assert!(
+            parse(vec![
+                "tessera-train".into(),
+                "train".into(),
+                "--config".into(),
+                "/nonexistent.toml".into()
+            ])
+            .is_err()
+        );
+    }
+}

@@ -201,8 +201,11 @@ pub struct AllocationRequest {
 pub trait HighLevel {
     /// Writes the allocation of environment i into `out[i]` (`out[i][l]` = user of l).
     fn allocate(&mut self, requests: &[AllocationRequest], out: &mut [Vec<u8>]);
-    /// The team reward (mean over segments, normalized) of every environment this tick.
-    fn record(&mut self, team_rewards: &[f32]);
+    /// The system reward of every environment this tick: the mean over *users* of the
+    /// normalized plain RSSI, `mean_k (RSSI_k − REWARD_CENTRE_DBM) / REWARD_SCALE_DB` (the
+    /// paper's R_sys aggregates all users; a per-segment mean would reward serving one
+    /// user with every segment and starving the others).
+    fn record(&mut self, system_rewards: &[f32]);
     /// Every environment has just finished an episode.
     fn episodes_ended(&mut self) {}
     /// Restarts the high level's own randomness (at every checkpoint boundary, so that a
@@ -452,7 +455,7 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
             .received_power_batch(&environments, &mut self.reports)
             .expect("one report per environment, finite angles");
 
-        let mut team = vec![0.0f32; self.slots.len()];
+        let mut system = vec![0.0f32; self.slots.len()];
         for (e, (slot, report)) in self.slots.iter_mut().zip(&self.reports).enumerate() {
             let mut sum = 0.0;
             for (l, seg) in segments.iter().enumerate() {
@@ -462,11 +465,12 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
                 out.rewards[e * l_n + l] = r;
                 sum += r;
             }
-            team[e] = sum / l_n as f32;
-            slot.episodic_return += f64::from(team[e]);
-            slot.rssi_sum += report.power_dbm[..k_n].iter().sum::<f64>() / k_n as f64;
+            slot.episodic_return += f64::from(sum / l_n as f32);
+            let mean_rssi = report.power_dbm[..k_n].iter().sum::<f64>() / k_n as f64;
+            slot.rssi_sum += mean_rssi;
+            system[e] = reward(mean_rssi, REWARD_REF_DISTANCE_M, 0.0);
         }
-        self.high_level.record(&team);
+        self.high_level.record(&system);
 
         // Advance; finished episodes restart.
         let state_dim = spec.state_dim;
@@ -536,7 +540,7 @@ impl HighLevel for RandomAllocation {
         }
     }
 
-    fn record(&mut self, _team_rewards: &[f32]) {}
+    fn record(&mut self, _system_rewards: &[f32]) {}
 }
 
 #[cfg(test)]

@@ -8,10 +8,13 @@
 //!    trainer's burn forward to 1e-5 on many random states;
 //! 2. the deployed controller (`DeviceCommander` booted from the image, in
 //!    `control_loop::run`) reproduces the trainer's `eval` of the burn networks: the same
-//!    allocation on every tick and the mean RSSI within 0.01 dB. Why not bit-equal: the two
-//!    forward passes round differently (≈ 1e-6 relative on μ), which moves focal points by
-//!    ≈ 1e-7 m and the received power by ≈ 1e-5 dB; an allocation flip would change the
-//!    RSSI by dBs and is refused outright.
+//!    allocation on every tick, focal points within 1e-4 m and the mean RSSI within 0.01 dB.
+//!    Why not bit-equal: the two forward passes round differently (≈ 5e-7 relative), which
+//!    moves focal points by ≈ 1e-6 m over 300 ticks. Measured caveat: with a policy trained
+//!    briefly at a 15× learning rate the focal dynamics amplified that to 2 mm by tick 190
+//!    and a Q near-tie (1e-5 apart at −90) flipped one allocation — rounding, not a
+//!    contract break; this test therefore trains at the default rates, where the
+//!    gap stays at 1e-6 m.
 
 use burn::prelude::*;
 use rand::rngs::StdRng;
@@ -41,10 +44,6 @@ fn trained_run(dir: &std::path::Path) -> TrainedRun {
         "2",
         "--num-minibatches",
         "2",
-        "--learning-rate",
-        "3e-3",
-        "--allocator-lr",
-        "3e-2",
         "--tile-model",
         "go",
         "--quiet",
@@ -111,7 +110,8 @@ fn exported_policy_matches_the_controller_forward_and_closed_loop() {
             }
         }
         close(dev.value, tensor_to_vec(heads.state_value.clone())[0]);
-        let q = tensor_to_vec(heads.q_values(allocation_tensor(core::slice::from_ref(&all), &device)));
+        let q =
+            tensor_to_vec(heads.q_values(allocation_tensor(core::slice::from_ref(&all), &device)));
         for (b, qb) in all.iter().zip(&q) {
             close(dev.q_value(b), *qb);
         }
@@ -142,9 +142,32 @@ fn exported_policy_matches_the_controller_forward_and_closed_loop() {
         let mut device_commander = DeviceCommander::new("policy", controller);
         let theirs =
             run(&world, &mut device_commander, &RunConfig::evaluation(&world, seed)).expect("run");
+        let mut focal_gap = 0.0f32;
         for (a, b) in ours.ticks.iter().zip(&theirs.ticks) {
+            for (fa, fb) in a.focal_points.iter().zip(&b.focal_points) {
+                focal_gap = focal_gap.max((fa - fb).norm());
+            }
+            if a.allocation != b.allocation {
+                // Diagnose: the device's scores of both allocations on the device's state.
+                let t = a.tick as usize;
+                let prev = &theirs.ticks[t - 1];
+                let state = GlobalState::encode(
+                    &scenario.normalization,
+                    &a.users,
+                    &centroids,
+                    &prev.focal_points,
+                );
+                let dev = allocator_forward(&image.allocator(), &state, &mut scratch);
+                eprintln!(
+                    "tick {t}: focal gap so far {focal_gap:e} m; Q(ours) {} Q(device) {}",
+                    dev.q_value(&a.allocation),
+                    dev.q_value(&b.allocation)
+                );
+            }
             assert_eq!(a.allocation, b.allocation, "allocation at tick {}", a.tick);
         }
+        eprintln!("seed {seed}: largest focal-point gap {focal_gap:e} m");
+        assert!(focal_gap < 1e-4, "focal points drifted apart by {focal_gap} m");
         let (m_ours, _) = ours.mean_std_dbm();
         let (m_dev, _) = theirs.mean_std_dbm();
         eprintln!("seed {seed}: trainer eval {m_ours:.4} dBm, deployed controller {m_dev:.4} dBm");

@@ -10,7 +10,8 @@
 //!    compatibility matrix of the observed positions; with probability ε(t) a uniformly
 //!    random allocation is taken instead (ε-greedy);
 //! 3. the choice collects the discounted return of the next T ticks
-//!    `R = Σ_{j<T} γ^j r̄_{t+j}` (r̄ = the team reward, mean over segments);
+//!    `R = Σ_{j<T} γ^j r̄_{t+j}` (r̄ = the system reward: mean over users of the
+//!    normalized RSSI, see [`HighLevel::record`]);
 //! 4. when the episodes end (all environments in lockstep), `allocator_epochs` Adam steps
 //!    on the episodes' transitions minimise `(Q_H(s, b) − R)² + proposal_coef · (−log π_H(b*|s))`,
 //!    b* the greedy choice: Q regresses on the T-tick return, the proposal is trained
@@ -332,8 +333,8 @@ impl HighLevel for QAllocator {
         }
     }
 
-    fn record(&mut self, team_rewards: &[f32]) {
-        for (p, r) in self.pending.iter_mut().zip(team_rewards) {
+    fn record(&mut self, system_rewards: &[f32]) {
+        for (p, r) in self.pending.iter_mut().zip(system_rewards) {
             if let Some(p) = p {
                 p.ret += p.discount * r;
                 p.discount *= self.gamma;
