@@ -123,6 +123,9 @@ pub struct TrainArgs {
     /// Hidden width of the centralized critic's value MLP.
     #[arg(long, default_value_t = 128)]
     pub critic_hidden: usize,
+    /// Initial log-std of the actors' pre-tanh Gaussian (0: σ = 1).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub init_log_std: f32,
     /// Output folder (default `runs/{scenario}__{method}__{seed}`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -276,6 +279,7 @@ fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
             "loc_sigma" => args.loc_sigma?.to_string(),
             "tile_model" => format!("{:?}", format!("{:?}", args.tile_model).to_lowercase()),
             "critic_hidden" => args.critic_hidden.to_string(),
+            "init_log_std" => args.init_log_std.to_string(),
             "out" => format!("{:?}", args.out.as_ref()?.display().to_string()),
             "checkpoint_every" => args.checkpoint_every.to_string(),
             _ => return None,
@@ -380,7 +384,8 @@ pub fn load_run(run: &Path, device: &Device) -> anyhow::Result<TrainedRun> {
     let args = load_run_args(run)?;
     let scenario = load_scenario(&args.scenario)?;
     let dir = run.join("checkpoint");
-    let template = mappo::learner(&scenario, args.critic_hidden, device, args.ppo.seed);
+    let template =
+        mappo::learner(&scenario, args.critic_hidden, args.init_log_std, device, args.ppo.seed);
     let learner =
         checkpoint::load(template, &dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     let allocator = match args.method {
@@ -525,7 +530,8 @@ fn train_with<H: HighLevel>(
     load_high: &dyn Fn(H, &Path) -> anyhow::Result<H>,
 ) -> anyhow::Result<()> {
     let ckpt = out.join("checkpoint");
-    let mut learner = mappo::learner(scenario, args.critic_hidden, device, ppo.seed);
+    let mut learner =
+        mappo::learner(scenario, args.critic_hidden, args.init_log_std, device, ppo.seed);
     let metrics_path = out.join("metrics.csv");
     if args.resume {
         learner = checkpoint::load(learner, &ckpt).map_err(|e| anyhow::anyhow!("resume: {e}"))?;
@@ -775,7 +781,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
         &device,
     );
     let mut env = ReflectorEnv::new(world, cfg, high);
-    let learner = mappo::learner(&scenario, args.critic_hidden, &device, 1);
+    let learner = mappo::learner(&scenario, args.critic_hidden, 0.0, &device, 1);
     let t = Instant::now();
     let mut rollout_sps = 0.0;
     let _ = crate::algos::ppo::train(&ppo, &mut env, learner, &device, |m, _| rollout_sps = m.sps);

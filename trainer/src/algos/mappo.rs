@@ -21,16 +21,19 @@ use crate::nets::actor::ActorConfig;
 use crate::nets::critic::{EntityCritic, EntityCriticConfig};
 use tessera_shared::Scenario;
 
-/// The low-level learner of `scenario`: one focal-point actor per segment and the entity
-/// critic with a value MLP `critic_hidden` wide; initialised from `device.seed(seed)`.
+/// The low-level learner of `scenario`: one focal-point actor per segment (initial
+/// log-std `init_log_std` of the pre-tanh Gaussian) and the entity critic with a value MLP
+/// `critic_hidden` wide; initialised from `device.seed(seed)`.
 pub fn learner(
     scenario: &Scenario,
     critic_hidden: usize,
+    init_log_std: f32,
     device: &Device,
     seed: u64,
 ) -> Learner<EntityCritic> {
     device.seed(seed);
-    let actor = ActorConfig::focal_point(scenario.control.max_focal_step_m);
+    let actor =
+        ActorConfig { init_log_std, ..ActorConfig::focal_point(scenario.control.max_focal_step_m) };
     let actors = (0..scenario.segment_count()).map(|_| actor.init(device)).collect();
     let critic = EntityCriticConfig {
         hidden: critic_hidden,
@@ -126,7 +129,7 @@ mod tests {
         let device = Device::flex().autodiff();
         let s = Scenario::preset(Preset::Conference2Ue);
         // The networks are initialised once (burn's init RNG is shared by parallel tests).
-        let start = learner(&s, 32, &device, 3);
+        let start = learner(&s, 32, 0.0, &device, 3);
         let (full, full_returns) = run(start.clone(), 2, &device);
         assert!(full_returns.iter().all(|r| r.is_finite()));
 
