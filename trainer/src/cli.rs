@@ -56,6 +56,10 @@ pub enum Command {
     Export(ExportArgs),
     /// Environment steps/s and update time per iteration.
     Bench(Box<BenchArgs>),
+    /// Run a preset's experiments (resumable, shardable).
+    Sweep(crate::sweep::SweepArgs),
+    /// `RESULTS.md` and `results.json` from a sweep's outputs.
+    Report(crate::report::ReportArgs),
 }
 
 /// The learned methods.
@@ -826,6 +830,8 @@ pub fn execute(cli: Cli) -> anyhow::Result<String> {
         }
         Command::Export(args) => Ok(format!("wrote {}\n", export(&args)?.display())),
         Command::Bench(args) => bench(&args),
+        Command::Sweep(args) => crate::sweep::sweep(&args, &std::env::current_exe()?),
+        Command::Report(args) => crate::report::report(&args),
     }
 }
 

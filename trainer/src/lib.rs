@@ -9,3 +9,5 @@ pub mod env;
 pub mod envs;
 pub mod metrics;
 pub mod nets;
+pub mod report;
+pub mod sweep;

@@ -1,0 +1,741 @@
+//! `tessera-train report`: `RESULTS.md`, `results.json` and the figures from a sweep's
+//! outputs, next to the paper's §IV numbers. Nothing in them is typed by hand: every
+//! value comes from the run folders (`sweep` module docs), rows without outputs are
+//! listed as missing.
+//!
+//! Flatness criterion of a training curve (stated in `RESULTS.md` too): fit a least-squares
+//! line to the episodic-return points of the last 20 % of the run's episodes (at least
+//! [`MIN_FLAT_POINTS`] points); the curve has flattened when that line changes by less
+//! than [`FLAT_FRACTION`] of the curve's whole range (max − min over all points) across
+//! the window.
+
+use core::fmt::Write as _;
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::Args;
+use serde_json::{Value, json};
+use tessera_firmware_sim::report::rssi_plot::{RssiSeries, plot_rssi_comparison};
+use tessera_shared::Scenario;
+
+use crate::cli::load_run_args;
+use crate::sweep::{Experiment, Job, JobState, Row, SESSIONS_CSV, job_state, load_plan};
+
+/// `report`'s settings.
+#[derive(Args, Clone, Debug)]
+pub struct ReportArgs {
+    /// The sweep's output folder.
+    #[arg(long, default_value = "runs/paper")]
+    pub runs: PathBuf,
+    /// Where `RESULTS.md`, `results.json` and `figures/` go.
+    #[arg(long, default_value = "docs")]
+    pub out: PathBuf,
+}
+
+/// The paper's training length, episodes (DESIGN.md §5).
+pub const PAPER_EPISODES: u64 = 3200;
+/// Fraction of the curve's range below which the last-20 % trend counts as flat.
+pub const FLAT_FRACTION: f64 = 0.05;
+/// Fewest points in the last 20 % for a flatness verdict.
+pub const MIN_FLAT_POINTS: usize = 5;
+
+/// The paper's evaluation RSSI per learned method and user count, dBm (§IV-C).
+pub const PAPER_METHODS: [(&str, usize, f64); 6] = [
+    ("allocator", 2, -65.23),
+    ("allocator", 4, -66.62),
+    ("no-allocator", 2, -68.04),
+    ("no-allocator", 4, -74.56),
+    ("no-compat", 2, -66.63),
+    ("no-compat", 4, -70.16),
+];
+/// The paper's RSSI per aperture (rows per array), dBm (§IV-E).
+pub const PAPER_APERTURES: [(u8, f64); 4] = [(5, -66.43), (7, -65.22), (9, -64.85), (11, -64.76)];
+/// The paper's loss against σ = 0 per localization σ, dB (§IV-F).
+pub const PAPER_LOC_LOSS: [(f32, f64); 6] =
+    [(0.1, 0.40), (0.3, 6.15), (0.5, 12.74), (1.0, 13.73), (2.0, 19.29), (3.0, 25.13)];
+/// The paper's per-user loss from 2 to 4 users (allocator), dB.
+pub const PAPER_PER_USER_LOSS_DB: f64 = 1.39;
+/// The paper's band of the reward-exponent runs (max − min), dB.
+pub const PAPER_REWARD_BAND_DB: f64 = 0.81;
+
+/// Mean ± std RSSI pooled over evaluation seeds (every seed has the same sample count).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Stats {
+    /// Mean RSSI, dBm.
+    pub mean: f64,
+    /// Standard deviation over every (seed, tick, user) sample, dB.
+    pub std: f64,
+    /// Seeds pooled.
+    pub seeds: usize,
+}
+
+/// Pools per-seed `(mean, std)` pairs of equal sample counts.
+pub fn pooled(per_seed: &[(f64, f64)]) -> Option<Stats> {
+    if per_seed.is_empty() {
+        return None;
+    }
+    let n = per_seed.len() as f64;
+    let mean = per_seed.iter().map(|p| p.0).sum::<f64>() / n;
+    let second = per_seed.iter().map(|(m, s)| s * s + m * m).sum::<f64>() / n;
+    Some(Stats { mean, std: (second - mean * mean).max(0.0).sqrt(), seeds: per_seed.len() })
+}
+
+/// The flatness verdict of a training curve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Flatness {
+    /// Fewer than [`MIN_FLAT_POINTS`] points in the last 20 %.
+    TooShort,
+    /// The trend over the last 20 % (`change`) is below [`FLAT_FRACTION`] × `range`.
+    Flat {
+        /// Change of the fitted line across the window.
+        change: f64,
+        /// Max − min of the whole curve.
+        range: f64,
+    },
+    /// Still moving.
+    Moving {
+        /// Change of the fitted line across the window.
+        change: f64,
+        /// Max − min of the whole curve.
+        range: f64,
+    },
+}
+
+/// [`Flatness`] of `(episode, return)` points (in episode order).
+pub fn flatness(curve: &[(f64, f64)]) -> Flatness {
+    let Some(last) = curve.last() else { return Flatness::TooShort };
+    let start = curve[0].0 + 0.8 * (last.0 - curve[0].0);
+    let window: Vec<(f64, f64)> = curve.iter().copied().filter(|p| p.0 >= start).collect();
+    if window.len() < MIN_FLAT_POINTS {
+        return Flatness::TooShort;
+    }
+    let n = window.len() as f64;
+    let mx = window.iter().map(|p| p.0).sum::<f64>() / n;
+    let my = window.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxy: f64 = window.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = window.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+    let change = slope * (last.0 - window[0].0);
+    let lo = curve.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let hi = curve.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    let range = hi - lo;
+    if change.abs() < FLAT_FRACTION * range {
+        Flatness::Flat { change, range }
+    } else {
+        Flatness::Moving { change, range }
+    }
+}
+
+/// What one job's folder holds.
+#[derive(Clone, Debug, Default)]
+struct JobOutput {
+    finished: bool,
+    evals: BTreeMap<String, Stats>,
+    configured_episodes: Option<u64>,
+    trained_episodes: Option<u64>,
+    curve: Vec<(f64, f64)>,
+    train_s: f64,
+    eval_s: f64,
+}
+
+fn read_eval(path: &Path) -> anyhow::Result<BTreeMap<String, Stats>> {
+    let text =
+        fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let v: Value = serde_json::from_str(&text).with_context(|| path.display().to_string())?;
+    let mut by_method: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for s in v.as_array().into_iter().flatten() {
+        let (Some(m), Some(mean), Some(std)) =
+            (s["method"].as_str(), s["mean_rssi_dbm"].as_f64(), s["std_rssi_dbm"].as_f64())
+        else {
+            anyhow::bail!("{}: an entry without method / mean / std", path.display());
+        };
+        by_method.entry(m.to_string()).or_default().push((mean, std));
+    }
+    Ok(by_method.into_iter().filter_map(|(m, v)| pooled(&v).map(|s| (m, s))).collect())
+}
+
+/// `(episode, episodic return)` of a metrics CSV.
+fn read_curve(path: &Path, episode_ticks: f64) -> Vec<(f64, f64)> {
+    let text = fs::read_to_string(path).unwrap_or_default();
+    text.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let mut c = l.split(',');
+            let step = c.next()?.parse::<f64>().ok()?;
+            let ret = c.next()?.parse::<f64>().ok()?;
+            Some((step / episode_ticks, ret))
+        })
+        .collect()
+}
+
+fn read_output(job: &Job, dir: &Path) -> anyhow::Result<JobOutput> {
+    let mut o =
+        JobOutput { finished: job_state(job, dir) == JobState::Finished, ..Default::default() };
+    if let Ok(text) = fs::read_to_string(dir.join("wall_time.csv")) {
+        for l in text.lines().skip(1) {
+            let c: Vec<&str> = l.split(',').collect();
+            let s = c.get(1).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
+            match c.first() {
+                Some(&"train") => o.train_s += s,
+                Some(&"eval") => o.eval_s += s,
+                _ => {}
+            }
+        }
+    }
+    if let Job::Train { scenario, .. } = job {
+        let ticks = Scenario::preset_named(scenario)
+            .map_or(1.0, |s| f64::from(s.control.episode_ticks.max(1)));
+        if dir.join("args.toml").is_file() {
+            o.configured_episodes = Some(load_run_args(dir)?.episodes);
+        }
+        let metrics = dir.join("metrics.csv");
+        o.curve = read_curve(&metrics, ticks);
+        o.trained_episodes = fs::read_to_string(&metrics).ok().and_then(|t| {
+            let step = t
+                .lines()
+                .skip(1)
+                .filter_map(|l| l.split(',').next()?.parse::<f64>().ok())
+                .last()?;
+            Some((step / ticks).round() as u64)
+        });
+    }
+    if o.finished {
+        o.evals = read_eval(&dir.join("eval").join("eval.json"))?;
+    }
+    Ok(o)
+}
+
+/// One row with its numbers.
+#[derive(Clone, Debug)]
+pub struct Entry {
+    /// The plan's row.
+    pub row: Row,
+    /// The job's folder name.
+    pub job: String,
+    /// Evaluation statistics (`None`: missing).
+    pub stats: Option<Stats>,
+    /// Episodes the training used (training rows).
+    pub episodes: Option<u64>,
+}
+
+fn f32_value(x: f32) -> Value {
+    format!("{x}").parse::<f64>().map_or(Value::Null, Value::from)
+}
+
+impl Entry {
+    /// The `results.json` object.
+    pub fn json(&self) -> Value {
+        let r = &self.row;
+        json!({
+            "experiment": r.experiment.name(),
+            "method": r.method,
+            "scenario": r.scenario,
+            "users": r.users,
+            "aperture": format!("r{}", r.aperture_rows),
+            "reward_exponent": r.reward_exponent.map_or(Value::Null, f32_value),
+            "loc_sigma_m": f32_value(r.loc_sigma_m),
+            "episodes": self.episodes,
+            "mean_rssi_dbm": self.stats.map(|s| s.mean),
+            "std_rssi_dbm": self.stats.map(|s| s.std),
+            "eval_seeds": self.stats.map(|s| s.seeds),
+            "status": if self.stats.is_some() { "ok" } else { "missing" },
+            "job": self.job,
+        })
+    }
+}
+
+fn stats_cell(s: Option<Stats>) -> String {
+    s.map_or_else(|| "missing".to_string(), |s| format!("{:.2} ± {:.2}", s.mean, s.std))
+}
+
+fn opt_cell(v: Option<f64>, signed: bool) -> String {
+    match v {
+        Some(v) if signed => format!("{v:+.2}"),
+        Some(v) => format!("{v:.2}"),
+        None => "—".to_string(),
+    }
+}
+
+fn episodes_cell(e: Option<u64>) -> String {
+    e.map_or_else(|| "—".to_string(), |e| e.to_string())
+}
+
+struct Report {
+    entries: Vec<Entry>,
+}
+
+impl Report {
+    fn of(&self, experiment: Experiment) -> impl Iterator<Item = &Entry> {
+        self.entries.iter().filter(move |e| e.row.experiment == experiment)
+    }
+
+    fn mean(&self, experiment: Experiment, pred: impl Fn(&Row) -> bool) -> Option<f64> {
+        self.of(experiment).find(|e| pred(&e.row)).and_then(|e| e.stats).map(|s| s.mean)
+    }
+
+    fn methods_table(&self, md: &mut String) {
+        let _ = writeln!(md, "## Methods (conference room)\n");
+        let _ = writeln!(
+            md,
+            "| method | users | episodes | RSSI mean ± std (dBm) | paper (dBm) | ours − paper (dB) |\n|---|---|---|---|---|---|"
+        );
+        let mut users: Vec<usize> = self.of(Experiment::Methods).map(|e| e.row.users).collect();
+        users.extend(PAPER_METHODS.iter().map(|p| p.1));
+        users.sort_unstable();
+        users.dedup();
+        for u in users {
+            for e in self.of(Experiment::Methods).filter(|e| e.row.users == u) {
+                let paper =
+                    PAPER_METHODS.iter().find(|p| p.0 == e.row.method && p.1 == u).map(|p| p.2);
+                let diff = e.stats.zip(paper).map(|(s, p)| s.mean - p);
+                let _ = writeln!(
+                    md,
+                    "| {} | {u} | {} | {} | {} | {} |",
+                    e.row.method,
+                    episodes_cell(e.episodes),
+                    stats_cell(e.stats),
+                    opt_cell(paper, false),
+                    opt_cell(diff, true)
+                );
+            }
+            for p in PAPER_METHODS.iter().filter(|p| p.1 == u) {
+                if !self.of(Experiment::Methods).any(|e| e.row.method == p.0 && e.row.users == u) {
+                    let _ =
+                        writeln!(md, "| {} | {u} | — | not in this sweep | {:.2} | — |", p.0, p.2);
+                }
+            }
+        }
+        md.push('\n');
+    }
+
+    fn derived_table(&self, md: &mut String) {
+        let m = |method: &str, users: usize| {
+            self.mean(Experiment::Methods, |r| r.method == method && r.users == users)
+        };
+        let diff = |a: Option<f64>, b: Option<f64>| a.zip(b).map(|(a, b)| a - b);
+        let reward: Vec<f64> =
+            self.of(Experiment::RewardExponent).filter_map(|e| e.stats.map(|s| s.mean)).collect();
+        let planned = self.of(Experiment::RewardExponent).count();
+        let band = (planned > 0 && reward.len() == planned).then(|| {
+            reward.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                - reward.iter().copied().fold(f64::INFINITY, f64::min)
+        });
+        let _ = writeln!(md, "## Scaling and sensitivity\n");
+        let _ = writeln!(md, "| quantity | ours (dB) | paper (dB) |\n|---|---|---|");
+        let rows = [
+            (
+                "per-user loss from 2 to 4 users (allocator)",
+                diff(m("allocator", 2), m("allocator", 4)),
+                Some(PAPER_PER_USER_LOSS_DB),
+            ),
+            (
+                "allocator − no-compat, 2 users",
+                diff(m("allocator", 2), m("no-compat", 2)),
+                Some(1.40),
+            ),
+            (
+                "allocator − no-compat, 4 users",
+                diff(m("allocator", 4), m("no-compat", 4)),
+                Some(3.54),
+            ),
+            (
+                "allocator − no-allocator, 2 users",
+                diff(m("allocator", 2), m("no-allocator", 2)),
+                Some(2.81),
+            ),
+            (
+                "allocator − no-allocator, 4 users",
+                diff(m("allocator", 4), m("no-allocator", 4)),
+                Some(7.94),
+            ),
+            ("reward exponents n = 0…4: max − min of the means", band, Some(PAPER_REWARD_BAND_DB)),
+        ];
+        for (name, ours, paper) in rows {
+            let _ =
+                writeln!(md, "| {name} | {} | {} |", opt_cell(ours, false), opt_cell(paper, false));
+        }
+        md.push('\n');
+    }
+
+    fn aperture_table(&self, md: &mut String) {
+        let refs = ["heuristic", "oracle", "static", "none"];
+        let _ = writeln!(md, "## Aperture (allocator, 2 users)\n");
+        let _ = writeln!(
+            md,
+            "| aperture | tiles per array | episodes | allocator (dBm) | paper (dBm) | {} |\n|---|---|---|---|---|{}",
+            refs.join(" | "),
+            "---|".repeat(refs.len())
+        );
+        for e in self.of(Experiment::Aperture).filter(|e| e.row.method == "allocator") {
+            let paper = PAPER_APERTURES.iter().find(|p| p.0 == e.row.aperture_rows).map(|p| p.1);
+            let cells: Vec<String> = refs
+                .iter()
+                .map(|m| {
+                    let found = self
+                        .of(Experiment::Aperture)
+                        .find(|x| x.row.scenario == e.row.scenario && x.row.method == *m);
+                    found.map_or_else(|| "—".to_string(), |x| stats_cell(x.stats))
+                })
+                .collect();
+            let _ = writeln!(
+                md,
+                "| r{} | {} | {} | {} | {} | {} |",
+                e.row.aperture_rows,
+                e.row.tiles_per_array,
+                episodes_cell(e.episodes),
+                stats_cell(e.stats),
+                opt_cell(paper, false),
+                cells.join(" | ")
+            );
+        }
+        md.push('\n');
+    }
+
+    fn reward_table(&self, md: &mut String) {
+        let _ = writeln!(md, "## Reward path-loss exponent (allocator, r7, 2 users)\n");
+        let _ = writeln!(md, "| n | episodes | RSSI mean ± std (dBm) |\n|---|---|---|");
+        for e in self.of(Experiment::RewardExponent) {
+            let n = e.row.reward_exponent.map_or_else(|| "—".into(), |n| n.to_string());
+            let _ =
+                writeln!(md, "| {n} | {} | {} |", episodes_cell(e.episodes), stats_cell(e.stats));
+        }
+        let _ = writeln!(
+            md,
+            "\nPaper: every n within −65.23 … −64.42 dBm ({PAPER_REWARD_BAND_DB} dB band).\n"
+        );
+    }
+
+    fn localization_table(&self, md: &mut String) {
+        let _ =
+            writeln!(md, "## Localization error (error-matched training, allocator, 2 users)\n");
+        let _ = writeln!(
+            md,
+            "| σ (m) | episodes | allocator (dBm) | loss vs σ = 0 (dB) | paper loss (dB) | heuristic (dBm) | heuristic loss (dB) |\n|---|---|---|---|---|---|---|"
+        );
+        let at = |method: &str, sigma: f32| {
+            self.mean(Experiment::Localization, |r| r.method == method && r.loc_sigma_m == sigma)
+        };
+        for e in self.of(Experiment::Localization).filter(|e| e.row.method == "allocator") {
+            let sigma = e.row.loc_sigma_m;
+            let loss = |m: &str| at(m, 0.0).zip(at(m, sigma)).map(|(a, b)| a - b);
+            let paper = if sigma == 0.0 {
+                Some(0.0)
+            } else {
+                PAPER_LOC_LOSS.iter().find(|p| p.0 == sigma).map(|p| p.1)
+            };
+            let heuristic = self
+                .of(Experiment::Localization)
+                .find(|x| x.row.method == "heuristic" && x.row.loc_sigma_m == sigma)
+                .map_or_else(|| "—".to_string(), |x| stats_cell(x.stats));
+            let _ = writeln!(
+                md,
+                "| {sigma} | {} | {} | {} | {} | {heuristic} | {} |",
+                episodes_cell(e.episodes),
+                stats_cell(e.stats),
+                opt_cell(loss("allocator"), false),
+                opt_cell(paper, false),
+                opt_cell(loss("heuristic"), false)
+            );
+        }
+        md.push('\n');
+    }
+}
+
+fn flatness_cell(f: Flatness) -> String {
+    match f {
+        Flatness::TooShort => "too short to tell".into(),
+        Flatness::Flat { change, range } => {
+            format!("flat (trend {change:+.2} of range {range:.2})")
+        }
+        Flatness::Moving { change, range } => {
+            format!("still moving (trend {change:+.2} of range {range:.2})")
+        }
+    }
+}
+
+/// A line chart of several training curves (episodic return against episodes).
+fn plot_training(
+    path: &Path,
+    title: &str,
+    curves: &[(String, &[(f64, f64)])],
+) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    use tessera_firmware_sim::report::font;
+    let points = || curves.iter().flat_map(|c| c.1.iter());
+    let x_max = points().map(|p| p.0).fold(1.0, f64::max);
+    let lo = points().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let hi = points().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    let pad = ((hi - lo) * 0.05).max(0.1);
+    font::register();
+    let root = BitMapBackend::new(path, (960, 540)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (font::FAMILY, 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, (lo - pad)..(hi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("episodes")
+        .y_desc("episodic return")
+        .label_style((font::FAMILY, 14))
+        .draw()?;
+    for (i, (label, curve)) in curves.iter().enumerate() {
+        let c = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(curve.iter().copied(), c.stroke_width(2)))?
+            .label(label.as_str())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((font::FAMILY, 14))
+        .draw()?;
+    root.present().with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// `rssi[tick][user]` from an eval ticks CSV (`rssi_{k}_dbm` columns).
+fn read_ticks(path: &Path) -> Option<Vec<Vec<f64>>> {
+    let text = fs::read_to_string(path).ok()?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next()?.split(',').collect();
+    let cols: Vec<usize> = header
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| h.starts_with("rssi_") && h.ends_with("_dbm"))
+        .map(|(i, _)| i)
+        .collect();
+    let rows: Vec<Vec<f64>> = lines
+        .filter_map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            cols.iter().map(|&i| c.get(i)?.parse().ok()).collect()
+        })
+        .collect();
+    (!rows.is_empty() && !cols.is_empty()).then_some(rows)
+}
+
+/// `report`: writes `OUT/RESULTS.md`, `OUT/results.json`, `OUT/figures/*.png`.
+pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
+    let plan = load_plan(&args.runs)?;
+    let mut outputs = Vec::new();
+    for job in &plan.jobs {
+        outputs.push(read_output(job, &args.runs.join(job.id()))?);
+    }
+    let entries: Vec<Entry> = plan
+        .rows
+        .iter()
+        .map(|row| {
+            let o = &outputs[row.job];
+            Entry {
+                row: row.clone(),
+                job: plan.jobs[row.job].id(),
+                stats: o.evals.get(&row.method).copied(),
+                episodes: o.trained_episodes,
+            }
+        })
+        .collect();
+    let rep = Report { entries };
+    let figures = args.out.join("figures");
+    fs::create_dir_all(&figures).with_context(|| format!("cannot create {}", figures.display()))?;
+
+    let mut md = format!(
+        "# Results: the paper's experiments in our simulator\n\n\
+         Generated by `tessera-train report --runs {} --out {}` from the outputs of \
+         `tessera-train sweep --preset {}`{} — do not edit by hand. Evaluation: the \
+         protocol of DESIGN.md §5 (300 ticks, users move 0.3 m every 2 ticks, servo \
+         dynamics), RSSI pooled over evaluation seeds {:?} and over ticks and users. \
+         Paper values: §IV of the study.\n\n",
+        args.runs.display(),
+        args.out.display(),
+        plan.preset.name(),
+        plan.episodes.map_or_else(String::new, |e| format!(" --episodes {e}")),
+        plan.eval_seeds
+    );
+    for e in Experiment::ALL {
+        if rep.of(e).next().is_none() {
+            continue;
+        }
+        match e {
+            Experiment::Methods => {
+                rep.methods_table(&mut md);
+                rep.derived_table(&mut md);
+            }
+            Experiment::Aperture => rep.aperture_table(&mut md),
+            Experiment::RewardExponent => rep.reward_table(&mut md),
+            Experiment::Localization => rep.localization_table(&mut md),
+        }
+    }
+
+    // Training runs.
+    let _ = writeln!(
+        md,
+        "## Training runs\n\nFlatness: a least-squares line through the episodic-return \
+         points of the last 20 % of a run's episodes (at least {MIN_FLAT_POINTS} points); \
+         flat when it changes by less than {:.0} % of the curve's range (max − min) across \
+         that window. Runs below the paper's {PAPER_EPISODES} episodes are flagged.\n\n\
+         | run | episodes trained | paper scale | training curve | train wall (s) | eval wall (s) |\n|---|---|---|---|---|---|",
+        FLAT_FRACTION * 100.0
+    );
+    for (job, o) in plan.jobs.iter().zip(&outputs) {
+        if !matches!(job, Job::Train { .. }) {
+            continue;
+        }
+        let scale = match o.trained_episodes {
+            Some(e) if e >= PAPER_EPISODES => "yes".to_string(),
+            Some(_) => format!("**no: below {PAPER_EPISODES}**"),
+            None => "—".to_string(),
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {scale} | {} | {:.0} | {:.0} |",
+            job.id(),
+            episodes_cell(o.trained_episodes),
+            flatness_cell(flatness(&o.curve)),
+            o.train_s,
+            o.eval_s
+        );
+    }
+    md.push('\n');
+
+    // Missing.
+    let missing: Vec<(usize, &Job)> =
+        plan.jobs.iter().enumerate().filter(|(j, _)| !outputs[*j].finished).collect();
+    let _ = writeln!(md, "## Missing runs\n");
+    if missing.is_empty() {
+        let _ = writeln!(md, "None: every job of the plan finished.\n");
+    } else {
+        let _ = writeln!(
+            md,
+            "{} of {} jobs have no results yet (their rows read `missing`):\n\n| job | state | rows |\n|---|---|---|",
+            missing.len(),
+            plan.jobs.len()
+        );
+        for (j, job) in &missing {
+            let state = job_state(job, &args.runs.join(job.id()));
+            let rows: Vec<String> = plan
+                .rows
+                .iter()
+                .filter(|r| r.job == *j)
+                .map(|r| format!("{}/{}", r.experiment.name(), r.method))
+                .collect();
+            let _ = writeln!(md, "| {} | {state:?} | {} |", job.id(), rows.join(", "));
+        }
+        md.push('\n');
+    }
+
+    // Wall time.
+    let compute: f64 = outputs.iter().map(|o| o.train_s + o.eval_s).sum();
+    let sessions = fs::read_to_string(args.runs.join(SESSIONS_CSV)).unwrap_or_default();
+    let elapsed: Vec<f64> =
+        sessions.lines().skip(1).filter_map(|l| l.split(',').nth(1)?.parse().ok()).collect();
+    let session_s: f64 = elapsed.iter().sum();
+    let _ = writeln!(
+        md,
+        "## Wall time\n\nSum over jobs of their subprocesses' wall time (train + eval, every \
+         attempt): {compute:.0} s ({:.2} h). Sweep invocations: {}, {session_s:.0} s \
+         ({:.2} h) of wall time in total (shards running at the same time each count).\n",
+        compute / 3600.0,
+        elapsed.len(),
+        session_s / 3600.0
+    );
+
+    // Figures.
+    let _ = writeln!(md, "## Figures\n");
+    let seed = plan.eval_seeds.first().copied().unwrap_or(0);
+    let mut users: Vec<usize> = rep.of(Experiment::Methods).map(|e| e.row.users).collect();
+    users.dedup();
+    let mut figs: Vec<(String, String, Vec<&Entry>)> = Vec::new();
+    for u in &users {
+        let rows: Vec<&Entry> = rep.of(Experiment::Methods).filter(|e| e.row.users == *u).collect();
+        let curves: Vec<(String, &[(f64, f64)])> = rows
+            .iter()
+            .filter(|e| matches!(plan.jobs[e.row.job], Job::Train { .. }))
+            .map(|e| (e.row.method.clone(), outputs[e.row.job].curve.as_slice()))
+            .filter(|c| !c.1.is_empty())
+            .collect();
+        let name = format!("training_{u}ue.png");
+        if curves.is_empty() {
+            let _ = writeln!(md, "- `{name}`: no training curves yet");
+        } else {
+            plot_training(&figures.join(&name), &format!("Training, {u} users"), &curves)?;
+            let _ = writeln!(md, "![training, {u} users](figures/{name})\n");
+        }
+        figs.push((format!("eval_methods_{u}ue.png"), format!("Evaluation, {u} users"), rows));
+    }
+    let allocator = |e: Experiment| -> Vec<&Entry> {
+        rep.of(e).filter(|x| x.row.method == "allocator").collect()
+    };
+    figs.push((
+        "eval_aperture.png".into(),
+        "Aperture (allocator)".into(),
+        allocator(Experiment::Aperture),
+    ));
+    figs.push((
+        "eval_reward_exponent.png".into(),
+        "Reward exponent (allocator)".into(),
+        allocator(Experiment::RewardExponent),
+    ));
+    figs.push((
+        "eval_localization.png".into(),
+        "Localization error (allocator)".into(),
+        allocator(Experiment::Localization),
+    ));
+    for (name, title, rows) in figs {
+        if rows.is_empty() {
+            continue;
+        }
+        let data: Vec<(String, Vec<Vec<f64>>)> = rows
+            .iter()
+            .filter(|e| outputs[e.row.job].finished)
+            .filter_map(|e| {
+                let dir = args.runs.join(&e.job).join("eval");
+                let ticks = read_ticks(&dir.join(format!("ticks_{}_{seed}.csv", e.row.method)))?;
+                let label = match e.row.experiment {
+                    Experiment::Methods => e.row.method.clone(),
+                    Experiment::Aperture => format!("r{}", e.row.aperture_rows),
+                    Experiment::RewardExponent => {
+                        format!("n = {}", e.row.reward_exponent.unwrap_or(f32::NAN))
+                    }
+                    Experiment::Localization => format!("σ = {} m", e.row.loc_sigma_m),
+                };
+                Some((label, ticks))
+            })
+            .collect();
+        if data.is_empty() {
+            let _ = writeln!(md, "- `{name}`: no evaluations yet");
+            continue;
+        }
+        let series: Vec<RssiSeries<'_>> =
+            data.iter().map(|(l, t)| RssiSeries { label: l, rssi_dbm: t }).collect();
+        plot_rssi_comparison(&figures.join(&name), &format!("{title}, seed {seed}"), &series)?;
+        let _ = writeln!(md, "![{title}](figures/{name})\n");
+    }
+    fs::write(args.out.join("RESULTS.md"), &md)?;
+
+    let missing_ids: Vec<String> = missing.iter().map(|(_, j)| j.id()).collect();
+    let json = json!({
+        "preset": plan.preset.name(),
+        "generated_by": "tessera-train report",
+        "eval_seeds": plan.eval_seeds,
+        "entries": rep.entries.iter().map(Entry::json).collect::<Vec<_>>(),
+        "missing_jobs": missing_ids,
+        "compute_wall_time_s": compute,
+        "session_wall_time_s": session_s,
+    });
+    fs::write(args.out.join("results.json"), serde_json::to_string_pretty(&json)? + "\n")?;
+    Ok(format!(
+        "{} rows ({} missing), {} of {} jobs finished: wrote {} and {}\n",
+        rep.entries.len(),
+        rep.entries.iter().filter(|e| e.stats.is_none()).count(),
+        plan.jobs.len() - missing.len(),
+        plan.jobs.len(),
+        args.out.join("RESULTS.md").display(),
+        args.out.join("results.json").display()
+    ))
+}

@@ -1,0 +1,712 @@
+//! `tessera-train sweep`: the paper's experiments (§IV) as one list of independent jobs.
+//!
+//! A [`Plan`] holds the *jobs* (a training run, or an evaluation of the reference methods
+//! that need no training) and the *rows* of every experiment's table, each pointing at
+//! the job that produces it. Identical jobs are kept once: e.g. allocator /
+//! conference-2ue / default n / σ = 0 is the 2-user row of the methods experiment, the
+//! r7 row of the aperture experiment (r7 is the same scenario as conference-2ue), the
+//! n = 2 row of the reward experiment and the σ = 0 row of the localization experiment.
+//!
+//! Every job runs as a subprocess of the same binary (`train`, then `eval`) in its own
+//! folder `OUT/{job id}`: `args.toml`, `metrics.csv`, `checkpoint/`, `policy.tsrf`,
+//! `eval/eval.json` (+ CSVs), the subprocesses' `train.log` / `eval.log`, `wall_time.csv`
+//! (one `phase,seconds,ok` row per subprocess) and, last, `finished`. A killed sweep
+//! continues where it stopped: finished jobs are skipped, a run with a checkpoint
+//! resumes with `train --resume`, a trained run is only evaluated.
+//! `--shard I/N` keeps the jobs whose index in the plan is ≡ I (mod N), so N array tasks
+//! of a scheduler run disjoint subsets into one folder; `report` merges them.
+
+use core::fmt::Write as _;
+use core::str::FromStr;
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command as Process, Stdio};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, bail};
+use clap::{Args, ValueEnum};
+use serde_json::json;
+use tessera_firmware_sim::control_loop::Method;
+use tessera_shared::{Preset, Scenario};
+
+use crate::cli::{Command, TileModelArg, TrainArgs, TrainMethod, load_run_args, parse};
+
+/// `sweep`'s settings.
+#[derive(Args, Clone, Debug)]
+pub struct SweepArgs {
+    /// Which run list.
+    #[arg(long, value_enum)]
+    pub preset: SweepPreset,
+    /// Jobs run in parallel (each a subprocess).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Run only shard I of N (0-based: `0/4` … `3/4`).
+    #[arg(long)]
+    pub shard: Option<Shard>,
+    /// Episodes of every training run (default: the preset's); recorded in each
+    /// run's `args.toml`.
+    #[arg(long)]
+    pub episodes: Option<u64>,
+    /// A `train --config` TOML applied to every training run (the sweep's own settings
+    /// — scenario, method, reward exponent, σ, episodes, output — override it).
+    #[arg(long)]
+    pub base_config: Option<PathBuf>,
+    /// Print the jobs, their state and their commands; run nothing.
+    #[arg(long, default_value_t = false)]
+    pub dry_run: bool,
+    /// Output folder (one subfolder per job).
+    #[arg(long, default_value = "runs/paper")]
+    pub out: PathBuf,
+}
+
+/// The run lists.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SweepPreset {
+    /// The paper's §IV: methods, apertures, reward exponents, localization error.
+    Paper,
+    /// A check of the machinery in seconds: allocator and random on conference-2ue
+    /// (GO tracer, 1 environment, 2 episodes, one update epoch) + static and none.
+    Smoke,
+}
+
+impl SweepPreset {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Smoke => "smoke",
+        }
+    }
+}
+
+/// One experiment of the paper.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Experiment {
+    /// Learned methods and references on 2 and 4 users (Fig. 6–8).
+    Methods,
+    /// Aperture r5…r11 (allocator, 2 users).
+    Aperture,
+    /// Reward path-loss exponent n = 0…4 (allocator, r7, 2 users).
+    RewardExponent,
+    /// Localization σ with error-matched training (allocator, 2 users).
+    Localization,
+}
+
+impl Experiment {
+    /// Every experiment, in report order.
+    pub const ALL: [Experiment; 4] =
+        [Self::Methods, Self::Aperture, Self::RewardExponent, Self::Localization];
+
+    /// The name in reports and `results.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Methods => "methods",
+            Self::Aperture => "aperture",
+            Self::RewardExponent => "reward_exponent",
+            Self::Localization => "localization",
+        }
+    }
+}
+
+/// One unit of work.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Job {
+    /// Train a method, then evaluate it (at its own σ).
+    Train {
+        /// Scenario preset (canonical name).
+        scenario: String,
+        /// Method.
+        method: TrainMethod,
+        /// Reward path-loss exponent n.
+        reward_exponent: f32,
+        /// Localization σ of training and evaluation, metres.
+        loc_sigma_m: f32,
+    },
+    /// Evaluate reference methods (no training).
+    Reference {
+        /// Scenario preset (canonical name).
+        scenario: String,
+        /// Localization σ of the evaluation, metres.
+        loc_sigma_m: f32,
+        /// The methods, in [`Method::ALL`] order.
+        methods: Vec<Method>,
+    },
+}
+
+impl Job {
+    /// The folder name: `{scenario}__{method}__n{n}__sigma{σ}` or
+    /// `{scenario}__references__sigma{σ}`.
+    pub fn id(&self) -> String {
+        match self {
+            Self::Train { scenario, method, reward_exponent, loc_sigma_m } => {
+                format!("{scenario}__{}__n{reward_exponent}__sigma{loc_sigma_m}", method.name())
+            }
+            Self::Reference { scenario, loc_sigma_m, .. } => {
+                format!("{scenario}__references__sigma{loc_sigma_m}")
+            }
+        }
+    }
+
+    /// The scenario preset name.
+    pub fn scenario(&self) -> &str {
+        match self {
+            Self::Train { scenario, .. } | Self::Reference { scenario, .. } => scenario,
+        }
+    }
+
+    /// The localization σ, metres.
+    pub fn loc_sigma_m(&self) -> f32 {
+        match self {
+            Self::Train { loc_sigma_m, .. } | Self::Reference { loc_sigma_m, .. } => *loc_sigma_m,
+        }
+    }
+}
+
+/// One row of an experiment's table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// The experiment.
+    pub experiment: Experiment,
+    /// Method name (a [`TrainMethod`] or a reference [`Method`]).
+    pub method: String,
+    /// The scenario as the experiment names it (`r7`, even if the job runs
+    /// `conference-2ue`).
+    pub scenario: String,
+    /// Users K.
+    pub users: usize,
+    /// Tile rows per array (`r{rows}`).
+    pub aperture_rows: u8,
+    /// Tiles per array.
+    pub tiles_per_array: usize,
+    /// Reward exponent n (training runs).
+    pub reward_exponent: Option<f32>,
+    /// Localization σ, metres.
+    pub loc_sigma_m: f32,
+    /// Index of its job in [`Plan::jobs`].
+    pub job: usize,
+}
+
+/// Jobs, rows and the settings shared by every job.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// The preset.
+    pub preset: SweepPreset,
+    /// Episodes of every training run (`None`: `train`'s default, the paper's 3,200).
+    pub episodes: Option<u64>,
+    /// The jobs, each once.
+    pub jobs: Vec<Job>,
+    /// Every experiment's rows.
+    pub rows: Vec<Row>,
+    /// Evaluation seeds.
+    pub eval_seeds: Vec<u64>,
+    /// Tile model of training and evaluation.
+    pub tile_model: TileModelArg,
+    /// Extra `train` flags of every run (before the job's own).
+    pub train_flags: Vec<String>,
+}
+
+/// The paper's evaluation seeds (the protocol's 300 ticks on each).
+const PAPER_EVAL_SEEDS: [u64; 3] = [0, 1, 2];
+/// The paper's localization errors, metres.
+pub const PAPER_LOC_SIGMAS: [f32; 7] = [0.0, 0.1, 0.3, 0.5, 1.0, 2.0, 3.0];
+/// The paper's apertures.
+const PAPER_APERTURES: [Preset; 4] = [Preset::R5, Preset::R7, Preset::R9, Preset::R11];
+
+/// The preset name whose scenario equals `name`'s except for its name (the first in
+/// [`Preset::ALL`]), so identical rooms train once.
+pub fn canonical_scenario(name: &str) -> anyhow::Result<String> {
+    let s = Scenario::preset_named(name).with_context(|| format!("`{name}` is not a preset"))?;
+    Ok(Preset::ALL
+        .into_iter()
+        .find(|p| {
+            let mut other = Scenario::preset(*p);
+            other.name = s.name.clone();
+            other == s
+        })
+        .map_or_else(|| name.to_string(), |p| p.name().to_string()))
+}
+
+/// `train`'s defaults.
+fn train_defaults() -> TrainArgs {
+    match parse(vec!["tessera-train".into(), "train".into()]).map(|c| c.command) {
+        Ok(Command::Train(a)) => *a,
+        other => unreachable!("`train` parses with its defaults: {other:?}"),
+    }
+}
+
+impl Plan {
+    /// The run list of `preset`; `episodes` overrides the preset's.
+    pub fn new(preset: SweepPreset, episodes: Option<u64>) -> anyhow::Result<Plan> {
+        let mut plan = Plan {
+            preset,
+            episodes,
+            jobs: Vec::new(),
+            rows: Vec::new(),
+            eval_seeds: PAPER_EVAL_SEEDS.to_vec(),
+            tile_model: TileModelArg::Po,
+            train_flags: Vec::new(),
+        };
+        let n = train_defaults().reward_exponent;
+        let references = [Method::Heuristic, Method::Oracle, Method::Static, Method::None];
+        match preset {
+            SweepPreset::Paper => {
+                for s in [Preset::Conference2Ue, Preset::Conference4Ue] {
+                    for &m in TrainMethod::value_variants() {
+                        plan.add_train(Experiment::Methods, s.name(), m, n, 0.0)?;
+                    }
+                    plan.add_references(Experiment::Methods, s.name(), 0.0, &references)?;
+                }
+                for s in PAPER_APERTURES {
+                    plan.add_train(Experiment::Aperture, s.name(), TrainMethod::Allocator, n, 0.0)?;
+                    plan.add_references(Experiment::Aperture, s.name(), 0.0, &references)?;
+                }
+                for e in 0..=4 {
+                    let r7 = Preset::R7.name();
+                    plan.add_train(
+                        Experiment::RewardExponent,
+                        r7,
+                        TrainMethod::Allocator,
+                        e as f32,
+                        0.0,
+                    )?;
+                }
+                for sigma in PAPER_LOC_SIGMAS {
+                    let s = Preset::Conference2Ue.name();
+                    plan.add_train(Experiment::Localization, s, TrainMethod::Allocator, n, sigma)?;
+                    plan.add_references(Experiment::Localization, s, sigma, &[Method::Heuristic])?;
+                }
+            }
+            SweepPreset::Smoke => {
+                plan.episodes = Some(episodes.unwrap_or(2));
+                plan.eval_seeds = vec![0];
+                plan.tile_model = TileModelArg::Go;
+                plan.train_flags = ["--num-envs=1", "--num-steps=100", "--update-epochs=1"]
+                    .map(String::from)
+                    .to_vec();
+                let s = Preset::Conference2Ue.name();
+                for m in [TrainMethod::Allocator, TrainMethod::Random] {
+                    plan.add_train(Experiment::Methods, s, m, n, 0.0)?;
+                }
+                plan.add_references(Experiment::Methods, s, 0.0, &[Method::Static, Method::None])?;
+            }
+        }
+        Ok(plan)
+    }
+
+    fn row(
+        &self,
+        experiment: Experiment,
+        scenario: &str,
+        method: &str,
+        reward_exponent: Option<f32>,
+        loc_sigma_m: f32,
+        job: usize,
+    ) -> anyhow::Result<Row> {
+        let s = Scenario::preset_named(scenario).with_context(|| format!("preset `{scenario}`"))?;
+        let a = s.arrays.first().context("a scenario without arrays")?;
+        Ok(Row {
+            experiment,
+            method: method.to_string(),
+            scenario: scenario.to_string(),
+            users: s.user_count(),
+            aperture_rows: a.rows,
+            tiles_per_array: usize::from(a.rows) * usize::from(a.columns),
+            reward_exponent,
+            loc_sigma_m,
+            job,
+        })
+    }
+
+    fn add_train(
+        &mut self,
+        experiment: Experiment,
+        scenario: &str,
+        method: TrainMethod,
+        reward_exponent: f32,
+        loc_sigma_m: f32,
+    ) -> anyhow::Result<()> {
+        let job = Job::Train {
+            scenario: canonical_scenario(scenario)?,
+            method,
+            reward_exponent,
+            loc_sigma_m,
+        };
+        let index = match self.jobs.iter().position(|j| *j == job) {
+            Some(i) => i,
+            None => {
+                self.jobs.push(job);
+                self.jobs.len() - 1
+            }
+        };
+        let row = self.row(
+            experiment,
+            scenario,
+            method.name(),
+            Some(reward_exponent),
+            loc_sigma_m,
+            index,
+        )?;
+        self.rows.push(row);
+        Ok(())
+    }
+
+    fn add_references(
+        &mut self,
+        experiment: Experiment,
+        scenario: &str,
+        loc_sigma_m: f32,
+        methods: &[Method],
+    ) -> anyhow::Result<()> {
+        let canonical = canonical_scenario(scenario)?;
+        let found = self.jobs.iter().position(|j| {
+            matches!(j, Job::Reference { scenario: s, loc_sigma_m: sigma, .. }
+                if *s == canonical && *sigma == loc_sigma_m)
+        });
+        let index = match found {
+            Some(i) => i,
+            None => {
+                self.jobs.push(Job::Reference {
+                    scenario: canonical,
+                    loc_sigma_m,
+                    methods: Vec::new(),
+                });
+                self.jobs.len() - 1
+            }
+        };
+        if let Job::Reference { methods: have, .. } = &mut self.jobs[index] {
+            have.extend(methods.iter().filter(|m| !have.contains(m)).collect::<Vec<_>>());
+            have.sort_by_key(|m| Method::ALL.iter().position(|x| x == m));
+        }
+        for m in methods {
+            let row = self.row(experiment, scenario, m.name(), None, loc_sigma_m, index)?;
+            self.rows.push(row);
+        }
+        Ok(())
+    }
+
+    /// The `train` arguments of a fresh training job (without the program name).
+    pub fn train_argv(&self, job: &Job, dir: &Path, base_config: Option<&Path>) -> Vec<String> {
+        let Job::Train { scenario, method, reward_exponent, loc_sigma_m } = job else {
+            return Vec::new();
+        };
+        let mut argv = vec!["train".to_string()];
+        if let Some(c) = base_config {
+            argv.extend(["--config".into(), c.display().to_string()]);
+        }
+        argv.extend(self.train_flags.iter().cloned());
+        argv.push(format!("--tile-model={}", value_name(self.tile_model)));
+        argv.extend([
+            format!("--scenario={scenario}"),
+            format!("--method={}", method.name()),
+            format!("--reward-exponent={reward_exponent}"),
+            format!("--loc-sigma={loc_sigma_m}"),
+            format!("--out={}", dir.display()),
+            "--quiet".into(),
+        ]);
+        if let Some(e) = self.episodes {
+            argv.push(format!("--episodes={e}"));
+        }
+        argv
+    }
+
+    /// The `eval` arguments of a job (its folder's `eval/`).
+    pub fn eval_argv(&self, job: &Job, dir: &Path) -> Vec<String> {
+        let mut argv = vec!["eval".to_string()];
+        match job {
+            Job::Train { .. } => {
+                argv.extend([format!("--run={}", dir.display()), "--compare=".into()]);
+            }
+            Job::Reference { scenario, methods, .. } => {
+                let names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
+                argv.extend([
+                    format!("--scenario={scenario}"),
+                    format!("--compare={}", names.join(",")),
+                ]);
+            }
+        }
+        let seeds: Vec<String> = self.eval_seeds.iter().map(u64::to_string).collect();
+        argv.extend([
+            format!("--seeds={}", seeds.join(",")),
+            format!("--loc-sigma={}", job.loc_sigma_m()),
+            format!("--tile-model={}", value_name(self.tile_model)),
+            format!("--out={}", dir.join("eval").display()),
+        ]);
+        argv
+    }
+}
+
+fn value_name(v: impl ValueEnum) -> String {
+    v.to_possible_value().map(|p| p.get_name().to_string()).unwrap_or_default()
+}
+
+/// Shard I of N (0-based).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, `0..count`.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl FromStr for Shard {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let err = || format!("`{s}`: expected I/N with 0 ≤ I < N (e.g. 0/4)");
+        let (i, n) = s.split_once('/').ok_or_else(err)?;
+        let index = i.trim().parse().map_err(|_| err())?;
+        let count = n.trim().parse().map_err(|_| err())?;
+        if index >= count {
+            return Err(err());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl Shard {
+    /// The job indices of this shard among `jobs` (round robin over the plan order).
+    pub fn select(self, jobs: usize) -> Vec<usize> {
+        (0..jobs).filter(|j| j % self.count == self.index).collect()
+    }
+}
+
+/// Where a job stands, from the files in its folder.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JobState {
+    /// Nothing usable: train from scratch (or, for references, evaluate).
+    Fresh,
+    /// A checkpoint: `train --resume`, then evaluate.
+    Resume,
+    /// Trained (`policy.tsrf`): evaluate.
+    Trained,
+    /// `finished`: skip.
+    Finished,
+}
+
+/// The marker a job's folder gets when everything in it is done.
+pub const FINISHED: &str = "finished";
+
+/// `job`'s state in `dir`.
+pub fn job_state(job: &Job, dir: &Path) -> JobState {
+    if dir.join(FINISHED).is_file() {
+        JobState::Finished
+    } else if matches!(job, Job::Reference { .. }) {
+        JobState::Fresh
+    } else if dir.join("policy.tsrf").is_file() {
+        JobState::Trained
+    } else if dir.join("checkpoint").is_dir() {
+        JobState::Resume
+    } else {
+        JobState::Fresh
+    }
+}
+
+/// The `sweep.json` of an output folder: what the report rebuilds the plan from.
+pub const SWEEP_JSON: &str = "sweep.json";
+/// One row per sweep invocation: `started_unix_s,elapsed_s,shard,jobs,ran,failed`.
+pub const SESSIONS_CSV: &str = "sessions.csv";
+
+/// Reads `OUT/sweep.json` back into its plan.
+pub fn load_plan(out: &Path) -> anyhow::Result<Plan> {
+    let path = out.join(SWEEP_JSON);
+    let text =
+        fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)?;
+    let name = v["preset"].as_str().context("sweep.json: no preset")?;
+    let preset = SweepPreset::from_str(name, false).map_err(|e| anyhow::anyhow!(e))?;
+    Plan::new(preset, v["episodes"].as_u64())
+}
+
+fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    fs::write(&tmp, text)?;
+    fs::rename(&tmp, path)?;
+    Ok(())
+}
+
+/// Fails if `dir` holds a training run with other settings than `job`'s.
+fn check_settings(expected: &TrainArgs, dir: &Path) -> anyhow::Result<()> {
+    if !dir.join("args.toml").is_file() {
+        return Ok(());
+    }
+    let have = load_run_args(dir)?;
+    let key = |a: &TrainArgs| {
+        (a.scenario.clone(), a.method, a.episodes, a.reward_exponent, a.loc_sigma, a.tile_model)
+    };
+    if key(&have) != key(expected) {
+        bail!(
+            "{} holds a run with other settings ({:?}) than this sweep's ({:?}): remove it or \
+             use another --out",
+            dir.display(),
+            key(&have),
+            key(expected)
+        );
+    }
+    Ok(())
+}
+
+/// Runs `exe argv` with its output appended to `dir/{phase}.log`; appends its wall
+/// time to `dir/wall_time.csv`.
+fn run_phase(exe: &Path, argv: &[String], dir: &Path, phase: &str) -> anyhow::Result<()> {
+    fs::create_dir_all(dir)?;
+    let log =
+        fs::OpenOptions::new().create(true).append(true).open(dir.join(format!("{phase}.log")))?;
+    let start = Instant::now();
+    let status = Process::new(exe)
+        .args(argv)
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .status()
+        .with_context(|| format!("cannot start {}", exe.display()))?;
+    let wall = dir.join("wall_time.csv");
+    let mut csv = fs::OpenOptions::new().create(true).append(true).open(&wall)?;
+    if csv.metadata()?.len() == 0 {
+        writeln!(csv, "phase,seconds,ok")?;
+    }
+    writeln!(csv, "{phase},{:.1},{}", start.elapsed().as_secs_f64(), status.success())?;
+    if !status.success() {
+        bail!("`{phase}` failed ({status}); see {}", dir.join(format!("{phase}.log")).display());
+    }
+    Ok(())
+}
+
+fn run_job(
+    plan: &Plan,
+    job: &Job,
+    dir: &Path,
+    exe: &Path,
+    base_config: Option<&Path>,
+) -> anyhow::Result<()> {
+    let state = job_state(job, dir);
+    if state == JobState::Finished {
+        return Ok(());
+    }
+    if let Job::Train { .. } = job {
+        let argv = plan.train_argv(job, dir, base_config);
+        let expected = match parse(
+            core::iter::once("tessera-train".to_string()).chain(argv.clone()).collect(),
+        )?
+        .command
+        {
+            Command::Train(a) => *a,
+            other => unreachable!("train argv parsed as {other:?}"),
+        };
+        check_settings(&expected, dir)?;
+        match state {
+            JobState::Fresh => run_phase(exe, &argv, dir, "train")?,
+            JobState::Resume => {
+                let args = dir.join("args.toml").display().to_string();
+                let resume =
+                    ["train", "--config", args.as_str(), "--resume", "--quiet"].map(String::from);
+                run_phase(exe, &resume, dir, "train")?;
+            }
+            JobState::Trained | JobState::Finished => {}
+        }
+    }
+    run_phase(exe, &plan.eval_argv(job, dir), dir, "eval")?;
+    let eval = dir.join("eval").join("eval.json");
+    if !eval.is_file() {
+        bail!("eval wrote no {}", eval.display());
+    }
+    fs::write(dir.join(FINISHED), job.id() + "\n")?;
+    Ok(())
+}
+
+/// `sweep`: runs this shard's unfinished jobs with `exe` (this binary); returns a summary.
+pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
+    let plan = Plan::new(args.preset, args.episodes)?;
+    let shard = args.shard.unwrap_or(Shard { index: 0, count: 1 });
+    let mine = shard.select(plan.jobs.len());
+    let base = args.base_config.as_deref();
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "preset {}: {} jobs ({} training runs), {} table rows; shard {}/{}: {} jobs",
+        plan.preset.name(),
+        plan.jobs.len(),
+        plan.jobs.iter().filter(|j| matches!(j, Job::Train { .. })).count(),
+        plan.rows.len(),
+        shard.index,
+        shard.count,
+        mine.len()
+    );
+    if args.dry_run {
+        for &j in &mine {
+            let job = &plan.jobs[j];
+            let dir = args.out.join(job.id());
+            let _ = writeln!(out, "{:>3} {:<48} {:?}", j, job.id(), job_state(job, &dir));
+            if matches!(job, Job::Train { .. }) {
+                let _ = writeln!(out, "      {}", plan.train_argv(job, &dir, base).join(" "));
+            }
+            let _ = writeln!(out, "      {}", plan.eval_argv(job, &dir).join(" "));
+        }
+        return Ok(out);
+    }
+    fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let description = json!({
+        "preset": plan.preset.name(),
+        "episodes": plan.episodes,
+        "base_config": base.map(|p| p.display().to_string()),
+        "jobs": plan.jobs.iter().map(Job::id).collect::<Vec<_>>(),
+    });
+    write_atomic(&args.out.join(SWEEP_JSON), &serde_json::to_string_pretty(&description)?)?;
+    let todo: Vec<usize> = mine
+        .iter()
+        .copied()
+        .filter(|&j| {
+            job_state(&plan.jobs[j], &args.out.join(plan.jobs[j].id())) != JobState::Finished
+        })
+        .collect();
+    let _ = writeln!(out, "{} already finished, {} to run", mine.len() - todo.len(), todo.len());
+    let started = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let clock = Instant::now();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.jobs.max(1)).build()?;
+    let results: Vec<(usize, anyhow::Result<()>)> = pool.install(|| {
+        use rayon::prelude::*;
+        todo.par_iter()
+            .map(|&j| {
+                let job = &plan.jobs[j];
+                let dir = args.out.join(job.id());
+                eprintln!("start  {} ({:?})", job.id(), job_state(job, &dir));
+                let t = Instant::now();
+                let r = run_job(&plan, job, &dir, exe, base);
+                let verdict = if r.is_ok() { "done" } else { "FAILED" };
+                eprintln!("{verdict:<6} {} in {:.0} s", job.id(), t.elapsed().as_secs_f64());
+                (j, r)
+            })
+            .collect()
+    });
+    let failed: Vec<String> = results
+        .iter()
+        .filter_map(|(j, r)| r.as_ref().err().map(|e| format!("{}: {e:#}", plan.jobs[*j].id())))
+        .collect();
+    let sessions = args.out.join(SESSIONS_CSV);
+    let mut csv = fs::OpenOptions::new().create(true).append(true).open(&sessions)?;
+    if csv.metadata()?.len() == 0 {
+        writeln!(csv, "started_unix_s,elapsed_s,shard,jobs,ran,failed")?;
+    }
+    writeln!(
+        csv,
+        "{started},{:.1},{}/{},{},{},{}",
+        clock.elapsed().as_secs_f64(),
+        shard.index,
+        shard.count,
+        args.jobs.max(1),
+        todo.len(),
+        failed.len()
+    )?;
+    if !failed.is_empty() {
+        bail!("{} of {} jobs failed:\n{}", failed.len(), todo.len(), failed.join("\n"));
+    }
+    let _ = writeln!(
+        out,
+        "ran {} jobs in {:.0} s into {}",
+        todo.len(),
+        clock.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    Ok(out)
+}

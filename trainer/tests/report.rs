@@ -1,0 +1,215 @@
+//! `report` from synthetic run folders of the paper plan: exact table rows, JSON keys and
+//! values, missing runs, the flatness verdict and the seed pooling.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use clap::ValueEnum;
+use serde_json::{Value, json};
+use tessera_trainer::cli::TrainMethod;
+use tessera_trainer::report::{Flatness, ReportArgs, flatness, pooled, report};
+use tessera_trainer::sweep::{FINISHED, Plan, SweepPreset};
+
+fn temp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tessera-report-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A finished job folder: `eval.json` with `(method, mean, std)` per seed, a ticks CSV
+/// for seed 0, and for training runs `args.toml` + `metrics.csv` with `returns`.
+fn finished(dir: &Path, evals: &[(&str, f64, f64)], training: Option<(&str, u64, &[f64])>) {
+    let eval = dir.join("eval");
+    fs::create_dir_all(&eval).unwrap();
+    let seeds: Vec<Value> = evals
+        .iter()
+        .enumerate()
+        .map(|(i, (m, mean, std))| json!({"method": m, "seed": i, "mean_rssi_dbm": mean, "std_rssi_dbm": std}))
+        .collect();
+    fs::write(eval.join("eval.json"), serde_json::to_string(&seeds).unwrap()).unwrap();
+    for (m, mean, _) in evals {
+        let mut csv =
+            String::from("tick,x_0,y_0,rssi_0_dbm,x_1,y_1,rssi_1_dbm,mean_rssi_dbm,allocation\n");
+        for t in 0..10 {
+            csv.push_str(&format!("{t},0,0,{},1,1,{},{mean},0 1 0 1\n", mean - 1.0, mean + 1.0));
+        }
+        fs::write(eval.join(format!("ticks_{m}_0.csv")), csv).unwrap();
+    }
+    if let Some((method, episodes, returns)) = training {
+        fs::write(
+            dir.join("args.toml"),
+            format!(
+                "scenario = \"conference-2ue\"\nmethod = \"{method}\"\nepisodes = {episodes}\n"
+            ),
+        )
+        .unwrap();
+        let mut csv = String::from("global_step,episodic_return,mean_rssi_dbm\n");
+        for (i, r) in returns.iter().enumerate() {
+            csv.push_str(&format!("{},{r},-70\n", (i + 1) * 1600));
+        }
+        fs::write(dir.join("metrics.csv"), csv).unwrap();
+        fs::write(
+            dir.join("wall_time.csv"),
+            "phase,seconds,ok\ntrain,100.0,true\neval,10.0,true\n",
+        )
+        .unwrap();
+    }
+    fs::write(dir.join(FINISHED), "").unwrap();
+}
+
+#[test]
+fn pooling_and_flatness() {
+    let s = pooled(&[(-64.0, 1.0), (-66.0, 1.0)]).unwrap();
+    assert_eq!((s.mean, s.seeds), (-65.0, 2));
+    assert!((s.std - 2f64.sqrt()).abs() < 1e-12);
+    assert_eq!(pooled(&[]), None);
+    let flat: Vec<(f64, f64)> =
+        (0..100).map(|i| (f64::from(i), (f64::from(i) / 10.0).min(5.0))).collect();
+    assert!(matches!(flatness(&flat), Flatness::Flat { .. }), "{:?}", flatness(&flat));
+    let rising: Vec<(f64, f64)> = (0..100).map(|i| (f64::from(i), f64::from(i))).collect();
+    match flatness(&rising) {
+        Flatness::Moving { change, range } => {
+            assert!((change - 19.0).abs() < 1e-9 && range == 99.0, "{change} {range}")
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(flatness(&rising[..10]), Flatness::TooShort);
+    assert_eq!(flatness(&[]), Flatness::TooShort);
+}
+
+#[test]
+fn report_tables_json_and_missing_runs() {
+    let root = temp("synthetic");
+    let runs = root.join("runs");
+    fs::create_dir_all(&runs).unwrap();
+    fs::write(runs.join("sweep.json"), r#"{"preset": "paper", "episodes": null}"#).unwrap();
+    fs::write(
+        runs.join("sessions.csv"),
+        "started_unix_s,elapsed_s,shard,jobs,ran,failed\n0,123.0,0/1,1,3,0\n",
+    )
+    .unwrap();
+    let flat: Vec<f64> = (0..200).map(|i| f64::from(i.min(100)) + f64::from(i % 2)).collect();
+    let rising: Vec<f64> = (0..50).map(f64::from).collect();
+    finished(
+        &runs.join("conference-2ue__allocator__n2__sigma0"),
+        &[("allocator", -64.0, 1.0), ("allocator", -66.0, 1.0)],
+        Some(("allocator", 3200, &flat)),
+    );
+    finished(
+        &runs.join("conference-4ue__allocator__n2__sigma0"),
+        &[("allocator", -67.0, 2.0)],
+        Some(("allocator", 800, &rising)),
+    );
+    finished(
+        &runs.join("conference-2ue__references__sigma0"),
+        &[
+            ("heuristic", -70.0, 3.0),
+            ("oracle", -60.0, 1.0),
+            ("static", -80.0, 2.0),
+            ("none", -100.0, 0.5),
+        ],
+        None,
+    );
+    let docs = root.join("docs");
+    let summary = report(&ReportArgs { runs: runs.clone(), out: docs.clone() }).unwrap();
+    let plan = Plan::new(SweepPreset::Paper, None).unwrap();
+    let md = fs::read_to_string(docs.join("RESULTS.md")).unwrap();
+    let has_no_allocator = TrainMethod::value_variants().iter().any(|m| m.name() == "no-allocator");
+    let no_allocator = if has_no_allocator {
+        "| no-allocator | 2 | — | missing | -68.04 | — |"
+    } else {
+        "| no-allocator | 2 | — | not in this sweep | -68.04 | — |"
+    };
+    for row in [
+        "| allocator | 2 | 3200 | -65.00 ± 1.41 | -65.23 | +0.23 |",
+        "| no-compat | 2 | — | missing | -66.63 | — |",
+        "| heuristic | 2 | — | -70.00 ± 3.00 | — | — |",
+        "| none | 2 | — | -100.00 ± 0.50 | — | — |",
+        no_allocator,
+        "| allocator | 4 | 800 | -67.00 ± 2.00 | -66.62 | -0.38 |",
+        "| oracle | 4 | — | missing | — | — |",
+        "| per-user loss from 2 to 4 users (allocator) | 2.00 | 1.39 |",
+        "| allocator − no-compat, 2 users | — | 1.40 |",
+        "| reward exponents n = 0…4: max − min of the means | — | 0.81 |",
+        "| r5 | 45 | — | missing | -66.43 | missing | missing | missing | missing |",
+        "| r7 | 63 | 3200 | -65.00 ± 1.41 | -65.22 | -70.00 ± 3.00 | -60.00 ± 1.00 | -80.00 ± 2.00 | -100.00 ± 0.50 |",
+        "| 0 | — | missing |",
+        "| 2 | 3200 | -65.00 ± 1.41 |",
+        "| 0 | 3200 | -65.00 ± 1.41 | 0.00 | 0.00 | -70.00 ± 3.00 | 0.00 |",
+        "| 0.5 | — | missing | — | 12.74 | missing | — |",
+        "| conference-4ue__allocator__n2__sigma0 | 800 | **no: below 3200** | still moving (trend +9.00 of range 49.00) | 100 | 10 |",
+        "| conference-2ue__no-compat__n2__sigma0 | Fresh | methods/no-compat |",
+        "| r11__references__sigma0 | Fresh | aperture/heuristic, aperture/oracle, aperture/static, aperture/none |",
+    ] {
+        assert!(md.lines().any(|l| l == row), "no row\n{row}\nin\n{md}");
+    }
+    let flat_row =
+        md.lines().find(|l| l.starts_with("| conference-2ue__allocator__n2__sigma0 |")).unwrap();
+    assert!(
+        flat_row.starts_with("| conference-2ue__allocator__n2__sigma0 | 3200 | yes | flat (trend"),
+        "{flat_row}"
+    );
+    let missing_jobs = plan.jobs.len() - 3;
+    assert!(
+        md.contains(&format!("{missing_jobs} of {} jobs have no results yet", plan.jobs.len())),
+        "{md}"
+    );
+    assert!(
+        md.contains("train + eval, every attempt): 220 s")
+            && md.contains("Sweep invocations: 1, 123 s"),
+        "{md}"
+    );
+    for f in ["training_2ue.png", "training_4ue.png", "eval_methods_2ue.png", "eval_aperture.png"] {
+        let bytes = fs::read(docs.join("figures").join(f)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+    }
+    assert!(md.contains("figures/eval_reward_exponent.png"), "{md}");
+
+    let json: Value =
+        serde_json::from_str(&fs::read_to_string(docs.join("results.json")).unwrap()).unwrap();
+    let entries = json["entries"].as_array().unwrap();
+    assert_eq!(entries.len(), plan.rows.len());
+    let first = &entries[0];
+    let keys = [
+        "experiment",
+        "method",
+        "users",
+        "aperture",
+        "reward_exponent",
+        "loc_sigma_m",
+        "episodes",
+        "mean_rssi_dbm",
+        "std_rssi_dbm",
+    ];
+    for k in keys {
+        assert!(first.get(k).is_some(), "{k} in {first}");
+    }
+    assert_eq!(
+        (&first["experiment"], &first["method"], &first["users"], &first["aperture"]),
+        (&json!("methods"), &json!("allocator"), &json!(2), &json!("r7"))
+    );
+    assert_eq!(
+        (&first["reward_exponent"], &first["loc_sigma_m"], &first["episodes"]),
+        (&json!(2.0), &json!(0.0), &json!(3200))
+    );
+    assert_eq!(first["mean_rssi_dbm"], -65.0);
+    assert!((first["std_rssi_dbm"].as_f64().unwrap() - 2f64.sqrt()).abs() < 1e-12);
+    assert_eq!(first["status"], "ok");
+    let loc = entries
+        .iter()
+        .find(|e| {
+            e["experiment"] == "localization"
+                && e["method"] == "allocator"
+                && e["loc_sigma_m"] == 0.1
+        })
+        .expect("σ = 0.1 listed exactly");
+    assert_eq!((&loc["status"], &loc["mean_rssi_dbm"]), (&json!("missing"), &Value::Null));
+    let oks = entries.iter().filter(|e| e["status"] == "ok").count();
+    // allocator-2ue rows: methods, aperture, reward, localization; allocator-4ue: 1;
+    // 2ue σ=0 references: 4 in methods + 4 in aperture (r7) + heuristic in localization.
+    assert_eq!(oks, 4 + 1 + 4 + 4 + 1);
+    assert_eq!(json["missing_jobs"].as_array().unwrap().len(), missing_jobs);
+    assert!(summary.contains(&format!("{} missing", plan.rows.len() - oks)), "{summary}");
+    let _ = fs::remove_dir_all(&root);
+}

@@ -1,0 +1,348 @@
+//! The sweep's run list, shards, resume logic and (on the tiny `smoke` preset) the whole
+//! sweep → report path with the real binary.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use clap::ValueEnum;
+use tessera_firmware_sim::control_loop::Method;
+use tessera_trainer::cli::TrainMethod;
+use tessera_trainer::sweep::{
+    Experiment, FINISHED, Job, JobState, Plan, Shard, SweepArgs, SweepPreset, canonical_scenario,
+    job_state, sweep,
+};
+
+fn temp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tessera-sweep-{name}-{}", std::process::id()));
+    let _ = fs::remove_dir_all(&d);
+    fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn args(preset: SweepPreset, out: &Path) -> SweepArgs {
+    SweepArgs {
+        preset,
+        jobs: 1,
+        shard: None,
+        episodes: None,
+        base_config: None,
+        dry_run: false,
+        out: out.to_path_buf(),
+    }
+}
+
+#[test]
+fn r7_is_conference_2ue_and_other_apertures_are_their_own() {
+    assert_eq!(canonical_scenario("r7").unwrap(), "conference-2ue");
+    for s in ["conference-2ue", "conference-4ue", "r5", "r9", "r11"] {
+        assert_eq!(canonical_scenario(s).unwrap(), s);
+    }
+    assert!(canonical_scenario("nowhere").is_err());
+}
+
+#[test]
+fn paper_plan_has_every_row_and_each_run_once() {
+    let plan = Plan::new(SweepPreset::Paper, None).unwrap();
+    let methods = TrainMethod::value_variants().len();
+    let count = |e: Experiment| plan.rows.iter().filter(|r| r.experiment == e).count();
+    // Learned methods + heuristic/oracle/static/none, on 2 and 4 users.
+    assert_eq!(count(Experiment::Methods), 2 * (methods + 4));
+    // r5, r7, r9, r11: allocator + the four references each.
+    assert_eq!(count(Experiment::Aperture), 4 * 5);
+    assert_eq!(count(Experiment::RewardExponent), 5);
+    // Seven σ: allocator + heuristic each.
+    assert_eq!(count(Experiment::Localization), 7 * 2);
+    let train = plan.jobs.iter().filter(|j| matches!(j, Job::Train { .. })).count();
+    // methods × 2 scenarios, r5/r9/r11, n ∈ {0,1,3,4}, σ ≠ 0: the rest are shared.
+    assert_eq!(train, 2 * methods + 3 + 4 + 6);
+    // 2ue, 4ue, r5, r9, r11 at σ = 0, and 2ue at the six σ > 0.
+    assert_eq!(plan.jobs.len() - train, 5 + 6);
+    let mut ids: Vec<String> = plan.jobs.iter().map(Job::id).collect();
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), plan.jobs.len(), "job ids are unique");
+
+    // The default allocator run serves four experiments.
+    let default = plan
+        .jobs
+        .iter()
+        .position(|j| j.id() == "conference-2ue__allocator__n2__sigma0")
+        .expect("default run");
+    let users: Vec<(Experiment, &str)> = plan
+        .rows
+        .iter()
+        .filter(|r| r.job == default)
+        .map(|r| (r.experiment, r.scenario.as_str()))
+        .collect();
+    assert_eq!(
+        users,
+        [
+            (Experiment::Methods, "conference-2ue"),
+            (Experiment::Aperture, "r7"),
+            (Experiment::RewardExponent, "r7"),
+            (Experiment::Localization, "conference-2ue")
+        ]
+    );
+    // The shared reference job evaluates the union of what its experiments need.
+    let refs = plan
+        .jobs
+        .iter()
+        .find(|j| j.id() == "conference-2ue__references__sigma0")
+        .expect("reference job");
+    assert_eq!(
+        refs,
+        &Job::Reference {
+            scenario: "conference-2ue".into(),
+            loc_sigma_m: 0.0,
+            methods: vec![Method::Heuristic, Method::Oracle, Method::Static, Method::None]
+        }
+    );
+    let loc = plan.jobs.iter().find(|j| j.id() == "conference-2ue__references__sigma0.5").unwrap();
+    assert!(matches!(loc, Job::Reference { methods, .. } if methods == &[Method::Heuristic]));
+    // Rows carry the geometry of the scenario they name.
+    let r11 = plan.rows.iter().find(|r| r.scenario == "r11").unwrap();
+    assert_eq!((r11.users, r11.aperture_rows, r11.tiles_per_array), (2, 11, 99));
+    let four = plan.rows.iter().find(|r| r.scenario == "conference-4ue").unwrap();
+    assert_eq!(four.users, 4);
+}
+
+#[test]
+fn commands_carry_the_job_settings_and_the_episode_override() {
+    let plan = Plan::new(SweepPreset::Paper, Some(48)).unwrap();
+    let job =
+        plan.jobs.iter().find(|j| j.id() == "conference-2ue__allocator__n2__sigma0.3").unwrap();
+    let dir = Path::new("/x/run");
+    let train = plan.train_argv(job, dir, Some(Path::new("base.toml")));
+    let expected = [
+        "train",
+        "--config",
+        "base.toml",
+        "--tile-model=po",
+        "--scenario=conference-2ue",
+        "--method=allocator",
+        "--reward-exponent=2",
+        "--loc-sigma=0.3",
+        "--out=/x/run",
+        "--quiet",
+        "--episodes=48",
+    ];
+    assert_eq!(train, expected);
+    let eval = plan.eval_argv(job, dir);
+    assert_eq!(
+        eval,
+        [
+            "eval",
+            "--run=/x/run",
+            "--compare=",
+            "--seeds=0,1,2",
+            "--loc-sigma=0.3",
+            "--tile-model=po",
+            "--out=/x/run/eval"
+        ]
+    );
+    let refs = plan.jobs.iter().find(|j| j.id() == "r9__references__sigma0").unwrap();
+    assert_eq!(
+        plan.eval_argv(refs, dir)[1..3],
+        ["--scenario=r9", "--compare=heuristic,oracle,static,none"]
+    );
+    assert!(
+        Plan::new(SweepPreset::Paper, None)
+            .unwrap()
+            .train_argv(job, dir, None)
+            .iter()
+            .all(|a| !a.starts_with("--episodes"))
+    );
+}
+
+#[test]
+fn shards_partition_the_jobs_stably() {
+    let jobs = Plan::new(SweepPreset::Paper, None).unwrap().jobs.len();
+    for count in 1..=7 {
+        let mut seen = vec![0; jobs];
+        for index in 0..count {
+            let shard: Shard = format!("{index}/{count}").parse().unwrap();
+            let mine = shard.select(jobs);
+            assert_eq!(mine, shard.select(jobs), "stable");
+            let sizes = (jobs / count, jobs.div_ceil(count));
+            assert!(mine.len() == sizes.0 || mine.len() == sizes.1, "balanced");
+            for j in mine {
+                seen[j] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&n| n == 1), "{count} shards: {seen:?}");
+    }
+    for bad in ["4/4", "0/0", "1", "a/2", "-1/2"] {
+        assert!(bad.parse::<Shard>().is_err(), "{bad}");
+    }
+}
+
+/// A stand-in for the binary: logs its arguments, and for `eval` writes `OUT/eval.json`.
+fn fake_exe(dir: &Path) -> (PathBuf, PathBuf) {
+    use std::os::unix::fs::PermissionsExt as _;
+    let log = dir.join("calls.log");
+    let exe = dir.join("fake-train.sh");
+    let script = format!(
+        "#!/bin/sh\necho \"$*\" >> {log}\nif [ \"$1\" = eval ]; then\n  for a in \"$@\"; do\n    \
+         case \"$a\" in --out=*) mkdir -p \"${{a#--out=}}\" && echo '[]' > \"${{a#--out=}}/eval.json\";; esac\n  \
+         done\nfi\n",
+        log = log.display()
+    );
+    fs::write(&exe, script).unwrap();
+    fs::set_permissions(&exe, fs::Permissions::from_mode(0o755)).unwrap();
+    (exe, log)
+}
+
+fn write_args(dir: &Path, method: &str, episodes: u64) {
+    fs::create_dir_all(dir).unwrap();
+    fs::write(
+        dir.join("args.toml"),
+        format!(
+            "scenario = \"conference-2ue\"\nmethod = \"{method}\"\nepisodes = {episodes}\n\
+             reward_exponent = 2\nloc_sigma = 0\ntile_model = \"go\"\n"
+        ),
+    )
+    .unwrap();
+}
+
+#[test]
+fn resume_skips_finished_jobs_and_continues_the_others() {
+    let root = temp("resume");
+    let out = root.join("runs");
+    let (exe, log) = fake_exe(&root);
+    let plan = Plan::new(SweepPreset::Smoke, None).unwrap();
+    let ids: Vec<String> = plan.jobs.iter().map(Job::id).collect();
+    assert_eq!(
+        ids,
+        [
+            "conference-2ue__allocator__n2__sigma0",
+            "conference-2ue__random__n2__sigma0",
+            "conference-2ue__references__sigma0"
+        ]
+    );
+    // allocator: finished; random: a checkpoint; references: nothing yet.
+    let alloc = out.join(&ids[0]);
+    write_args(&alloc, "allocator", 2);
+    fs::write(alloc.join(FINISHED), "").unwrap();
+    let random = out.join(&ids[1]);
+    write_args(&random, "random", 2);
+    fs::create_dir_all(random.join("checkpoint")).unwrap();
+    assert_eq!(job_state(&plan.jobs[0], &alloc), JobState::Finished);
+    assert_eq!(job_state(&plan.jobs[1], &random), JobState::Resume);
+    assert_eq!(job_state(&plan.jobs[2], &out.join(&ids[2])), JobState::Fresh);
+    fs::write(random.join("policy.tsrf"), "").unwrap();
+    assert_eq!(job_state(&plan.jobs[1], &random), JobState::Trained);
+    fs::remove_file(random.join("policy.tsrf")).unwrap();
+
+    let summary = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
+    assert!(summary.contains("1 already finished, 2 to run"), "{summary}");
+    let calls = fs::read_to_string(&log).unwrap();
+    let mut calls: Vec<&str> = calls.lines().collect();
+    calls.sort();
+    let r = random.display();
+    let refs = out.join(&ids[2]);
+    assert_eq!(
+        calls,
+        [
+            format!(
+                "eval --run={r} --compare= --seeds=0 --loc-sigma=0 --tile-model=go --out={r}/eval"
+            ),
+            format!(
+                "eval --scenario=conference-2ue --compare=static,none --seeds=0 --loc-sigma=0 \
+                 --tile-model=go --out={}/eval",
+                refs.display()
+            ),
+            format!("train --config {r}/args.toml --resume --quiet"),
+        ]
+    );
+    assert!(plan.jobs.iter().all(|j| job_state(j, &out.join(j.id())) == JobState::Finished));
+    let wall = fs::read_to_string(random.join("wall_time.csv")).unwrap();
+    assert!(wall.starts_with("phase,seconds,ok\ntrain,") && wall.contains("\neval,"), "{wall}");
+
+    // A second invocation runs nothing.
+    fs::remove_file(&log).unwrap();
+    let again = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
+    assert!(again.contains("3 already finished, 0 to run"), "{again}");
+    assert!(!log.exists());
+    let sessions = fs::read_to_string(out.join("sessions.csv")).unwrap();
+    assert_eq!(sessions.lines().count(), 3, "{sessions}");
+
+    // A folder trained with other settings is an error, not silently reused.
+    fs::remove_file(random.join(FINISHED)).unwrap();
+    write_args(&random, "random", 999);
+    let err = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap_err();
+    assert!(format!("{err:#}").contains("other settings"), "{err:#}");
+    let _ = fs::remove_dir_all(&root);
+}
+
+#[test]
+fn dry_run_lists_states_and_runs_nothing() {
+    let root = temp("dry");
+    let out = root.join("runs");
+    let mut a = args(SweepPreset::Paper, &out);
+    a.dry_run = true;
+    a.shard = Some("1/3".parse().unwrap());
+    let text = sweep(&a, Path::new("/nonexistent")).unwrap();
+    let plan = Plan::new(SweepPreset::Paper, None).unwrap();
+    let listed: Vec<(usize, &str)> = text
+        .lines()
+        .filter_map(|l| {
+            let mut w = l.split_whitespace();
+            Some((w.next()?.parse().ok()?, w.next()?))
+        })
+        .collect();
+    let expected: Vec<(usize, String)> = plan
+        .jobs
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| j % 3 == 1)
+        .map(|(j, job)| (j, job.id()))
+        .collect();
+    assert_eq!(listed.len(), expected.len());
+    for ((j, id), (k, want)) in listed.iter().zip(&expected) {
+        assert_eq!((j, *id), (k, want.as_str()));
+    }
+    assert!(text.contains("Fresh"));
+    assert!(!out.exists(), "a dry run writes nothing");
+    let _ = fs::remove_dir_all(&root);
+}
+
+/// The real binary on the `smoke` preset (GO tracer, 2 episodes of 1 environment), then
+/// the report over it.
+#[test]
+fn smoke_sweep_and_report_end_to_end() {
+    let root = temp("smoke");
+    let out = root.join("runs");
+    let exe = Path::new(env!("CARGO_BIN_EXE_tessera-train"));
+    let mut a = args(SweepPreset::Smoke, &out);
+    a.jobs = 2;
+    sweep(&a, exe).unwrap();
+    let plan = Plan::new(SweepPreset::Smoke, None).unwrap();
+    for job in &plan.jobs {
+        let dir = out.join(job.id());
+        assert_eq!(job_state(job, &dir), JobState::Finished, "{}", job.id());
+        assert!(dir.join("eval/eval.json").is_file());
+    }
+    let args_toml = fs::read_to_string(out.join(plan.jobs[0].id()).join("args.toml")).unwrap();
+    assert!(args_toml.contains("episodes = 2\n"), "{args_toml}");
+    let docs = root.join("docs");
+    let text = tessera_trainer::report::report(&tessera_trainer::report::ReportArgs {
+        runs: out.clone(),
+        out: docs.clone(),
+    })
+    .unwrap();
+    assert!(text.contains("0 missing"), "{text}");
+    let json: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(docs.join("results.json")).unwrap()).unwrap();
+    let entries = json["entries"].as_array().unwrap();
+    assert_eq!(entries.len(), 4);
+    for e in entries {
+        assert_eq!(e["status"], "ok", "{e}");
+        assert!(e["mean_rssi_dbm"].as_f64().unwrap() < 0.0, "{e}");
+    }
+    assert_eq!(entries[0]["episodes"], 2);
+    for f in ["training_2ue.png", "eval_methods_2ue.png"] {
+        let bytes = fs::read(docs.join("figures").join(f)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+    }
+    let _ = fs::remove_dir_all(&root);
+}
