@@ -165,6 +165,10 @@ pub fn run(
         allocation: Vec::new(),
         reflectors: true,
     };
+    // The links at the last valid fix of each user, for the visibility mask the device
+    // would look up; relinked in place only when a fix moves, held when it is invalid.
+    let mut observed_links = links.clone();
+    let mut observed = users.clone();
     let mut targets = world.rest_angles();
     let mut effective = targets.clone();
     let mut report = PowerReport::default();
@@ -182,12 +186,14 @@ pub fn run(
         for (slot, u) in fix.users.iter_mut().zip(&users).take(MAX_USERS) {
             *slot = localizer.fix(&mut loc_rng, u);
         }
-        let observed: Vec<Vec3> = fix.users.iter().take(users.len()).flatten().copied().collect();
-        let visibility = match observed.iter().map(|u| world.link(u)).collect::<Result<Vec<_>, _>>()
-        {
-            Ok(l) if l.len() == users.len() => world.visibility(&l),
-            _ => world.visibility(&links),
-        };
+        for ((link, held), new) in observed_links.iter_mut().zip(&mut observed).zip(&fix.users) {
+            if let Some(p) = new.filter(|p| p != held)
+                && world.relink(link, &p).is_ok()
+            {
+                *held = p;
+            }
+        }
+        let visibility = world.visibility(&observed_links);
         let ctx = TickContext { tick, fix: &fix, visibility, truth: &users, links: &links, world };
         commander.command(&ctx, &mut command);
 
