@@ -28,13 +28,15 @@ use tessera_shared::Scenario;
 use tessera_shared::image::{ImageOptions, NetworkWeights, Quantization, write_image};
 
 use crate::algos::allocator_q::{AllocatorArgs, QAllocator};
+use crate::algos::central_ppo::{self, CentralEnv, SystemRewardTap};
 use crate::algos::mappo;
 use crate::algos::ppo::{Learner, PpoArgs};
 use crate::checkpoint;
-use crate::commander::{Allocation, TrainedCommander};
-use crate::env::{EnvConfig, HighLevel, RandomAllocation, ReflectorEnv};
+use crate::commander::{Allocation, CentralCommander, TrainedCommander};
+use crate::env::{EnvConfig, RandomAllocation, ReflectorEnv};
+use crate::envs::VecEnv;
 use crate::metrics::Metrics;
-use crate::nets::critic::EntityCritic;
+use crate::nets::critic::{Critic, EntityCritic, MlpCritic};
 
 /// The command line.
 #[derive(Parser, Debug)]
@@ -71,6 +73,9 @@ pub enum TrainMethod {
     NoCompat,
     /// Uniform random allocation + MAPPO focal points.
     Random,
+    /// One centralized PPO agent on the global state moving all 3L focal coordinates
+    /// (no allocation, no per-segment agents; no device image).
+    NoAllocator,
 }
 
 impl TrainMethod {
@@ -80,6 +85,7 @@ impl TrainMethod {
             Self::Allocator => "allocator",
             Self::NoCompat => "no-compat",
             Self::Random => "random",
+            Self::NoAllocator => "no-allocator",
         }
     }
 }
@@ -366,10 +372,24 @@ pub struct TrainedRun {
     pub args: TrainArgs,
     /// Its scenario.
     pub scenario: Scenario,
-    /// The low level.
-    pub learner: Learner<EntityCritic>,
-    /// The allocator (`allocator`, `no-compat`).
-    pub allocator: Option<QAllocator>,
+    /// The trained networks.
+    pub policy: TrainedPolicy,
+}
+
+/// The networks of a run, by method family.
+pub enum TrainedPolicy {
+    /// `allocator`, `no-compat`, `random`: per-segment actors (+ the learned allocator).
+    Hierarchical {
+        /// The low level.
+        learner: Box<Learner<EntityCritic>>,
+        /// The allocator (`allocator`, `no-compat`).
+        allocator: Option<Box<QAllocator>>,
+    },
+    /// `no-allocator`: the single central actor and its critic.
+    Central {
+        /// The central learner.
+        learner: Box<Learner<MlpCritic>>,
+    },
 }
 
 fn fresh_allocator(args: &TrainArgs, scenario: &Scenario, device: &Device) -> QAllocator {
@@ -383,31 +403,52 @@ fn fresh_allocator(args: &TrainArgs, scenario: &Scenario, device: &Device) -> QA
     )
 }
 
+fn load_checkpoint<C: Critic>(template: Learner<C>, dir: &Path) -> anyhow::Result<Learner<C>> {
+    checkpoint::load(template, dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))
+}
+
 /// Loads `run/checkpoint` onto `device`.
 pub fn load_run(run: &Path, device: &Device) -> anyhow::Result<TrainedRun> {
     let args = load_run_args(run)?;
     let scenario = load_scenario(&args.scenario)?;
     let dir = run.join("checkpoint");
-    let template =
-        mappo::learner(&scenario, args.critic_hidden, args.init_log_std, device, args.ppo.seed);
-    let learner =
-        checkpoint::load(template, &dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
-    let allocator = match args.method {
-        TrainMethod::Random => None,
-        _ => Some(
-            fresh_allocator(&args, &scenario, device)
-                .load(&dir)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?,
-        ),
+    let (hidden, log_std, seed) = (args.critic_hidden, args.init_log_std, args.ppo.seed);
+    let policy = match args.method {
+        TrainMethod::NoAllocator => {
+            let template = central_ppo::learner(&scenario, hidden, log_std, device, seed);
+            TrainedPolicy::Central { learner: Box::new(load_checkpoint(template, &dir)?) }
+        }
+        method => {
+            let template = mappo::learner(&scenario, hidden, log_std, device, seed);
+            let learner = Box::new(load_checkpoint(template, &dir)?);
+            let allocator = match method {
+                TrainMethod::Random => None,
+                _ => Some(Box::new(
+                    fresh_allocator(&args, &scenario, device)
+                        .load(&dir)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?,
+                )),
+            };
+            TrainedPolicy::Hierarchical { learner, allocator }
+        }
     };
-    Ok(TrainedRun { args, scenario, learner, allocator })
+    Ok(TrainedRun { args, scenario, policy })
 }
 
 impl TrainedRun {
     /// The image weights and options (`compat_prior` for `allocator`, α = α(t) at the end).
+    ///
+    /// # Errors
+    /// For `no-allocator`, whose central actor has no place in the image.
     pub fn image(&self, quantization: Quantization) -> anyhow::Result<Vec<u8>> {
+        let TrainedPolicy::Hierarchical { learner, allocator } = &self.policy else {
+            bail!(
+                "`no-allocator` has no flash image: the device runs one 9-input policy per \
+                 segment, this method one central actor (evaluate it with `eval --run`)"
+            );
+        };
         let device = Device::flex();
-        let allocator = match &self.allocator {
+        let allocator_weights = match allocator {
             Some(a) => a.net.valid().export(),
             // `random` has no learned allocator: the image carries a fresh one (its
             // allocations are not what training used; evaluate `random` with `eval`).
@@ -417,10 +458,10 @@ impl TrainedRun {
             }
         };
         let weights = NetworkWeights {
-            allocator,
-            policies: self.learner.actors.iter().map(|a| a.valid().export()).collect(),
+            allocator: allocator_weights,
+            policies: learner.actors.iter().map(|a| a.valid().export()).collect(),
         };
-        let alpha = self.allocator.as_ref().map_or(0.0, QAllocator::alpha);
+        let alpha = allocator.as_ref().map_or(0.0, |a| a.alpha());
         let options = ImageOptions {
             quantization,
             compat_prior: self.args.method == TrainMethod::Allocator,
@@ -431,29 +472,52 @@ impl TrainedRun {
     }
 
     /// The trainer-side commander of this run (burn networks, deterministic).
-    pub fn commander(&self, eval_seed: u64) -> TrainedCommander {
+    pub fn commander(
+        &self,
+        eval_seed: u64,
+    ) -> Box<dyn tessera_firmware_sim::control_loop::Commander> {
         let device = Device::flex();
-        let actors = self.learner.actors.iter().map(|a| a.valid()).collect();
-        let allocation = match &self.allocator {
-            Some(a) => Allocation::Learned { net: Box::new(a.net.valid()), alpha: a.alpha() },
-            None => TrainedCommander::random_allocation(eval_seed),
-        };
-        TrainedCommander::new(self.args.method.name(), &self.scenario, actors, allocation, &device)
+        match &self.policy {
+            TrainedPolicy::Hierarchical { learner, allocator } => {
+                let actors = learner.actors.iter().map(|a| a.valid()).collect();
+                let allocation = match allocator {
+                    Some(a) => {
+                        Allocation::Learned { net: Box::new(a.net.valid()), alpha: a.alpha() }
+                    }
+                    None => TrainedCommander::random_allocation(eval_seed),
+                };
+                let name = self.args.method.name();
+                Box::new(TrainedCommander::new(name, &self.scenario, actors, allocation, &device))
+            }
+            TrainedPolicy::Central { learner } => {
+                Box::new(CentralCommander::new(&self.scenario, learner.actors[0].valid(), &device))
+            }
+        }
+    }
+
+    /// The allocator and the per-segment actors (`None` for `no-allocator`).
+    pub fn hierarchical(&self) -> Option<(Option<&QAllocator>, &Learner<EntityCritic>)> {
+        match &self.policy {
+            TrainedPolicy::Hierarchical { learner, allocator } => {
+                Some((allocator.as_deref(), learner))
+            }
+            TrainedPolicy::Central { .. } => None,
+        }
     }
 }
 
-fn write_atomic_checkpoint<H: HighLevel>(
+fn write_atomic_checkpoint<C: Critic, E>(
     out: &Path,
-    learner: &Learner<EntityCritic>,
-    save_high: &dyn Fn(&H, &Path) -> anyhow::Result<()>,
-    high: &H,
+    learner: &Learner<C>,
+    save_env: &dyn Fn(&E, &Path) -> anyhow::Result<()>,
+    env: &E,
 ) -> anyhow::Result<()> {
     let tmp = out.join("checkpoint.tmp");
     if tmp.exists() {
         fs::remove_dir_all(&tmp)?;
     }
     checkpoint::save(learner, &tmp).map_err(|e| anyhow::anyhow!("checkpoint: {e}"))?;
-    save_high(high, &tmp)?;
+    save_env(env, &tmp)?;
     let dst = out.join("checkpoint");
     if dst.exists() {
         fs::remove_dir_all(&dst)?;
@@ -461,6 +525,10 @@ fn write_atomic_checkpoint<H: HighLevel>(
     fs::rename(&tmp, &dst)?;
     Ok(())
 }
+
+/// The file `train` writes last: the training wall time in seconds. Its presence means the
+/// run is complete (`policy.tsrf` — none for `no-allocator` — and `curve.png` are written).
+pub const TRAINED_MARKER: &str = "wall_time_s.txt";
 
 /// `train`: returns the run folder.
 pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
@@ -492,50 +560,83 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
         reward_exponent: args.reward_exponent,
         loc_sigma_m: args.loc_sigma.unwrap_or(scenario.localization.sigma_m),
     };
+    let (hidden, log_std, every) = (args.critic_hidden, args.init_log_std, args.checkpoint_every);
+    let low_level = || mappo::learner(&scenario, hidden, log_std, &device, ppo.seed);
     let start = Instant::now();
     match args.method {
         TrainMethod::Random => {
-            let high = RandomAllocation::new(0);
-            let env = (world, env_cfg, high);
-            train_with(args, &ppo, &scenario, &out, env, &device, &|_, _| Ok(()), &|h, _| Ok(h))?;
-        }
-        TrainMethod::Allocator | TrainMethod::NoCompat => {
-            let high = fresh_allocator(args, &scenario, &device);
-            let env = (world, env_cfg, high);
+            let env = ReflectorEnv::new(world, env_cfg, RandomAllocation::new(0));
             train_with(
                 args,
                 &ppo,
                 &scenario,
                 &out,
+                low_level(),
                 env,
-                &device,
-                &|h: &QAllocator, dir| h.save(dir).map_err(|e| anyhow::anyhow!("{e}")),
-                &|h: QAllocator, dir| h.load(dir).map_err(|e| anyhow::anyhow!("{e}")),
+                &|_, _| Ok(()),
+                |env, l, log, at| mappo::train(&ppo, env, l, &device, every, log, at),
+            )?;
+        }
+        TrainMethod::Allocator | TrainMethod::NoCompat => {
+            let mut high = fresh_allocator(args, &scenario, &device);
+            if args.resume {
+                high = high.load(&ckpt).map_err(|e| anyhow::anyhow!("resume: {e}"))?;
+            }
+            let env = ReflectorEnv::new(world, env_cfg, high);
+            let save = |env: &ReflectorEnv<QAllocator>, dir: &Path| {
+                env.high_level.save(dir).map_err(|e| anyhow::anyhow!("{e}"))
+            };
+            train_with(args, &ppo, &scenario, &out, low_level(), env, &save, |env, l, log, at| {
+                mappo::train(&ppo, env, l, &device, every, log, at)
+            })?;
+        }
+        TrainMethod::NoAllocator => {
+            let learner = central_ppo::learner(&scenario, hidden, log_std, &device, ppo.seed);
+            let env =
+                CentralEnv::new(ReflectorEnv::new(world, env_cfg, SystemRewardTap::default()));
+            train_with(
+                args,
+                &ppo,
+                &scenario,
+                &out,
+                learner,
+                env,
+                &|_, _| Ok(()),
+                |env, l, log, at| central_ppo::train(&ppo, env, l, &device, every, log, at),
             )?;
         }
     }
     let wall = start.elapsed().as_secs_f64();
     let trained = load_run(&out, &Device::flex().autodiff())?;
-    fs::write(out.join("policy.tsrf"), trained.image(Quantization::F32)?)?;
-    fs::write(out.join("wall_time_s.txt"), format!("{wall:.1}\n"))?;
+    if trained.hierarchical().is_some() {
+        fs::write(out.join("policy.tsrf"), trained.image(Quantization::F32)?)?;
+    }
     training_curve(&out.join("metrics.csv"), &out.join("curve.png"), episode_ticks)?;
+    fs::write(out.join(TRAINED_MARKER), format!("{wall:.1}\n"))?;
     Ok(out)
 }
 
+/// What [`train_with`] hands the algorithm: the per-iteration logger and the
+/// checkpoint-boundary callback.
+type Log<'a> = &'a mut dyn FnMut(&Metrics, &[crate::envs::EpisodeStats]);
+type Boundary<'a, C, E> = &'a mut dyn FnMut(&Learner<C>, &E);
+
+/// Runs `algorithm` from `fresh` (or from the checkpoint with `--resume`) with the
+/// metrics CSV, the progress bar and atomic checkpoints (`save_env` adds the environment's
+/// own learned state, e.g. the allocator).
 #[allow(clippy::too_many_arguments)]
-fn train_with<H: HighLevel>(
+fn train_with<E: VecEnv, C: Critic>(
     args: &TrainArgs,
     ppo: &PpoArgs,
     scenario: &Scenario,
     out: &Path,
-    (world, env_cfg, high): (World, EnvConfig, H),
-    device: &Device,
-    save_high: &dyn Fn(&H, &Path) -> anyhow::Result<()>,
-    load_high: &dyn Fn(H, &Path) -> anyhow::Result<H>,
+    fresh: Learner<C>,
+    mut env: E,
+    save_env: &dyn Fn(&E, &Path) -> anyhow::Result<()>,
+    algorithm: impl FnOnce(&mut E, Learner<C>, Log<'_>, Boundary<'_, C, E>) -> Learner<C>,
 ) -> anyhow::Result<()> {
     let ckpt = out.join("checkpoint");
-    let mut learner =
-        mappo::learner(scenario, args.critic_hidden, args.init_log_std, device, ppo.seed);
+    let mut learner = fresh;
     let metrics_path = out.join("metrics.csv");
     if args.resume {
         learner = checkpoint::load(learner, &ckpt).map_err(|e| anyhow::anyhow!("resume: {e}"))?;
@@ -558,8 +659,6 @@ fn train_with<H: HighLevel>(
     } else {
         fs::write(&metrics_path, Metrics::csv_header() + "\n")?;
     }
-    let high = if args.resume { load_high(high, &ckpt)? } else { high };
-    let mut env = ReflectorEnv::new(world, env_cfg, high);
     let mut csv = fs::OpenOptions::new().append(true).open(&metrics_path)?;
     let iterations = ppo.num_iterations();
     let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(iterations) };
@@ -574,13 +673,10 @@ fn train_with<H: HighLevel>(
     let episode_ticks = u64::from(scenario.control.episode_ticks.max(1));
     let mut io_error = None;
     let mut ckpt_error = None;
-    let _ = mappo::train(
-        ppo,
+    let _ = algorithm(
         &mut env,
         learner,
-        device,
-        args.checkpoint_every,
-        |m, _| {
+        &mut |m, _| {
             if let Err(e) = writeln!(csv, "{}", m.csv_row()) {
                 io_error.get_or_insert(e);
             }
@@ -593,8 +689,8 @@ fn train_with<H: HighLevel>(
                 m.sps
             ));
         },
-        |l, h| {
-            if let Err(e) = write_atomic_checkpoint(out, l, save_high, h) {
+        &mut |l, env| {
+            if let Err(e) = write_atomic_checkpoint(out, l, save_env, env) {
                 ckpt_error.get_or_insert(e);
             }
             if args.quiet {
@@ -683,7 +779,7 @@ pub fn eval_trained(
 ) -> anyhow::Result<Vec<(RunResult, Value)>> {
     seeds
         .iter()
-        .map(|&seed| evaluate(world, &mut trained.commander(seed), seed, loc_sigma))
+        .map(|&seed| evaluate(world, trained.commander(seed).as_mut(), seed, loc_sigma))
         .collect()
 }
 

@@ -3,16 +3,19 @@
 //! of them (`docs/NETWORKS.md` "Device step": hold fixes, allocate every T ticks by the
 //! device's decision rule, `f ← clip_box(f + tanh(μ)·δmax)`, aim every tile). `eval` runs it
 //! in the evaluation protocol; the parity test checks the controller reproduces it.
+//! [`CentralCommander`] runs the `no-allocator` baseline's single central actor the same
+//! way (it has no device image).
 
 use burn::prelude::*;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use tessera_firmware_sim::control_loop::{Command, Commander, TickContext};
 use tessera_shared::compat::CompatMatrix;
+use tessera_shared::obs::ENTITY_FEATURES;
 use tessera_shared::scenario::{Scenario, Segment};
 
 use crate::algos::allocator_q::{device_candidates, entity_tensor, greedy};
-use crate::env::{AllocationRequest, DeviceState, segments};
+use crate::env::{AllocationRequest, DeviceState, segments, write_state};
 use crate::nets::actor::Actor;
 use crate::nets::allocator::Allocator;
 use crate::nets::tensor_to_vec;
@@ -112,6 +115,54 @@ impl Commander for TrainedCommander {
         self.state.aim(ctx.world, &mut out.angles);
         out.focal_points.clone_from(&self.state.focal_points);
         out.allocation.clone_from(&self.state.allocation);
+        out.reflectors = true;
+    }
+}
+
+/// Runs the `no-allocator` actor: every tick it holds the fixes like the device, reads the
+/// global state (held fixes, centroids, focal points) and moves all L focal points by
+/// `tanh(μ)·δmax`; no allocation is made.
+pub struct CentralCommander {
+    scenario: Scenario,
+    segments: Vec<Segment>,
+    actor: Actor,
+    state: DeviceState,
+    device: Device,
+}
+
+impl CentralCommander {
+    /// The central `actor` (`(K + L)·8 → 3L`) on the inference `device`.
+    pub fn new(scenario: &Scenario, actor: Actor, device: &Device) -> Self {
+        Self {
+            segments: segments(scenario),
+            state: DeviceState::new(scenario, DeviceState::device_focal_init(scenario)),
+            scenario: scenario.clone(),
+            actor,
+            device: device.clone(),
+        }
+    }
+}
+
+impl Commander for CentralCommander {
+    fn name(&self) -> &str {
+        "no-allocator"
+    }
+
+    fn command(&mut self, ctx: &TickContext<'_>, out: &mut Command) {
+        self.state.hold_fixes(&self.scenario, ctx.fix);
+        let global = self.state.global_state(&self.scenario, &self.segments);
+        let mut flat = vec![0.0; global.rows().len() * ENTITY_FEATURES];
+        write_state(&global, &mut flat);
+        let width = flat.len();
+        let x = Tensor::<2>::from_data(TensorData::new(flat, [1, width]), &self.device);
+        let d = tensor_to_vec(self.actor.deterministic_action(x));
+        for (l, delta) in d.chunks_exact(3).enumerate().take(self.segments.len()) {
+            self.state.move_focal_point(&self.segments, l, [delta[0], delta[1], delta[2]]);
+        }
+        out.angles = ctx.world.rest_angles();
+        self.state.aim(ctx.world, &mut out.angles);
+        out.focal_points.clone_from(&self.state.focal_points);
+        out.allocation.clear();
         out.reflectors = true;
     }
 }

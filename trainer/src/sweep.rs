@@ -9,7 +9,7 @@
 //!
 //! Every job runs as a subprocess of the same binary (`train`, then `eval`) in its own
 //! folder `OUT/{job id}`: `args.toml`, `metrics.csv`, `checkpoint/`, `policy.tsrf`,
-//! `eval/eval.json` (+ CSVs), the subprocesses' `train.log` / `eval.log`, `wall_time.csv`
+//! `wall_time_s.txt`, `eval/eval.json` (+ CSVs), the subprocesses' `train.log` / `eval.log`, `wall_time.csv`
 //! (one `phase,seconds,ok` row per subprocess) and, last, `finished`. A killed sweep
 //! continues where it stopped: finished jobs are skipped, a run with a checkpoint
 //! resumes with `train --resume`, a trained run is only evaluated.
@@ -30,7 +30,9 @@ use serde_json::json;
 use tessera_firmware_sim::control_loop::Method;
 use tessera_shared::{Preset, Scenario};
 
-use crate::cli::{Command, TileModelArg, TrainArgs, TrainMethod, load_run_args, parse};
+use crate::cli::{
+    Command, TRAINED_MARKER, TileModelArg, TrainArgs, TrainMethod, load_run_args, parse,
+};
 
 /// `sweep`'s settings.
 #[derive(Args, Clone, Debug)]
@@ -48,6 +50,10 @@ pub struct SweepArgs {
     /// run's `args.toml`.
     #[arg(long)]
     pub episodes: Option<u64>,
+    /// Episodes of the runs that only the ablations (aperture, reward exponent,
+    /// localization) use; the methods experiment keeps `--episodes`. Default: the same.
+    #[arg(long)]
+    pub ablation_episodes: Option<u64>,
     /// A `train --config` TOML applied to every training run (the sweep's own settings
     /// — scenario, method, reward exponent, σ, episodes, output — override it).
     #[arg(long)]
@@ -194,6 +200,8 @@ pub struct Plan {
     pub preset: SweepPreset,
     /// Episodes of every training run (`None`: `train`'s default, the paper's 3,200).
     pub episodes: Option<u64>,
+    /// Episodes of the runs no methods-experiment row uses (`None`: [`Plan::episodes`]).
+    pub ablation_episodes: Option<u64>,
     /// The jobs, each once.
     pub jobs: Vec<Job>,
     /// Every experiment's rows.
@@ -236,11 +244,17 @@ fn train_defaults() -> TrainArgs {
 }
 
 impl Plan {
-    /// The run list of `preset`; `episodes` overrides the preset's.
-    pub fn new(preset: SweepPreset, episodes: Option<u64>) -> anyhow::Result<Plan> {
+    /// The run list of `preset`; `episodes` overrides the preset's, `ablation_episodes`
+    /// that of the runs only the ablations use.
+    pub fn new(
+        preset: SweepPreset,
+        episodes: Option<u64>,
+        ablation_episodes: Option<u64>,
+    ) -> anyhow::Result<Plan> {
         let mut plan = Plan {
             preset,
             episodes,
+            ablation_episodes,
             jobs: Vec::new(),
             rows: Vec::new(),
             eval_seeds: PAPER_EVAL_SEEDS.to_vec(),
@@ -404,10 +418,19 @@ impl Plan {
             format!("--out={}", dir.display()),
             "--quiet".into(),
         ]);
-        if let Some(e) = self.episodes {
+        if let Some(e) = self.episodes_of(job) {
             argv.push(format!("--episodes={e}"));
         }
         argv
+    }
+
+    /// The episodes `job` trains for (`None`: `train`'s default): [`Plan::episodes`] if
+    /// a methods-experiment row uses it, else [`Plan::ablation_episodes`] when set.
+    pub fn episodes_of(&self, job: &Job) -> Option<u64> {
+        let index = self.jobs.iter().position(|j| j == job);
+        let in_methods =
+            self.rows.iter().any(|r| Some(r.job) == index && r.experiment == Experiment::Methods);
+        if in_methods { self.episodes } else { self.ablation_episodes.or(self.episodes) }
     }
 
     /// The `eval` arguments of a job (its folder's `eval/`).
@@ -478,7 +501,7 @@ pub enum JobState {
     Fresh,
     /// A checkpoint: `train --resume`, then evaluate.
     Resume,
-    /// Trained (`policy.tsrf`): evaluate.
+    /// Trained (`train`'s last file, [`TRAINED_MARKER`]): evaluate.
     Trained,
     /// `finished`: skip.
     Finished,
@@ -493,7 +516,7 @@ pub fn job_state(job: &Job, dir: &Path) -> JobState {
         JobState::Finished
     } else if matches!(job, Job::Reference { .. }) {
         JobState::Fresh
-    } else if dir.join("policy.tsrf").is_file() {
+    } else if dir.join(TRAINED_MARKER).is_file() {
         JobState::Trained
     } else if dir.join("checkpoint").is_dir() {
         JobState::Resume
@@ -515,7 +538,7 @@ pub fn load_plan(out: &Path) -> anyhow::Result<Plan> {
     let v: serde_json::Value = serde_json::from_str(&text)?;
     let name = v["preset"].as_str().context("sweep.json: no preset")?;
     let preset = SweepPreset::from_str(name, false).map_err(|e| anyhow::anyhow!(e))?;
-    Plan::new(preset, v["episodes"].as_u64())
+    Plan::new(preset, v["episodes"].as_u64(), v["ablation_episodes"].as_u64())
 }
 
 fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
@@ -616,7 +639,7 @@ fn run_job(
 
 /// `sweep`: runs this shard's unfinished jobs with `exe` (this binary); returns a summary.
 pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
-    let plan = Plan::new(args.preset, args.episodes)?;
+    let plan = Plan::new(args.preset, args.episodes, args.ablation_episodes)?;
     let shard = args.shard.unwrap_or(Shard { index: 0, count: 1 });
     let mine = shard.select(plan.jobs.len());
     let base = args.base_config.as_deref();
@@ -649,6 +672,7 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
     let description = json!({
         "preset": plan.preset.name(),
         "episodes": plan.episodes,
+        "ablation_episodes": plan.ablation_episodes,
         "base_config": base.map(|p| p.display().to_string()),
         "jobs": plan.jobs.iter().map(Job::id).collect::<Vec<_>>(),
     });

@@ -72,8 +72,9 @@ fn exported_policy_matches_the_controller_forward_and_closed_loop() {
 
     // 1. Forward passes on random states.
     let device = Device::flex();
-    let alloc = trained.allocator.as_ref().expect("allocator method").net.valid();
-    let actors: Vec<_> = trained.learner.actors.iter().map(|a| a.valid()).collect();
+    let (allocator, learner) = trained.hierarchical().expect("a hierarchical method");
+    let alloc = allocator.expect("allocator method").net.valid();
+    let actors: Vec<_> = learner.actors.iter().map(|a| a.valid()).collect();
     let segs = segments(&scenario);
     let centroids: Vec<Vec3> = segs.iter().map(|s| s.centroid).collect();
     let (k_n, l_n) = (scenario.user_count(), segs.len());

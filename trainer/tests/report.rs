@@ -113,7 +113,7 @@ fn report_tables_json_and_missing_runs() {
     );
     let docs = root.join("docs");
     let summary = report(&ReportArgs { runs: runs.clone(), out: docs.clone() }).unwrap();
-    let plan = Plan::new(SweepPreset::Paper, None).unwrap();
+    let plan = Plan::new(SweepPreset::Paper, None, None).unwrap();
     let md = fs::read_to_string(docs.join("RESULTS.md")).unwrap();
     let has_no_allocator = TrainMethod::value_variants().iter().any(|m| m.name() == "no-allocator");
     let no_allocator = if has_no_allocator {

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use clap::ValueEnum;
 use tessera_firmware_sim::control_loop::Method;
-use tessera_trainer::cli::TrainMethod;
+use tessera_trainer::cli::{TRAINED_MARKER, TrainMethod};
 use tessera_trainer::sweep::{
     Experiment, FINISHED, Job, JobState, Plan, Shard, SweepArgs, SweepPreset, canonical_scenario,
     job_state, sweep,
@@ -25,6 +25,7 @@ fn args(preset: SweepPreset, out: &Path) -> SweepArgs {
         jobs: 1,
         shard: None,
         episodes: None,
+        ablation_episodes: None,
         base_config: None,
         dry_run: false,
         out: out.to_path_buf(),
@@ -42,7 +43,7 @@ fn r7_is_conference_2ue_and_other_apertures_are_their_own() {
 
 #[test]
 fn paper_plan_has_every_row_and_each_run_once() {
-    let plan = Plan::new(SweepPreset::Paper, None).unwrap();
+    let plan = Plan::new(SweepPreset::Paper, None, None).unwrap();
     let methods = TrainMethod::value_variants().len();
     let count = |e: Experiment| plan.rows.iter().filter(|r| r.experiment == e).count();
     // Learned methods + heuristic/oracle/static/none, on 2 and 4 users.
@@ -107,8 +108,24 @@ fn paper_plan_has_every_row_and_each_run_once() {
 }
 
 #[test]
+fn ablation_episodes_apply_only_to_runs_outside_the_methods_experiment() {
+    let plan = Plan::new(SweepPreset::Paper, Some(3200), Some(1000)).unwrap();
+    let episodes = |id: &str| {
+        let job = plan.jobs.iter().find(|j| j.id() == id).unwrap();
+        let argv = plan.train_argv(job, Path::new("/x"), None);
+        argv.iter().find_map(|a| a.strip_prefix("--episodes=").map(str::to_string)).unwrap()
+    };
+    // Shared by the methods experiment and every ablation: keeps the methods' length.
+    assert_eq!(episodes("conference-2ue__allocator__n2__sigma0"), "3200");
+    assert_eq!(episodes("conference-4ue__random__n2__sigma0"), "3200");
+    assert_eq!(episodes("r5__allocator__n2__sigma0"), "1000");
+    assert_eq!(episodes("conference-2ue__allocator__n0__sigma0"), "1000");
+    assert_eq!(episodes("conference-2ue__allocator__n2__sigma0.5"), "1000");
+}
+
+#[test]
 fn commands_carry_the_job_settings_and_the_episode_override() {
-    let plan = Plan::new(SweepPreset::Paper, Some(48)).unwrap();
+    let plan = Plan::new(SweepPreset::Paper, Some(48), None).unwrap();
     let job =
         plan.jobs.iter().find(|j| j.id() == "conference-2ue__allocator__n2__sigma0.3").unwrap();
     let dir = Path::new("/x/run");
@@ -146,7 +163,7 @@ fn commands_carry_the_job_settings_and_the_episode_override() {
         ["--scenario=r9", "--compare=heuristic,oracle,static,none"]
     );
     assert!(
-        Plan::new(SweepPreset::Paper, None)
+        Plan::new(SweepPreset::Paper, None, None)
             .unwrap()
             .train_argv(job, dir, None)
             .iter()
@@ -156,7 +173,7 @@ fn commands_carry_the_job_settings_and_the_episode_override() {
 
 #[test]
 fn shards_partition_the_jobs_stably() {
-    let jobs = Plan::new(SweepPreset::Paper, None).unwrap().jobs.len();
+    let jobs = Plan::new(SweepPreset::Paper, None, None).unwrap().jobs.len();
     for count in 1..=7 {
         let mut seen = vec![0; jobs];
         for index in 0..count {
@@ -209,7 +226,7 @@ fn resume_skips_finished_jobs_and_continues_the_others() {
     let root = temp("resume");
     let out = root.join("runs");
     let (exe, log) = fake_exe(&root);
-    let plan = Plan::new(SweepPreset::Smoke, None).unwrap();
+    let plan = Plan::new(SweepPreset::Smoke, None, None).unwrap();
     let ids: Vec<String> = plan.jobs.iter().map(Job::id).collect();
     assert_eq!(
         ids,
@@ -229,9 +246,9 @@ fn resume_skips_finished_jobs_and_continues_the_others() {
     assert_eq!(job_state(&plan.jobs[0], &alloc), JobState::Finished);
     assert_eq!(job_state(&plan.jobs[1], &random), JobState::Resume);
     assert_eq!(job_state(&plan.jobs[2], &out.join(&ids[2])), JobState::Fresh);
-    fs::write(random.join("policy.tsrf"), "").unwrap();
+    fs::write(random.join(TRAINED_MARKER), "1.0\n").unwrap();
     assert_eq!(job_state(&plan.jobs[1], &random), JobState::Trained);
-    fs::remove_file(random.join("policy.tsrf")).unwrap();
+    fs::remove_file(random.join(TRAINED_MARKER)).unwrap();
 
     let summary = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
     assert!(summary.contains("1 already finished, 2 to run"), "{summary}");
@@ -282,7 +299,7 @@ fn dry_run_lists_states_and_runs_nothing() {
     a.dry_run = true;
     a.shard = Some("1/3".parse().unwrap());
     let text = sweep(&a, Path::new("/nonexistent")).unwrap();
-    let plan = Plan::new(SweepPreset::Paper, None).unwrap();
+    let plan = Plan::new(SweepPreset::Paper, None, None).unwrap();
     let listed: Vec<(usize, &str)> = text
         .lines()
         .filter_map(|l| {
@@ -316,7 +333,7 @@ fn smoke_sweep_and_report_end_to_end() {
     let mut a = args(SweepPreset::Smoke, &out);
     a.jobs = 2;
     sweep(&a, exe).unwrap();
-    let plan = Plan::new(SweepPreset::Smoke, None).unwrap();
+    let plan = Plan::new(SweepPreset::Smoke, None, None).unwrap();
     for job in &plan.jobs {
         let dir = out.join(job.id());
         assert_eq!(job_state(job, &dir), JobState::Finished, "{}", job.id());

@@ -47,9 +47,9 @@ pub fn interval_seed(seed: u64, iteration: u64) -> u64 {
     seed.wrapping_mul(0xD6E8_FEB8_6659_FD93) ^ iteration.wrapping_add(1)
 }
 
-/// Trains from `learner.iteration` to the end of the run, calling `log` every iteration
-/// and `boundary` after every `interval` iterations (and at the end) with the learner and
-/// the high level — where the caller checkpoints.
+/// Trains from `learner.iteration` to the end of the run in checkpoint intervals
+/// ([`ppo::train_in_intervals`]), reseeding the high level at every interval start;
+/// `boundary` gets the learner and the environment (whose high level a checkpoint keeps).
 ///
 /// # Panics
 /// If `args.num_steps` is not a multiple of the episode length (intervals must start at
@@ -57,21 +57,23 @@ pub fn interval_seed(seed: u64, iteration: u64) -> u64 {
 pub fn train<H: HighLevel>(
     args: &PpoArgs,
     env: &mut ReflectorEnv<H>,
-    mut learner: Learner<EntityCritic>,
+    learner: Learner<EntityCritic>,
     device: &Device,
     interval: u64,
-    mut log: impl FnMut(&Metrics, &[EpisodeStats]),
-    mut boundary: impl FnMut(&Learner<EntityCritic>, &H),
+    log: impl FnMut(&Metrics, &[EpisodeStats]),
+    boundary: impl FnMut(&Learner<EntityCritic>, &ReflectorEnv<H>),
 ) -> Learner<EntityCritic> {
     let episode = usize::from(env.world().scenario().control.episode_ticks.max(1));
-    assert!(args.num_steps.is_multiple_of(episode), "num_steps must be whole episodes");
-    while learner.iteration < args.num_iterations() {
-        env.high_level.reseed(interval_seed(args.seed, learner.iteration));
-        let stop = learner.iteration + interval.max(1);
-        learner = ppo::train_until(args, env, learner, device, stop, &mut log);
-        boundary(&learner, &env.high_level);
-    }
-    learner
+    ppo::train_in_intervals(
+        args,
+        env,
+        learner,
+        device,
+        (interval, episode),
+        |env, iteration| env.high_level.reseed(interval_seed(args.seed, iteration)),
+        log,
+        boundary,
+    )
 }
 
 #[cfg(test)]

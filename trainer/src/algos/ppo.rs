@@ -404,6 +404,38 @@ pub fn train_until<E: VecEnv, C: Critic>(
     learner
 }
 
+/// [`train_until`] in checkpoint intervals of `interval` iterations up to the end of the
+/// run: `before_interval(env, iteration)` runs at every interval start (where a caller
+/// reseeds its own randomness), `boundary` after every interval (where it checkpoints).
+/// With `num_steps` a multiple of `episode_ticks` every interval starts at an episode
+/// boundary, so a run resumed from a boundary continues exactly as the uninterrupted one.
+///
+/// # Panics
+/// If `args.num_steps` is not a multiple of `episode_ticks`.
+#[allow(clippy::too_many_arguments)]
+pub fn train_in_intervals<E: VecEnv, C: Critic>(
+    args: &PpoArgs,
+    env: &mut E,
+    mut learner: Learner<C>,
+    device: &Device,
+    (interval, episode_ticks): (u64, usize),
+    mut before_interval: impl FnMut(&mut E, u64),
+    mut log: impl FnMut(&Metrics, &[EpisodeStats]),
+    mut boundary: impl FnMut(&Learner<C>, &E),
+) -> Learner<C> {
+    assert!(
+        args.num_steps.is_multiple_of(episode_ticks.max(1)),
+        "num_steps must be whole episodes"
+    );
+    while learner.iteration < args.num_iterations() {
+        before_interval(env, learner.iteration);
+        let stop = learner.iteration + interval.max(1);
+        learner = train_until(args, env, learner, device, stop, &mut log);
+        boundary(&learner, env);
+    }
+    learner
+}
+
 /// A tiny Pendulum run shared by the smoke tests of PPO and of checkpoints.
 #[cfg(test)]
 pub(crate) mod smoke {
