@@ -11,6 +11,7 @@ use tessera_shared::image::{Image, ImageError, Quantization, VerifyingKey};
 use tessera_shared::limits::{MAX_SEGMENTS, MAX_USERS};
 use tessera_shared::obs::{GlobalState, low_level_observation};
 use tessera_shared::scenario::{Scenario, ScenarioError};
+use tessera_shared::tracking::UserTracks;
 
 use crate::allocator::{CompatPrior, Scratch, allocator_forward, decide};
 use crate::policy::policy_action;
@@ -74,7 +75,7 @@ pub struct Controller<'a> {
     outcome: BootOutcome,
     visibility: VisibilityMask,
     segments: heapless::Vec<SegmentState, MAX_SEGMENTS>,
-    users: [Vec3; MAX_USERS],
+    tracks: UserTracks,
     last_allocation: Option<u32>,
     frame: ServoFrame,
     scratch: Scratch,
@@ -97,7 +98,7 @@ impl<'a> Controller<'a> {
             outcome: BootOutcome::Fallback(ImageError::BadMagic),
             visibility: VisibilityMask::all_visible(),
             segments: heapless::Vec::new(),
-            users: [Vec3::zeros(); MAX_USERS],
+            tracks: UserTracks::new(scenario),
             last_allocation: None,
             frame: ServoFrame::empty(),
             scratch: Scratch::new(),
@@ -123,17 +124,12 @@ impl<'a> Controller<'a> {
         (c, outcome)
     }
 
-    /// Caches segments and servo limits, puts users at the region centre and focal
+    /// Caches segments and servo limits, puts users at the region centre (tracked with
+    /// the scenario's localization σ, [`UserTracks`]) and focal
     /// points at the clipped initial mean, and commands rest angles.
     fn init_layout(&mut self) {
         let s = self.scenario;
-        let region = s.users.region;
-        let centre = Vec3::new(
-            0.5 * (region.x[0] + region.x[1]),
-            0.5 * (region.y[0] + region.y[1]),
-            s.users.height_m,
-        );
-        self.users = [centre; MAX_USERS];
+        self.tracks = UserTracks::new(s);
         let init = vec3(s.control.focal_init_mean);
         let mut tile_end = 0;
         for a in 0..s.arrays.len() {
@@ -192,7 +188,7 @@ impl<'a> Controller<'a> {
 
     /// The user positions the controller currently holds, metres.
     pub fn users(&self) -> &[Vec3] {
-        self.users.get(..self.scenario.user_count()).unwrap_or_default()
+        self.tracks.positions(self.scenario.user_count())
     }
 
     /// One control tick at `tick` (any monotonic counter; a new allocation is due on
@@ -215,18 +211,11 @@ impl<'a> Controller<'a> {
     }
 
     fn hold_fixes(&mut self, fix: &Fix) {
-        let region = &self.scenario.users.region;
-        for (held, new) in self.users.iter_mut().zip(&fix.users) {
-            if let Some(p) =
-                new.filter(|p| p.iter().all(|v| v.is_finite()) && region.contains_xy(p))
-            {
-                *held = p;
-            }
-        }
+        self.tracks.hold(self.scenario, &fix.users);
     }
 
     fn allocate(&mut self) {
-        let users = self.users.get(..self.scenario.user_count()).unwrap_or_default();
+        let users = self.tracks.positions(self.scenario.user_count());
         let compat = || CompatMatrix::compute(self.scenario, users, &self.visibility);
         self.frame.allocation = match &self.image {
             None => compat().greedy_allocation(),
@@ -257,7 +246,12 @@ impl<'a> Controller<'a> {
         let step_m = self.scenario.control.max_focal_step_m;
         let focal = self.frame.focal_points.iter_mut().zip(&self.frame.allocation);
         for (l, (seg, (f, &k))) in self.segments.iter().zip(focal).enumerate() {
-            let user = self.users.get(usize::from(k)).copied().unwrap_or(seg.centroid);
+            let user = self
+                .tracks
+                .positions(MAX_USERS)
+                .get(usize::from(k))
+                .copied()
+                .unwrap_or(seg.centroid);
             let target = match self.image.as_ref().and_then(|img| img.policy(l)) {
                 None => user,
                 Some(net) => {

@@ -127,6 +127,12 @@ pub struct TrainArgs {
     /// Localization σ per horizontal axis, metres (default: the scenario's).
     #[arg(long)]
     pub loc_sigma: Option<f32>,
+    /// The device knows σ: the run's scenario declares `localization.sigma_m = σ`, so the
+    /// controller (and training's device state) track the fixes with the Kalman gain of
+    /// `tessera_shared::tracking` instead of holding the last one. Deploy such a policy
+    /// with a scenario that declares the same σ.
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub track_fixes: bool,
     /// Tile model of the training tracer.
     #[arg(long, value_enum, default_value_t = TileModelArg::Po)]
     pub tile_model: TileModelArg,
@@ -191,6 +197,10 @@ pub struct EvalArgs {
     /// Localization σ, metres (default: the scenario's).
     #[arg(long)]
     pub loc_sigma: Option<f32>,
+    /// The reference methods' device knows σ and tracks the fixes (see `train
+    /// --track-fixes`; a `--run` keeps its own setting).
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub track_fixes: bool,
     /// Tile model of the evaluation tracer.
     #[arg(long, value_enum, default_value_t = TileModelArg::Po)]
     pub tile_model: TileModelArg,
@@ -287,6 +297,7 @@ fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
             "episodes" => args.episodes.to_string(),
             "reward_exponent" => args.reward_exponent.to_string(),
             "loc_sigma" => args.loc_sigma?.to_string(),
+            "track_fixes" => args.track_fixes.to_string(),
             "tile_model" => format!("{:?}", format!("{:?}", args.tile_model).to_lowercase()),
             "critic_hidden" => args.critic_hidden.to_string(),
             "init_log_std" => args.init_log_std.to_string(),
@@ -366,6 +377,21 @@ fn load_scenario(name: &str) -> anyhow::Result<Scenario> {
     Scenario::from_name_or_path(name).map_err(|e| anyhow::anyhow!("scenario `{name}`: {e:?}"))
 }
 
+/// `name`'s scenario; with `track_fixes` it declares `loc_sigma` (when given) as its
+/// localization σ, which switches the device's fix tracking on.
+fn tracked_scenario(
+    name: &str,
+    loc_sigma: Option<f32>,
+    track_fixes: bool,
+) -> anyhow::Result<Scenario> {
+    let mut scenario = load_scenario(name)?;
+    if let (true, Some(sigma)) = (track_fixes, loc_sigma) {
+        scenario.localization.sigma_m = sigma;
+        scenario.validate().map_err(|e| anyhow::anyhow!("--loc-sigma {sigma}: {e:?}"))?;
+    }
+    Ok(scenario)
+}
+
 /// Everything a finished (or checkpointed) run holds.
 pub struct TrainedRun {
     /// Its settings.
@@ -410,7 +436,7 @@ fn load_checkpoint<C: Critic>(template: Learner<C>, dir: &Path) -> anyhow::Resul
 /// Loads `run/checkpoint` onto `device`.
 pub fn load_run(run: &Path, device: &Device) -> anyhow::Result<TrainedRun> {
     let args = load_run_args(run)?;
-    let scenario = load_scenario(&args.scenario)?;
+    let scenario = tracked_scenario(&args.scenario, args.loc_sigma, args.track_fixes)?;
     let dir = run.join("checkpoint");
     let (hidden, log_std, seed) = (args.critic_hidden, args.init_log_std, args.ppo.seed);
     let policy = match args.method {
@@ -532,7 +558,7 @@ pub const TRAINED_MARKER: &str = "wall_time_s.txt";
 
 /// `train`: returns the run folder.
 pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
-    let scenario = load_scenario(&args.scenario)?;
+    let scenario = tracked_scenario(&args.scenario, args.loc_sigma, args.track_fixes)?;
     let out = args.out_dir(&scenario);
     let episode_ticks = u64::from(scenario.control.episode_ticks.max(1));
     let mut ppo = args.ppo.clone();
@@ -767,6 +793,7 @@ fn evaluate(
     let result = run(world, commander, &cfg)?;
     let mut summary = summary_json(&result, None, "trainer evaluation");
     summary["seed"] = seed.into();
+    summary["fix_tracking_gain"] = tessera_shared::tracking::gain_for(world.scenario()).into();
     Ok((result, summary))
 }
 
@@ -789,7 +816,7 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Value> {
     let trained = args.run.as_deref().map(|r| load_run(r, &device)).transpose()?;
     let scenario = match &trained {
         Some(t) => t.scenario.clone(),
-        None => load_scenario(&args.scenario)?,
+        None => tracked_scenario(&args.scenario, args.loc_sigma, args.track_fixes)?,
     };
     let world = world_for(&scenario, args.tile_model)?;
     let out = args.out.clone().unwrap_or_else(|| match &args.run {

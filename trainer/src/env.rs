@@ -45,6 +45,7 @@ use tessera_shared::geometry::{Vec3, vec3};
 use tessera_shared::limits::MAX_USERS;
 use tessera_shared::obs::{ENTITY_FEATURES, GlobalState, LOW_LEVEL_OBS_LEN, low_level_observation};
 use tessera_shared::scenario::{Scenario, Segment};
+use tessera_shared::tracking::UserTracks;
 
 use crate::envs::{EnvSpec, EpisodeStats, VecEnv, VecStep};
 
@@ -75,8 +76,11 @@ pub fn reward(rssi_dbm: f64, distance_m: f64, n: f64) -> f32 {
 /// copy of the rules.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DeviceState {
-    /// Last valid fix per user, metres (region centre at user height before the first).
+    /// Held position per user, metres: the fixes tracked with the scenario's localization
+    /// σ ([`UserTracks`]; with σ = 0 the last valid fix), the region centre at user height
+    /// before the first.
     pub users: Vec<Vec3>,
+    tracks: UserTracks,
     /// Focal point per segment, metres.
     pub focal_points: Vec<Vec3>,
     /// User of each segment.
@@ -87,11 +91,10 @@ pub struct DeviceState {
 impl DeviceState {
     /// The device's power-up state with the given initial focal points.
     pub fn new(scenario: &Scenario, focal_points: Vec<Vec3>) -> Self {
-        let r = &scenario.users.region;
-        let centre =
-            Vec3::new(0.5 * (r.x[0] + r.x[1]), 0.5 * (r.y[0] + r.y[1]), scenario.users.height_m);
+        let tracks = UserTracks::new(scenario);
         Self {
-            users: vec![centre; scenario.user_count()],
+            users: tracks.positions(scenario.user_count()).to_vec(),
+            tracks,
             allocation: vec![0; focal_points.len()],
             focal_points,
             last_allocation: None,
@@ -104,16 +107,12 @@ impl DeviceState {
         segments(scenario).iter().map(|s| s.focal_box.clamp_point(&mean)).collect()
     }
 
-    /// Holds every fix with a finite position inside the user region.
+    /// Folds the fixes in like the controller ([`UserTracks::hold`]: invalid or
+    /// out-of-region fixes keep the held position).
     pub fn hold_fixes(&mut self, scenario: &Scenario, fix: &Fix) {
-        let region = &scenario.users.region;
-        for (held, new) in self.users.iter_mut().zip(&fix.users) {
-            if let Some(p) =
-                new.filter(|p| p.iter().all(|v| v.is_finite()) && region.contains_xy(p))
-            {
-                *held = p;
-            }
-        }
+        self.tracks.hold(scenario, &fix.users);
+        let users = self.users.len();
+        self.users.copy_from_slice(self.tracks.positions(users));
     }
 
     /// True when the allocation is due at `tick` (first call, then every T ticks); marks

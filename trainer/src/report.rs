@@ -21,7 +21,7 @@ use tessera_firmware_sim::report::rssi_plot::{RssiSeries, plot_rssi_comparison};
 use tessera_shared::Scenario;
 
 use crate::cli::load_run_args;
-use crate::sweep::{Experiment, Job, JobState, Row, SESSIONS_CSV, job_state, load_plan};
+use crate::sweep::{self, Experiment, Job, JobState, Row, SESSIONS_CSV, job_state, load_plan};
 
 /// `report`'s settings.
 #[derive(Args, Clone, Debug)]
@@ -32,6 +32,10 @@ pub struct ReportArgs {
     /// Where `RESULTS.md`, `results.json` and `figures/` go.
     #[arg(long, default_value = "docs")]
     pub out: PathBuf,
+    /// A Markdown file appended to `RESULTS.md` as it is (the hand-written discussion of
+    /// the numbers; the tables stay generated).
+    #[arg(long)]
+    pub notes: Option<PathBuf>,
 }
 
 /// The paper's training length, episodes (DESIGN.md §5).
@@ -236,6 +240,7 @@ impl Entry {
             "aperture": format!("r{}", r.aperture_rows),
             "reward_exponent": r.reward_exponent.map_or(Value::Null, f32_value),
             "loc_sigma_m": f32_value(r.loc_sigma_m),
+            "fix_tracking": r.track_fixes,
             "episodes": self.episodes,
             "mean_rssi_dbm": self.stats.map(|s| s.mean),
             "std_rssi_dbm": self.stats.map(|s| s.std),
@@ -407,39 +412,130 @@ impl Report {
         );
     }
 
+    /// Mean RSSI of `method` at `sigma` in the localization experiment, with or without
+    /// fix tracking (σ = 0 has one row: tracking is the identity there).
+    fn localization_mean(&self, method: &str, sigma: f32, tracked: bool) -> Option<f64> {
+        self.mean(Experiment::Localization, |r| {
+            r.method == method
+                && r.loc_sigma_m == sigma
+                && (r.track_fixes == tracked || sigma == 0.0)
+        })
+    }
+
+    /// Loss of `method` at `sigma` against its own σ = 0 run, dB.
+    fn localization_loss(&self, method: &str, sigma: f32, tracked: bool) -> Option<f64> {
+        let at = |s: f32| self.localization_mean(method, s, tracked);
+        at(0.0).zip(at(sigma)).map(|(a, b)| a - b)
+    }
+
     fn localization_table(&self, md: &mut String) {
         let _ =
             writeln!(md, "## Localization error (error-matched training, allocator, 2 users)\n");
         let _ = writeln!(
             md,
-            "| σ (m) | episodes | allocator (dBm) | loss vs σ = 0 (dB) | paper loss (dB) | heuristic (dBm) | heuristic loss (dB) |\n|---|---|---|---|---|---|---|"
+            "*held*: the device holds the last fix (the paper's protocol). *tracked*: the \
+             device knows σ and tracks the fixes with the steady-state Kalman gain of the \
+             users' random walk (`tessera_shared::tracking`, `train/eval --track-fixes`); \
+             the allocator is trained with the same tracking. Losses are against the same \
+             method at σ = 0.\n"
         );
-        let at = |method: &str, sigma: f32| {
-            self.mean(Experiment::Localization, |r| r.method == method && r.loc_sigma_m == sigma)
+        let _ = writeln!(
+            md,
+            "| σ (m) | episodes | allocator, held (dBm) | loss (dB) | paper loss (dB) | allocator, tracked (dBm) | loss (dB) | heuristic, held (dBm) | loss (dB) | heuristic, tracked (dBm) | loss (dB) |\n|---|---|---|---|---|---|---|---|---|---|---|"
+        );
+        // At σ = 0 tracking is the identity: the tracked columns repeat the held run.
+        let find = |method: &str, sigma: f32, tracked: bool| {
+            self.of(Experiment::Localization).find(|x| {
+                x.row.method == method
+                    && x.row.loc_sigma_m == sigma
+                    && (x.row.track_fixes == tracked || sigma == 0.0)
+            })
         };
-        for e in self.of(Experiment::Localization).filter(|e| e.row.method == "allocator") {
+        let cell = |e: Option<&Entry>| e.map_or_else(|| "—".to_string(), |x| stats_cell(x.stats));
+        for e in self
+            .of(Experiment::Localization)
+            .filter(|e| e.row.method == "allocator" && !e.row.track_fixes)
+        {
             let sigma = e.row.loc_sigma_m;
-            let loss = |m: &str| at(m, 0.0).zip(at(m, sigma)).map(|(a, b)| a - b);
             let paper = if sigma == 0.0 {
                 Some(0.0)
             } else {
                 PAPER_LOC_LOSS.iter().find(|p| p.0 == sigma).map(|p| p.1)
             };
-            let heuristic = self
-                .of(Experiment::Localization)
-                .find(|x| x.row.method == "heuristic" && x.row.loc_sigma_m == sigma)
-                .map_or_else(|| "—".to_string(), |x| stats_cell(x.stats));
+            let loss = |m: &str, t: bool| opt_cell(self.localization_loss(m, sigma, t), false);
             let _ = writeln!(
                 md,
-                "| {sigma} | {} | {} | {} | {} | {heuristic} | {} |",
+                "| {sigma} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 episodes_cell(e.episodes),
                 stats_cell(e.stats),
-                opt_cell(loss("allocator"), false),
+                loss("allocator", false),
                 opt_cell(paper, false),
-                opt_cell(loss("heuristic"), false)
+                cell(find("allocator", sigma, true)),
+                loss("allocator", true),
+                cell(find("heuristic", sigma, false)),
+                loss("heuristic", false),
+                cell(find("heuristic", sigma, true)),
+                loss("heuristic", true),
             );
         }
-        md.push('\n');
+        let _ = writeln!(md, "\n![Localization loss](figures/localization_loss.png)\n");
+    }
+
+    /// Loss against σ per method and tracking, next to the paper's.
+    fn plot_localization_loss(&self, path: &Path) -> anyhow::Result<()> {
+        use plotters::prelude::*;
+        use tessera_firmware_sim::report::font;
+        let sigmas = sweep::PAPER_LOC_SIGMAS;
+        let series = |method: &str, tracked: bool| -> Vec<(f64, f64)> {
+            sigmas
+                .iter()
+                .filter_map(|&s| Some((f64::from(s), self.localization_loss(method, s, tracked)?)))
+                .collect()
+        };
+        type Line = (String, Vec<(f64, f64)>, RGBColor);
+        let mut lines: Vec<Line> = vec![
+            ("allocator, held".into(), series("allocator", false), RGBColor(31, 119, 180)),
+            ("allocator, tracked".into(), series("allocator", true), RGBColor(255, 127, 14)),
+            ("heuristic, held".into(), series("heuristic", false), RGBColor(44, 160, 44)),
+            ("heuristic, tracked".into(), series("heuristic", true), RGBColor(214, 39, 40)),
+        ];
+        let paper = core::iter::once((0.0, 0.0))
+            .chain(PAPER_LOC_LOSS.iter().map(|p| (f64::from(p.0), p.1)));
+        lines.push(("paper (allocator)".into(), paper.collect(), RGBColor(80, 80, 80)));
+        let hi = lines.iter().flat_map(|l| l.1.iter().map(|p| p.1)).fold(1.0, f64::max);
+        let lo = lines.iter().flat_map(|l| l.1.iter().map(|p| p.1)).fold(0.0, f64::min);
+        font::register();
+        let root = BitMapBackend::new(path, (960, 600)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption("Loss against σ = 0 (dB)", (font::FAMILY, 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..3.1f64, (lo - 1.0)..(hi + 1.0))?;
+        chart
+            .configure_mesh()
+            .x_desc("localization σ per axis (m)")
+            .y_desc("loss (dB)")
+            .label_style((font::FAMILY, 14))
+            .draw()?;
+        for (label, points, color) in &lines {
+            let style = ShapeStyle::from(color).stroke_width(2);
+            chart
+                .draw_series(LineSeries::new(points.iter().copied(), style))?
+                .label(label.as_str())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], style));
+            chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, style.filled())))?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((font::FAMILY, 14))
+            .draw()?;
+        root.present()?;
+        Ok(())
     }
 }
 
@@ -569,7 +665,10 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
             }
             Experiment::Aperture => rep.aperture_table(&mut md),
             Experiment::RewardExponent => rep.reward_table(&mut md),
-            Experiment::Localization => rep.localization_table(&mut md),
+            Experiment::Localization => {
+                rep.localization_table(&mut md);
+                rep.plot_localization_loss(&figures.join("localization_loss.png"))?;
+            }
         }
     }
 
@@ -682,10 +781,17 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
         "Reward exponent (allocator)".into(),
         allocator(Experiment::RewardExponent),
     ));
+    let (held, tracked): (Vec<&Entry>, Vec<&Entry>) =
+        allocator(Experiment::Localization).into_iter().partition(|e| !e.row.track_fixes);
     figs.push((
         "eval_localization.png".into(),
-        "Localization error (allocator)".into(),
-        allocator(Experiment::Localization),
+        "Localization error (allocator, held)".into(),
+        held,
+    ));
+    figs.push((
+        "eval_localization_tracked.png".into(),
+        "Localization error (allocator, tracked)".into(),
+        tracked,
     ));
     for (name, title, rows) in figs {
         if rows.is_empty() {
@@ -704,6 +810,7 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
                         format!("n = {}", e.row.reward_exponent.unwrap_or(f32::NAN))
                     }
                     Experiment::Localization => format!("σ = {} m", e.row.loc_sigma_m),
+                    // (the tracked figure has its own file)
                 };
                 Some((label, ticks))
             })
@@ -716,6 +823,11 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
             data.iter().map(|(l, t)| RssiSeries { label: l, rssi_dbm: t }).collect();
         plot_rssi_comparison(&figures.join(&name), &format!("{title}, seed {seed}"), &series)?;
         let _ = writeln!(md, "![{title}](figures/{name})\n");
+    }
+    if let Some(notes) = &args.notes {
+        let text = fs::read_to_string(notes)
+            .with_context(|| format!("cannot read --notes {}", notes.display()))?;
+        let _ = writeln!(md, "\n---\n\n{}", text.trim_end());
     }
     fs::write(args.out.join("RESULTS.md"), &md)?;
 

@@ -128,6 +128,8 @@ pub enum Job {
         reward_exponent: f32,
         /// Localization σ of training and evaluation, metres.
         loc_sigma_m: f32,
+        /// The device tracks the fixes (`train --track-fixes`).
+        track_fixes: bool,
     },
     /// Evaluate reference methods (no training).
     Reference {
@@ -135,6 +137,8 @@ pub enum Job {
         scenario: String,
         /// Localization σ of the evaluation, metres.
         loc_sigma_m: f32,
+        /// The device tracks the fixes (`eval --track-fixes`).
+        track_fixes: bool,
         /// The methods, in [`Method::ALL`] order.
         methods: Vec<Method>,
     },
@@ -142,15 +146,24 @@ pub enum Job {
 
 impl Job {
     /// The folder name: `{scenario}__{method}__n{n}__sigma{σ}` or
-    /// `{scenario}__references__sigma{σ}`.
+    /// `{scenario}__references__sigma{σ}`, with `__tracked` when the device tracks fixes.
     pub fn id(&self) -> String {
+        let (base, tracked) = match self {
+            Self::Train { scenario, method, reward_exponent, loc_sigma_m, track_fixes } => (
+                format!("{scenario}__{}__n{reward_exponent}__sigma{loc_sigma_m}", method.name()),
+                *track_fixes,
+            ),
+            Self::Reference { scenario, loc_sigma_m, track_fixes, .. } => {
+                (format!("{scenario}__references__sigma{loc_sigma_m}"), *track_fixes)
+            }
+        };
+        if tracked { base + "__tracked" } else { base }
+    }
+
+    /// Whether the device tracks the fixes.
+    pub fn track_fixes(&self) -> bool {
         match self {
-            Self::Train { scenario, method, reward_exponent, loc_sigma_m } => {
-                format!("{scenario}__{}__n{reward_exponent}__sigma{loc_sigma_m}", method.name())
-            }
-            Self::Reference { scenario, loc_sigma_m, .. } => {
-                format!("{scenario}__references__sigma{loc_sigma_m}")
-            }
+            Self::Train { track_fixes, .. } | Self::Reference { track_fixes, .. } => *track_fixes,
         }
     }
 
@@ -189,6 +202,8 @@ pub struct Row {
     pub reward_exponent: Option<f32>,
     /// Localization σ, metres.
     pub loc_sigma_m: f32,
+    /// The device tracks the fixes.
+    pub track_fixes: bool,
     /// Index of its job in [`Plan::jobs`].
     pub job: usize,
 }
@@ -267,13 +282,14 @@ impl Plan {
             SweepPreset::Paper => {
                 for s in [Preset::Conference2Ue, Preset::Conference4Ue] {
                     for &m in TrainMethod::value_variants() {
-                        plan.add_train(Experiment::Methods, s.name(), m, n, 0.0)?;
+                        plan.add_train(Experiment::Methods, s.name(), m, n, 0.0, false)?;
                     }
-                    plan.add_references(Experiment::Methods, s.name(), 0.0, &references)?;
+                    plan.add_references(Experiment::Methods, s.name(), 0.0, false, &references)?;
                 }
                 for s in PAPER_APERTURES {
-                    plan.add_train(Experiment::Aperture, s.name(), TrainMethod::Allocator, n, 0.0)?;
-                    plan.add_references(Experiment::Aperture, s.name(), 0.0, &references)?;
+                    let (aperture, allocator) = (Experiment::Aperture, TrainMethod::Allocator);
+                    plan.add_train(aperture, s.name(), allocator, n, 0.0, false)?;
+                    plan.add_references(aperture, s.name(), 0.0, false, &references)?;
                 }
                 for e in 0..=4 {
                     let r7 = Preset::R7.name();
@@ -283,12 +299,17 @@ impl Plan {
                         TrainMethod::Allocator,
                         e as f32,
                         0.0,
+                        false,
                     )?;
                 }
-                for sigma in PAPER_LOC_SIGMAS {
-                    let s = Preset::Conference2Ue.name();
-                    plan.add_train(Experiment::Localization, s, TrainMethod::Allocator, n, sigma)?;
-                    plan.add_references(Experiment::Localization, s, sigma, &[Method::Heuristic])?;
+                // The paper's protocol (the device holds the last fix), then beyond it: the
+                // device tracks the fixes (σ > 0 only; at σ = 0 tracking is the identity).
+                for track in [false, true] {
+                    for sigma in PAPER_LOC_SIGMAS.into_iter().filter(|&s| !track || s > 0.0) {
+                        let (loc, s) = (Experiment::Localization, Preset::Conference2Ue.name());
+                        plan.add_train(loc, s, TrainMethod::Allocator, n, sigma, track)?;
+                        plan.add_references(loc, s, sigma, track, &[Method::Heuristic])?;
+                    }
                 }
             }
             SweepPreset::Smoke => {
@@ -300,9 +321,10 @@ impl Plan {
                     .to_vec();
                 let s = Preset::Conference2Ue.name();
                 for m in [TrainMethod::Allocator, TrainMethod::Random] {
-                    plan.add_train(Experiment::Methods, s, m, n, 0.0)?;
+                    plan.add_train(Experiment::Methods, s, m, n, 0.0, false)?;
                 }
-                plan.add_references(Experiment::Methods, s, 0.0, &[Method::Static, Method::None])?;
+                let rest = [Method::Static, Method::None];
+                plan.add_references(Experiment::Methods, s, 0.0, false, &rest)?;
             }
         }
         Ok(plan)
@@ -314,7 +336,6 @@ impl Plan {
         scenario: &str,
         method: &str,
         reward_exponent: Option<f32>,
-        loc_sigma_m: f32,
         job: usize,
     ) -> anyhow::Result<Row> {
         let s = Scenario::preset_named(scenario).with_context(|| format!("preset `{scenario}`"))?;
@@ -327,7 +348,8 @@ impl Plan {
             aperture_rows: a.rows,
             tiles_per_array: usize::from(a.rows) * usize::from(a.columns),
             reward_exponent,
-            loc_sigma_m,
+            loc_sigma_m: self.jobs[job].loc_sigma_m(),
+            track_fixes: self.jobs[job].track_fixes(),
             job,
         })
     }
@@ -339,12 +361,14 @@ impl Plan {
         method: TrainMethod,
         reward_exponent: f32,
         loc_sigma_m: f32,
+        track_fixes: bool,
     ) -> anyhow::Result<()> {
         let job = Job::Train {
             scenario: canonical_scenario(scenario)?,
             method,
             reward_exponent,
             loc_sigma_m,
+            track_fixes,
         };
         let index = match self.jobs.iter().position(|j| *j == job) {
             Some(i) => i,
@@ -353,14 +377,7 @@ impl Plan {
                 self.jobs.len() - 1
             }
         };
-        let row = self.row(
-            experiment,
-            scenario,
-            method.name(),
-            Some(reward_exponent),
-            loc_sigma_m,
-            index,
-        )?;
+        let row = self.row(experiment, scenario, method.name(), Some(reward_exponent), index)?;
         self.rows.push(row);
         Ok(())
     }
@@ -370,12 +387,13 @@ impl Plan {
         experiment: Experiment,
         scenario: &str,
         loc_sigma_m: f32,
+        track_fixes: bool,
         methods: &[Method],
     ) -> anyhow::Result<()> {
         let canonical = canonical_scenario(scenario)?;
         let found = self.jobs.iter().position(|j| {
-            matches!(j, Job::Reference { scenario: s, loc_sigma_m: sigma, .. }
-                if *s == canonical && *sigma == loc_sigma_m)
+            matches!(j, Job::Reference { scenario: s, loc_sigma_m: sigma, track_fixes: t, .. }
+                if *s == canonical && *sigma == loc_sigma_m && *t == track_fixes)
         });
         let index = match found {
             Some(i) => i,
@@ -383,6 +401,7 @@ impl Plan {
                 self.jobs.push(Job::Reference {
                     scenario: canonical,
                     loc_sigma_m,
+                    track_fixes,
                     methods: Vec::new(),
                 });
                 self.jobs.len() - 1
@@ -393,7 +412,7 @@ impl Plan {
             have.sort_by_key(|m| Method::ALL.iter().position(|x| x == m));
         }
         for m in methods {
-            let row = self.row(experiment, scenario, m.name(), None, loc_sigma_m, index)?;
+            let row = self.row(experiment, scenario, m.name(), None, index)?;
             self.rows.push(row);
         }
         Ok(())
@@ -401,7 +420,7 @@ impl Plan {
 
     /// The `train` arguments of a fresh training job (without the program name).
     pub fn train_argv(&self, job: &Job, dir: &Path, base_config: Option<&Path>) -> Vec<String> {
-        let Job::Train { scenario, method, reward_exponent, loc_sigma_m } = job else {
+        let Job::Train { scenario, method, reward_exponent, loc_sigma_m, track_fixes } = job else {
             return Vec::new();
         };
         let mut argv = vec!["train".to_string()];
@@ -420,6 +439,9 @@ impl Plan {
         ]);
         if let Some(e) = self.episodes_of(job) {
             argv.push(format!("--episodes={e}"));
+        }
+        if *track_fixes {
+            argv.push("--track-fixes=true".into());
         }
         argv
     }
@@ -446,6 +468,9 @@ impl Plan {
                     format!("--scenario={scenario}"),
                     format!("--compare={}", names.join(",")),
                 ]);
+                if job.track_fixes() {
+                    argv.push("--track-fixes=true".into());
+                }
             }
         }
         let seeds: Vec<String> = self.eval_seeds.iter().map(u64::to_string).collect();
@@ -555,7 +580,8 @@ fn check_settings(expected: &TrainArgs, dir: &Path) -> anyhow::Result<()> {
     }
     let have = load_run_args(dir)?;
     let key = |a: &TrainArgs| {
-        (a.scenario.clone(), a.method, a.episodes, a.reward_exponent, a.loc_sigma, a.tile_model)
+        let settings = (a.scenario.clone(), a.method, a.episodes, a.reward_exponent, a.loc_sigma);
+        (settings, a.tile_model, a.track_fixes)
     };
     if key(&have) != key(expected) {
         bail!(

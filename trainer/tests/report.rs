@@ -111,8 +111,21 @@ fn report_tables_json_and_missing_runs() {
         ],
         None,
     );
+    finished(
+        &runs.join("conference-2ue__allocator__n2__sigma0.5__tracked"),
+        &[("allocator", -69.0, 0.0)],
+        Some(("allocator", 1000, &flat)),
+    );
+    finished(
+        &runs.join("conference-2ue__references__sigma0.5__tracked"),
+        &[("heuristic", -73.0, 0.0)],
+        None,
+    );
+    let notes = root.join("notes.md");
+    fs::write(&notes, "## Discussion\n\nWhy the numbers differ.\n").unwrap();
     let docs = root.join("docs");
-    let summary = report(&ReportArgs { runs: runs.clone(), out: docs.clone() }).unwrap();
+    let args = ReportArgs { runs: runs.clone(), out: docs.clone(), notes: Some(notes) };
+    let summary = report(&args).unwrap();
     let plan = Plan::new(SweepPreset::Paper, None, None).unwrap();
     let md = fs::read_to_string(docs.join("RESULTS.md")).unwrap();
     let has_no_allocator = TrainMethod::value_variants().iter().any(|m| m.name() == "no-allocator");
@@ -136,8 +149,8 @@ fn report_tables_json_and_missing_runs() {
         "| r7 | 63 | 3200 | -65.00 ± 1.41 | -65.22 | -70.00 ± 3.00 | -60.00 ± 1.00 | -80.00 ± 2.00 | -100.00 ± 0.50 |",
         "| 0 | — | missing |",
         "| 2 | 3200 | -65.00 ± 1.41 |",
-        "| 0 | 3200 | -65.00 ± 1.41 | 0.00 | 0.00 | -70.00 ± 3.00 | 0.00 |",
-        "| 0.5 | — | missing | — | 12.74 | missing | — |",
+        "| 0 | 3200 | -65.00 ± 1.41 | 0.00 | 0.00 | -65.00 ± 1.41 | 0.00 | -70.00 ± 3.00 | 0.00 | -70.00 ± 3.00 | 0.00 |",
+        "| 0.5 | — | missing | — | 12.74 | -69.00 ± 0.00 | 4.00 | missing | — | -73.00 ± 0.00 | 3.00 |",
         "| conference-4ue__allocator__n2__sigma0 | 800 | **no: below 3200** | still moving (trend +9.00 of range 49.00) | 100 | 10 |",
         "| conference-2ue__no-compat__n2__sigma0 | Fresh | methods/no-compat |",
         "| r11__references__sigma0 | Fresh | aperture/heuristic, aperture/oracle, aperture/static, aperture/none |",
@@ -150,17 +163,25 @@ fn report_tables_json_and_missing_runs() {
         flat_row.starts_with("| conference-2ue__allocator__n2__sigma0 | 3200 | yes | flat (trend"),
         "{flat_row}"
     );
-    let missing_jobs = plan.jobs.len() - 3;
+    assert!(md.trim_end().ends_with("## Discussion\n\nWhy the numbers differ."), "notes appended");
+    let missing_jobs = plan.jobs.len() - 5;
     assert!(
         md.contains(&format!("{missing_jobs} of {} jobs have no results yet", plan.jobs.len())),
         "{md}"
     );
     assert!(
-        md.contains("train + eval, every attempt): 220 s")
+        md.contains("train + eval, every attempt): 330 s")
             && md.contains("Sweep invocations: 1, 123 s"),
         "{md}"
     );
-    for f in ["training_2ue.png", "training_4ue.png", "eval_methods_2ue.png", "eval_aperture.png"] {
+    for f in [
+        "training_2ue.png",
+        "training_4ue.png",
+        "eval_methods_2ue.png",
+        "eval_aperture.png",
+        "localization_loss.png",
+        "eval_localization_tracked.png",
+    ] {
         let bytes = fs::read(docs.join("figures").join(f)).unwrap();
         assert_eq!(&bytes[1..4], b"PNG", "{f}");
     }
@@ -207,8 +228,11 @@ fn report_tables_json_and_missing_runs() {
     assert_eq!((&loc["status"], &loc["mean_rssi_dbm"]), (&json!("missing"), &Value::Null));
     let oks = entries.iter().filter(|e| e["status"] == "ok").count();
     // allocator-2ue rows: methods, aperture, reward, localization; allocator-4ue: 1;
-    // 2ue σ=0 references: 4 in methods + 4 in aperture (r7) + heuristic in localization.
-    assert_eq!(oks, 4 + 1 + 4 + 4 + 1);
+    // 2ue σ=0 references: 4 in methods + 4 in aperture (r7) + heuristic in localization;
+    // σ = 0.5 tracked: allocator + heuristic.
+    assert_eq!(oks, 4 + 1 + 4 + 4 + 1 + 2);
+    let tracked = entries.iter().filter(|e| e["fix_tracking"] == true).count();
+    assert_eq!(tracked, 12);
     assert_eq!(json["missing_jobs"].as_array().unwrap().len(), missing_jobs);
     assert!(summary.contains(&format!("{} missing", plan.rows.len() - oks)), "{summary}");
     let _ = fs::remove_dir_all(&root);

@@ -51,13 +51,17 @@ fn paper_plan_has_every_row_and_each_run_once() {
     // r5, r7, r9, r11: allocator + the four references each.
     assert_eq!(count(Experiment::Aperture), 4 * 5);
     assert_eq!(count(Experiment::RewardExponent), 5);
-    // Seven σ: allocator + heuristic each.
-    assert_eq!(count(Experiment::Localization), 7 * 2);
+    // Seven σ: allocator + heuristic each; the six σ > 0 again with fix tracking.
+    assert_eq!(count(Experiment::Localization), 7 * 2 + 6 * 2);
+    let tracked = plan.rows.iter().filter(|r| r.track_fixes).count();
+    assert_eq!(tracked, 6 * 2);
+    assert!(plan.rows.iter().all(|r| !r.track_fixes || r.loc_sigma_m > 0.0));
     let train = plan.jobs.iter().filter(|j| matches!(j, Job::Train { .. })).count();
-    // methods × 2 scenarios, r5/r9/r11, n ∈ {0,1,3,4}, σ ≠ 0: the rest are shared.
-    assert_eq!(train, 2 * methods + 3 + 4 + 6);
-    // 2ue, 4ue, r5, r9, r11 at σ = 0, and 2ue at the six σ > 0.
-    assert_eq!(plan.jobs.len() - train, 5 + 6);
+    // methods × 2 scenarios, r5/r9/r11, n ∈ {0,1,3,4}, σ ≠ 0 (held, tracked): the rest
+    // are shared.
+    assert_eq!(train, 2 * methods + 3 + 4 + 6 + 6);
+    // 2ue, 4ue, r5, r9, r11 at σ = 0, and 2ue at the six σ > 0 (held, tracked).
+    assert_eq!(plan.jobs.len() - train, 5 + 6 + 6);
     let mut ids: Vec<String> = plan.jobs.iter().map(Job::id).collect();
     ids.sort();
     ids.dedup();
@@ -95,11 +99,22 @@ fn paper_plan_has_every_row_and_each_run_once() {
         &Job::Reference {
             scenario: "conference-2ue".into(),
             loc_sigma_m: 0.0,
+            track_fixes: false,
             methods: vec![Method::Heuristic, Method::Oracle, Method::Static, Method::None]
         }
     );
     let loc = plan.jobs.iter().find(|j| j.id() == "conference-2ue__references__sigma0.5").unwrap();
     assert!(matches!(loc, Job::Reference { methods, .. } if methods == &[Method::Heuristic]));
+    let tracked =
+        plan.jobs.iter().find(|j| j.id() == "conference-2ue__references__sigma0.5__tracked");
+    assert!(tracked.is_some_and(|j| {
+        plan.eval_argv(j, Path::new("/x")).contains(&"--track-fixes=true".into())
+    }));
+    let tracked =
+        plan.jobs.iter().find(|j| j.id() == "conference-2ue__allocator__n2__sigma0.5__tracked");
+    assert!(tracked.is_some_and(|j| {
+        plan.train_argv(j, Path::new("/x"), None).contains(&"--track-fixes=true".into())
+    }));
     // Rows carry the geometry of the scenario they name.
     let r11 = plan.rows.iter().find(|r| r.scenario == "r11").unwrap();
     assert_eq!((r11.users, r11.aperture_rows, r11.tiles_per_array), (2, 11, 99));
@@ -345,6 +360,7 @@ fn smoke_sweep_and_report_end_to_end() {
     let text = tessera_trainer::report::report(&tessera_trainer::report::ReportArgs {
         runs: out.clone(),
         out: docs.clone(),
+        notes: None,
     })
     .unwrap();
     assert!(text.contains("0 missing"), "{text}");
