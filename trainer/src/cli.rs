@@ -21,7 +21,9 @@ use burn::prelude::*;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::Value;
-use tessera_firmware_sim::control_loop::{Method, RunConfig, RunResult, commander_for, run};
+use tessera_firmware_sim::control_loop::{
+    Commander, Method, RunConfig, RunResult, commander_for, run,
+};
 use tessera_firmware_sim::report::run_report::{summary_json, write_ticks_csv};
 use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
 use tessera_shared::Scenario;
@@ -32,7 +34,7 @@ use crate::algos::central_ppo::{self, CentralEnv, SystemRewardTap};
 use crate::algos::mappo;
 use crate::algos::ppo::{Learner, PpoArgs};
 use crate::checkpoint;
-use crate::commander::{Allocation, CentralCommander, TrainedCommander};
+use crate::commander::{Allocation, CentralCommander, LowLevel, TrainedCommander};
 use crate::env::{EnvConfig, RandomAllocation, ReflectorEnv};
 use crate::envs::VecEnv;
 use crate::metrics::Metrics;
@@ -197,6 +199,11 @@ pub struct EvalArgs {
     /// Localization σ, metres (default: the scenario's).
     #[arg(long)]
     pub loc_sigma: Option<f32>,
+    /// With `--run` of a hierarchical method M: also evaluate the two halves of the
+    /// heuristic swapped in — `M+on-user` (M's allocations, every focal point on its user)
+    /// and `greedy+M` (the heuristic's greedy allocation, M's focal-point actors).
+    #[arg(long, default_value_t = false)]
+    pub decompose: bool,
     /// The reference methods' device knows σ and tracks the fixes (see `train
     /// --track-fixes`; a `--run` keeps its own setting).
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
@@ -498,27 +505,29 @@ impl TrainedRun {
     }
 
     /// The trainer-side commander of this run (burn networks, deterministic).
-    pub fn commander(
-        &self,
-        eval_seed: u64,
-    ) -> Box<dyn tessera_firmware_sim::control_loop::Commander> {
-        let device = Device::flex();
+    pub fn commander(&self, eval_seed: u64) -> Box<dyn Commander> {
         match &self.policy {
-            TrainedPolicy::Hierarchical { learner, allocator } => {
-                let actors = learner.actors.iter().map(|a| a.valid()).collect();
-                let allocation = match allocator {
-                    Some(a) => {
-                        Allocation::Learned { net: Box::new(a.net.valid()), alpha: a.alpha() }
-                    }
-                    None => TrainedCommander::random_allocation(eval_seed),
-                };
-                let name = self.args.method.name();
-                Box::new(TrainedCommander::new(name, &self.scenario, actors, allocation, &device))
-            }
+            TrainedPolicy::Hierarchical { .. } => match self.hierarchical_commander(eval_seed) {
+                Some(c) => Box::new(c),
+                None => unreachable!("a hierarchical run has a hierarchical commander"),
+            },
             TrainedPolicy::Central { learner } => {
-                Box::new(CentralCommander::new(&self.scenario, learner.actors[0].valid(), &device))
+                let actor = learner.actors[0].valid();
+                Box::new(CentralCommander::new(&self.scenario, actor, &Device::flex()))
             }
         }
+    }
+
+    /// The commander of a hierarchical run (`None` for `no-allocator`).
+    pub fn hierarchical_commander(&self, eval_seed: u64) -> Option<TrainedCommander> {
+        let (allocator, learner) = self.hierarchical()?;
+        let actors = learner.actors.iter().map(|a| a.valid()).collect();
+        let allocation = match allocator {
+            Some(a) => Allocation::Learned { net: Box::new(a.net.valid()), alpha: a.alpha() },
+            None => TrainedCommander::random_allocation(eval_seed),
+        };
+        let name = self.args.method.name();
+        Some(TrainedCommander::new(name, &self.scenario, actors, allocation, &Device::flex()))
     }
 
     /// The allocator and the per-segment actors (`None` for `no-allocator`).
@@ -827,6 +836,22 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Value> {
     let mut results = Vec::new();
     if let Some(t) = &trained {
         results.extend(eval_trained(t, &world, &args.seeds, args.loc_sigma)?);
+        if args.decompose {
+            let m = t.args.method.name();
+            let hybrids = [
+                (format!("{m}+on-user"), false, LowLevel::OnUser),
+                (format!("greedy+{m}"), true, LowLevel::Learned),
+            ];
+            for (name, greedy, low) in hybrids {
+                for &seed in &args.seeds {
+                    let Some(c) = t.hierarchical_commander(seed) else {
+                        bail!("--decompose: `{m}` has no allocation / focal-point split");
+                    };
+                    let mut c = c.hybrid(&name, greedy, low);
+                    results.push(evaluate(&world, &mut c, seed, args.loc_sigma)?);
+                }
+            }
+        }
     }
     for name in args.compare.iter().filter(|s| !s.is_empty()) {
         let method: Method = name.parse().map_err(|e: String| anyhow::anyhow!(e))?;

@@ -31,6 +31,18 @@ pub enum Allocation {
     },
     /// Uniform random allocations (the `random` method), seeded.
     Random(Box<StdRng>),
+    /// The heuristic's compatibility-greedy allocation (for `eval --decompose`).
+    Greedy,
+}
+
+/// How a [`TrainedCommander`] moves the focal points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LowLevel {
+    /// The learned actors, `f ← clip_box(f + tanh(μ)·δmax)`.
+    Learned,
+    /// The heuristic's: every focal point on its user's held position, clipped to its box
+    /// (for `eval --decompose`).
+    OnUser,
 }
 
 /// Runs trained networks like the device does.
@@ -40,6 +52,7 @@ pub struct TrainedCommander {
     segments: Vec<Segment>,
     actors: Vec<Actor>,
     allocation: Allocation,
+    low_level: LowLevel,
     state: DeviceState,
     device: Device,
 }
@@ -60,8 +73,20 @@ impl TrainedCommander {
             scenario: scenario.clone(),
             actors,
             allocation,
+            low_level: LowLevel::Learned,
             device: device.clone(),
         }
+    }
+
+    /// The same commander with the allocation and/or the low level swapped for the
+    /// heuristic's, renamed `name` (the two halves of the gap to `heuristic`).
+    pub fn hybrid(mut self, name: &str, greedy_allocation: bool, low_level: LowLevel) -> Self {
+        self.name = name.into();
+        if greedy_allocation {
+            self.allocation = Allocation::Greedy;
+        }
+        self.low_level = low_level;
+        self
     }
 
     /// A random-allocation commander's RNG for `seed`.
@@ -73,6 +98,7 @@ impl TrainedCommander {
         let (k, l) = (self.scenario.user_count(), self.segments.len());
         self.state.allocation = match &mut self.allocation {
             Allocation::Random(rng) => (0..l).map(|_| rng.random_range(0..k) as u8).collect(),
+            Allocation::Greedy => compat.greedy_allocation()[..l].to_vec(),
             Allocation::Learned { net, alpha } => {
                 let request = AllocationRequest {
                     state: self.state.global_state(&self.scenario, &self.segments),
@@ -105,6 +131,11 @@ impl Commander for TrainedCommander {
             ));
         }
         for (l, actor) in self.actors.iter().enumerate() {
+            if self.low_level == LowLevel::OnUser {
+                let user = self.state.user_of(&self.segments, l);
+                self.state.focal_points[l] = self.segments[l].focal_box.clamp_point(&user);
+                continue;
+            }
             let obs = self.state.observation(&self.scenario, &self.segments, l);
             let x =
                 Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [1, obs.len()]), &self.device);

@@ -177,3 +177,42 @@ fn exported_policy_matches_the_controller_forward_and_closed_loop() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `eval --decompose` swaps the heuristic's halves into a trained commander; with both
+/// swapped (greedy allocation, focal points on the users) it must be the heuristic — the
+/// controller's fallback — tick for tick. With only the allocation swapped it keeps the
+/// learned focal points, so it differs.
+#[test]
+fn the_decomposition_hybrids_are_exact_halves_of_the_heuristic() {
+    use tessera_firmware_sim::control_loop::{Method, commander_for};
+    use tessera_trainer::commander::LowLevel;
+    let dir = std::env::temp_dir().join(format!("tessera-decompose-{}", std::process::id()));
+    let trained = trained_run(&dir);
+    let scenario = trained.scenario.clone();
+    let world = World::new(&scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
+        .expect("world");
+    let cfg = RunConfig::evaluation(&world, 3);
+    let hybrid = |greedy, low| {
+        let c = trained.hierarchical_commander(3).expect("allocator run");
+        let mut c = c.hybrid("hybrid", greedy, low);
+        run(&world, &mut c, &cfg).expect("run")
+    };
+    let (mut heuristic, _) = commander_for(Method::Heuristic, &scenario, None, None);
+    let reference = run(&world, heuristic.as_mut(), &cfg).expect("run");
+    let both = hybrid(true, LowLevel::OnUser);
+    for (a, b) in both.ticks.iter().zip(&reference.ticks) {
+        assert_eq!(a.allocation, b.allocation, "tick {}", a.tick);
+        assert_eq!(a.focal_points, b.focal_points, "tick {}", a.tick);
+    }
+    assert_eq!(both.mean_std_dbm(), reference.mean_std_dbm());
+    let allocation_only = hybrid(true, LowLevel::Learned);
+    assert!(
+        allocation_only
+            .ticks
+            .iter()
+            .zip(&reference.ticks)
+            .all(|(a, b)| a.allocation == b.allocation)
+    );
+    assert_ne!(allocation_only.mean_std_dbm(), reference.mean_std_dbm());
+    let _ = std::fs::remove_dir_all(&dir);
+}
