@@ -204,6 +204,11 @@ pub struct EvalArgs {
     /// and `greedy+M` (the heuristic's greedy allocation, M's focal-point actors).
     #[arg(long, default_value_t = false)]
     pub decompose: bool,
+    /// With `--run` of `allocator` / `no-compat`: also evaluate it deciding with the
+    /// compatibility prior at this weight α (the image keeps α(t) at the end of training,
+    /// 0 after the threshold) as `M@alpha{α}`.
+    #[arg(long)]
+    pub compat_alpha: Option<f32>,
     /// The reference methods' device knows σ and tracks the fixes (see `train
     /// --track-fixes`; a `--run` keeps its own setting).
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
@@ -850,6 +855,17 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Value> {
                     let mut c = c.hybrid(&name, greedy, low);
                     results.push(evaluate(&world, &mut c, seed, args.loc_sigma)?);
                 }
+            }
+        }
+        if let Some(alpha) = args.compat_alpha {
+            let m = t.args.method.name();
+            if t.hierarchical().is_none_or(|(a, _)| a.is_none()) {
+                bail!("--compat-alpha: `{m}` has no learned allocator");
+            }
+            for &seed in &args.seeds {
+                let Some(c) = t.hierarchical_commander(seed) else { unreachable!("checked") };
+                let mut c = c.with_alpha(&format!("{m}@alpha{alpha}"), alpha);
+                results.push(evaluate(&world, &mut c, seed, args.loc_sigma)?);
             }
         }
     }

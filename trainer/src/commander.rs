@@ -89,6 +89,16 @@ impl TrainedCommander {
         self
     }
 
+    /// The same commander deciding with the prior weight `alpha` instead of the image's
+    /// (a learned allocator only; others are returned unchanged), renamed `name`.
+    pub fn with_alpha(mut self, name: &str, alpha: f32) -> Self {
+        self.name = name.into();
+        if let Allocation::Learned { alpha: a, .. } = &mut self.allocation {
+            *a = alpha;
+        }
+        self
+    }
+
     /// A random-allocation commander's RNG for `seed`.
     pub fn random_allocation(seed: u64) -> Allocation {
         Allocation::Random(Box::new(StdRng::seed_from_u64(seed)))

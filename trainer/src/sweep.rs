@@ -50,8 +50,9 @@ pub struct SweepArgs {
     /// run's `args.toml`.
     #[arg(long)]
     pub episodes: Option<u64>,
-    /// Episodes of the runs that only the ablations (aperture, reward exponent,
-    /// localization) use; the methods experiment keeps `--episodes`. Default: the same.
+    /// Episodes of the ablations' runs (aperture, reward exponent, localization): each
+    /// ablation, its own baseline included, is then trained at this length (its jobs get
+    /// `__e{N}` ids); the methods experiment keeps `--episodes`. Default: the same.
     #[arg(long)]
     pub ablation_episodes: Option<u64>,
     /// A `train --config` TOML applied to every training run (the sweep's own settings
@@ -130,6 +131,10 @@ pub enum Job {
         loc_sigma_m: f32,
         /// The device tracks the fixes (`train --track-fixes`).
         track_fixes: bool,
+        /// `Some(n)`: an ablation run shortened to n episodes (`--ablation-episodes`), a
+        /// run of its own (`__e{n}` in its id), so every ablation compares runs of one
+        /// length; `None`: [`Plan::episodes`].
+        short_run: Option<u64>,
     },
     /// Evaluate reference methods (no training).
     Reference {
@@ -146,18 +151,24 @@ pub enum Job {
 
 impl Job {
     /// The folder name: `{scenario}__{method}__n{n}__sigma{σ}` or
-    /// `{scenario}__references__sigma{σ}`, with `__tracked` when the device tracks fixes.
+    /// `{scenario}__references__sigma{σ}`, then `__tracked` when the device tracks fixes
+    /// and `__e{n}` for a shortened ablation run.
     pub fn id(&self) -> String {
-        let (base, tracked) = match self {
-            Self::Train { scenario, method, reward_exponent, loc_sigma_m, track_fixes } => (
-                format!("{scenario}__{}__n{reward_exponent}__sigma{loc_sigma_m}", method.name()),
-                *track_fixes,
-            ),
-            Self::Reference { scenario, loc_sigma_m, track_fixes, .. } => {
-                (format!("{scenario}__references__sigma{loc_sigma_m}"), *track_fixes)
+        let mut id = match self {
+            Self::Train { scenario, method, reward_exponent, loc_sigma_m, .. } => {
+                format!("{scenario}__{}__n{reward_exponent}__sigma{loc_sigma_m}", method.name())
+            }
+            Self::Reference { scenario, loc_sigma_m, .. } => {
+                format!("{scenario}__references__sigma{loc_sigma_m}")
             }
         };
-        if tracked { base + "__tracked" } else { base }
+        if self.track_fixes() {
+            id.push_str("__tracked");
+        }
+        if let Self::Train { short_run: Some(e), .. } = self {
+            id.push_str(&format!("__e{e}"));
+        }
+        id
     }
 
     /// Whether the device tracks the fixes.
@@ -215,7 +226,7 @@ pub struct Plan {
     pub preset: SweepPreset,
     /// Episodes of every training run (`None`: `train`'s default, the paper's 3,200).
     pub episodes: Option<u64>,
-    /// Episodes of the runs no methods-experiment row uses (`None`: [`Plan::episodes`]).
+    /// Episodes of the ablations' runs (`None`: [`Plan::episodes`]).
     pub ablation_episodes: Option<u64>,
     /// The jobs, each once.
     pub jobs: Vec<Job>,
@@ -363,12 +374,17 @@ impl Plan {
         loc_sigma_m: f32,
         track_fixes: bool,
     ) -> anyhow::Result<()> {
+        let short_run = match experiment {
+            Experiment::Methods => None,
+            _ => self.ablation_episodes.filter(|&e| Some(e) != self.episodes),
+        };
         let job = Job::Train {
             scenario: canonical_scenario(scenario)?,
             method,
             reward_exponent,
             loc_sigma_m,
             track_fixes,
+            short_run,
         };
         let index = match self.jobs.iter().position(|j| *j == job) {
             Some(i) => i,
@@ -420,7 +436,9 @@ impl Plan {
 
     /// The `train` arguments of a fresh training job (without the program name).
     pub fn train_argv(&self, job: &Job, dir: &Path, base_config: Option<&Path>) -> Vec<String> {
-        let Job::Train { scenario, method, reward_exponent, loc_sigma_m, track_fixes } = job else {
+        let Job::Train { scenario, method, reward_exponent, loc_sigma_m, track_fixes, short_run } =
+            job
+        else {
             return Vec::new();
         };
         let mut argv = vec!["train".to_string()];
@@ -437,22 +455,13 @@ impl Plan {
             format!("--out={}", dir.display()),
             "--quiet".into(),
         ]);
-        if let Some(e) = self.episodes_of(job) {
+        if let Some(e) = short_run.or(self.episodes) {
             argv.push(format!("--episodes={e}"));
         }
         if *track_fixes {
             argv.push("--track-fixes=true".into());
         }
         argv
-    }
-
-    /// The episodes `job` trains for (`None`: `train`'s default): [`Plan::episodes`] if
-    /// a methods-experiment row uses it, else [`Plan::ablation_episodes`] when set.
-    pub fn episodes_of(&self, job: &Job) -> Option<u64> {
-        let index = self.jobs.iter().position(|j| j == job);
-        let in_methods =
-            self.rows.iter().any(|r| Some(r.job) == index && r.experiment == Experiment::Methods);
-        if in_methods { self.episodes } else { self.ablation_episodes.or(self.episodes) }
     }
 
     /// The `eval` arguments of a job (its folder's `eval/`).

@@ -123,19 +123,31 @@ fn paper_plan_has_every_row_and_each_run_once() {
 }
 
 #[test]
-fn ablation_episodes_apply_only_to_runs_outside_the_methods_experiment() {
+fn ablations_train_their_own_runs_at_the_ablation_length() {
     let plan = Plan::new(SweepPreset::Paper, Some(3200), Some(1000)).unwrap();
     let episodes = |id: &str| {
-        let job = plan.jobs.iter().find(|j| j.id() == id).unwrap();
+        let job = plan.jobs.iter().find(|j| j.id() == id).unwrap_or_else(|| panic!("{id}"));
         let argv = plan.train_argv(job, Path::new("/x"), None);
         argv.iter().find_map(|a| a.strip_prefix("--episodes=").map(str::to_string)).unwrap()
     };
-    // Shared by the methods experiment and every ablation: keeps the methods' length.
     assert_eq!(episodes("conference-2ue__allocator__n2__sigma0"), "3200");
     assert_eq!(episodes("conference-4ue__random__n2__sigma0"), "3200");
-    assert_eq!(episodes("r5__allocator__n2__sigma0"), "1000");
-    assert_eq!(episodes("conference-2ue__allocator__n0__sigma0"), "1000");
-    assert_eq!(episodes("conference-2ue__allocator__n2__sigma0.5"), "1000");
+    // The ablations' shared baseline is a run of their length, not the methods' run.
+    assert_eq!(episodes("conference-2ue__allocator__n2__sigma0__e1000"), "1000");
+    assert_eq!(episodes("r5__allocator__n2__sigma0__e1000"), "1000");
+    assert_eq!(episodes("conference-2ue__allocator__n0__sigma0__e1000"), "1000");
+    assert_eq!(episodes("conference-2ue__allocator__n2__sigma0.5__tracked__e1000"), "1000");
+    let baseline = plan
+        .jobs
+        .iter()
+        .position(|j| j.id() == "conference-2ue__allocator__n2__sigma0__e1000")
+        .unwrap();
+    let users: Vec<Experiment> =
+        plan.rows.iter().filter(|r| r.job == baseline).map(|r| r.experiment).collect();
+    assert_eq!(users, [Experiment::Aperture, Experiment::RewardExponent, Experiment::Localization]);
+    // Without a separate ablation length the ids and the sharing stay as they were.
+    let same = Plan::new(SweepPreset::Paper, Some(1000), Some(1000)).unwrap();
+    assert!(same.jobs.iter().all(|j| !j.id().contains("__e")));
 }
 
 #[test]
