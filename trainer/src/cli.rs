@@ -512,10 +512,9 @@ impl TrainedRun {
     /// The trainer-side commander of this run (burn networks, deterministic).
     pub fn commander(&self, eval_seed: u64) -> Box<dyn Commander> {
         match &self.policy {
-            TrainedPolicy::Hierarchical { .. } => match self.hierarchical_commander(eval_seed) {
-                Some(c) => Box::new(c),
-                None => unreachable!("a hierarchical run has a hierarchical commander"),
-            },
+            TrainedPolicy::Hierarchical { learner, allocator } => {
+                Box::new(self.trained_commander(allocator.as_deref(), learner, eval_seed))
+            }
             TrainedPolicy::Central { learner } => {
                 let actor = learner.actors[0].valid();
                 Box::new(CentralCommander::new(&self.scenario, actor, &Device::flex()))
@@ -526,13 +525,22 @@ impl TrainedRun {
     /// The commander of a hierarchical run (`None` for `no-allocator`).
     pub fn hierarchical_commander(&self, eval_seed: u64) -> Option<TrainedCommander> {
         let (allocator, learner) = self.hierarchical()?;
+        Some(self.trained_commander(allocator, learner, eval_seed))
+    }
+
+    fn trained_commander(
+        &self,
+        allocator: Option<&QAllocator>,
+        learner: &Learner<EntityCritic>,
+        eval_seed: u64,
+    ) -> TrainedCommander {
         let actors = learner.actors.iter().map(|a| a.valid()).collect();
         let allocation = match allocator {
             Some(a) => Allocation::Learned { net: Box::new(a.net.valid()), alpha: a.alpha() },
             None => TrainedCommander::random_allocation(eval_seed),
         };
         let name = self.args.method.name();
-        Some(TrainedCommander::new(name, &self.scenario, actors, allocation, &Device::flex()))
+        TrainedCommander::new(name, &self.scenario, actors, allocation, &Device::flex())
     }
 
     /// The allocator and the per-segment actors (`None` for `no-allocator`).
@@ -859,11 +867,13 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Value> {
         }
         if let Some(alpha) = args.compat_alpha {
             let m = t.args.method.name();
-            if t.hierarchical().is_none_or(|(a, _)| a.is_none()) {
+            let Some((Some(_), _)) = t.hierarchical() else {
                 bail!("--compat-alpha: `{m}` has no learned allocator");
-            }
+            };
             for &seed in &args.seeds {
-                let Some(c) = t.hierarchical_commander(seed) else { unreachable!("checked") };
+                let Some(c) = t.hierarchical_commander(seed) else {
+                    bail!("--compat-alpha: `{m}` has no learned allocator");
+                };
                 let mut c = c.with_alpha(&format!("{m}@alpha{alpha}"), alpha);
                 results.push(evaluate(&world, &mut c, seed, args.loc_sigma)?);
             }
