@@ -554,11 +554,16 @@ impl TrainedRun {
     }
 }
 
+/// The file of a checkpoint holding the training seconds spent to reach it, over every
+/// attempt (so a resumed run's total counts a killed attempt up to its last checkpoint).
+const CHECKPOINT_TRAIN_SECONDS: &str = "train_s.txt";
+
 fn write_atomic_checkpoint<C: Critic, E>(
     out: &Path,
     learner: &Learner<C>,
     save_env: &dyn Fn(&E, &Path) -> anyhow::Result<()>,
     env: &E,
+    train_s: f64,
 ) -> anyhow::Result<()> {
     let tmp = out.join("checkpoint.tmp");
     if tmp.exists() {
@@ -566,6 +571,7 @@ fn write_atomic_checkpoint<C: Critic, E>(
     }
     checkpoint::save(learner, &tmp).map_err(|e| anyhow::anyhow!("checkpoint: {e}"))?;
     save_env(env, &tmp)?;
+    fs::write(tmp.join(CHECKPOINT_TRAIN_SECONDS), format!("{train_s:.1}\n"))?;
     let dst = out.join("checkpoint");
     if dst.exists() {
         fs::remove_dir_all(&dst)?;
@@ -574,8 +580,9 @@ fn write_atomic_checkpoint<C: Critic, E>(
     Ok(())
 }
 
-/// The file `train` writes last: the training wall time in seconds. Its presence means the
-/// run is complete (`policy.tsrf` — none for `no-allocator` — and `curve.png` are written).
+/// The file `train` writes last: the training wall time in seconds, summed over every
+/// attempt of a resumed run (a killed attempt up to its last checkpoint). Its presence
+/// means the run is complete (`policy.tsrf` — none for `no-allocator` — and `curve.png` are written).
 pub const TRAINED_MARKER: &str = "wall_time_s.txt";
 
 /// `train`: returns the run folder.
@@ -610,8 +617,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
     };
     let (hidden, log_std, every) = (args.critic_hidden, args.init_log_std, args.checkpoint_every);
     let low_level = || mappo::learner(&scenario, hidden, log_std, &device, ppo.seed);
-    let start = Instant::now();
-    match args.method {
+    let wall = match args.method {
         TrainMethod::Random => {
             let env = ReflectorEnv::new(world, env_cfg, RandomAllocation::new(0));
             train_with(
@@ -623,7 +629,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
                 env,
                 &|_, _| Ok(()),
                 |env, l, log, at| mappo::train(&ppo, env, l, &device, every, log, at),
-            )?;
+            )?
         }
         TrainMethod::Allocator | TrainMethod::NoCompat => {
             let mut high = fresh_allocator(args, &scenario, &device);
@@ -636,7 +642,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
             };
             train_with(args, &ppo, &scenario, &out, low_level(), env, &save, |env, l, log, at| {
                 mappo::train(&ppo, env, l, &device, every, log, at)
-            })?;
+            })?
         }
         TrainMethod::NoAllocator => {
             let learner = central_ppo::learner(&scenario, hidden, log_std, &device, ppo.seed);
@@ -651,10 +657,9 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
                 env,
                 &|_, _| Ok(()),
                 |env, l, log, at| central_ppo::train(&ppo, env, l, &device, every, log, at),
-            )?;
+            )?
         }
-    }
-    let wall = start.elapsed().as_secs_f64();
+    };
     let trained = load_run(&out, &Device::flex().autodiff())?;
     if trained.hierarchical().is_some() {
         fs::write(out.join("policy.tsrf"), trained.image(Quantization::F32)?)?;
@@ -671,7 +676,8 @@ type Boundary<'a, C, E> = &'a mut dyn FnMut(&Learner<C>, &E);
 
 /// Runs `algorithm` from `fresh` (or from the checkpoint with `--resume`) with the
 /// metrics CSV, the progress bar and atomic checkpoints (`save_env` adds the environment's
-/// own learned state, e.g. the allocator).
+/// own learned state, e.g. the allocator). Returns the run's training seconds over every
+/// attempt.
 #[allow(clippy::too_many_arguments)]
 fn train_with<E: VecEnv, C: Critic>(
     args: &TrainArgs,
@@ -682,12 +688,19 @@ fn train_with<E: VecEnv, C: Critic>(
     mut env: E,
     save_env: &dyn Fn(&E, &Path) -> anyhow::Result<()>,
     algorithm: impl FnOnce(&mut E, Learner<C>, Log<'_>, Boundary<'_, C, E>) -> Learner<C>,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<f64> {
     let ckpt = out.join("checkpoint");
     let mut learner = fresh;
     let metrics_path = out.join("metrics.csv");
+    let start = Instant::now();
+    // Seconds spent before this attempt (0 for checkpoints written before they were kept).
+    let mut earlier_s = 0.0;
     if args.resume {
         learner = checkpoint::load(learner, &ckpt).map_err(|e| anyhow::anyhow!("resume: {e}"))?;
+        earlier_s = fs::read_to_string(ckpt.join(CHECKPOINT_TRAIN_SECONDS))
+            .ok()
+            .and_then(|t| t.trim().parse::<f64>().ok())
+            .unwrap_or(0.0);
         // Keep the metric rows up to the checkpoint.
         let kept: Vec<String> = fs::read_to_string(&metrics_path)
             .unwrap_or_default()
@@ -738,7 +751,8 @@ fn train_with<E: VecEnv, C: Critic>(
             ));
         },
         &mut |l, env| {
-            if let Err(e) = write_atomic_checkpoint(out, l, save_env, env) {
+            let train_s = earlier_s + start.elapsed().as_secs_f64();
+            if let Err(e) = write_atomic_checkpoint(out, l, save_env, env, train_s) {
                 ckpt_error.get_or_insert(e);
             }
             if args.quiet {
@@ -753,7 +767,7 @@ fn train_with<E: VecEnv, C: Critic>(
     if let Some(e) = ckpt_error {
         return Err(e);
     }
-    Ok(())
+    Ok(earlier_s + start.elapsed().as_secs_f64())
 }
 
 /// The training curve: episodic return and mean RSSI against episodes.

@@ -20,7 +20,7 @@ use serde_json::{Value, json};
 use tessera_firmware_sim::report::rssi_plot::{RssiSeries, plot_rssi_comparison};
 use tessera_shared::Scenario;
 
-use crate::cli::load_run_args;
+use crate::cli::{TRAINED_MARKER, load_run_args};
 use crate::sweep::{self, Experiment, Job, JobState, Row, SESSIONS_CSV, job_state, load_plan};
 
 /// `report`'s settings.
@@ -187,6 +187,13 @@ fn read_output(job: &Job, dir: &Path) -> anyhow::Result<JobOutput> {
                 _ => {}
             }
         }
+    }
+    // `train`'s own total counts killed attempts up to their last checkpoint, which the
+    // sweep's per-phase record cannot see; it is never less for runs it measured whole.
+    if let Some(total) =
+        fs::read_to_string(dir.join(TRAINED_MARKER)).ok().and_then(|t| t.trim().parse::<f64>().ok())
+    {
+        o.train_s = o.train_s.max(total);
     }
     if let Job::Train { scenario, .. } = job {
         let ticks = Scenario::preset_named(scenario)

@@ -18,6 +18,7 @@
 
 use core::fmt::Write as _;
 use core::str::FromStr;
+use core::sync::atomic::{AtomicUsize, Ordering};
 use std::fs;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -575,6 +576,54 @@ pub fn load_plan(out: &Path) -> anyhow::Result<Plan> {
     Plan::new(preset, v["episodes"].as_u64(), v["ablation_episodes"].as_u64())
 }
 
+/// This invocation's row of [`SESSIONS_CSV`], rewritten after every job so that a killed
+/// sweep still records its wall time up to its last finished job.
+struct SessionLog {
+    path: PathBuf,
+    /// The file as it was when this invocation started (header and earlier rows).
+    earlier: String,
+    started_unix_s: u64,
+    clock: Instant,
+    shard: Shard,
+    jobs: usize,
+}
+
+impl SessionLog {
+    fn open(path: &Path, shard: Shard, jobs: usize) -> anyhow::Result<SessionLog> {
+        let mut earlier = match fs::read_to_string(path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+            Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+        };
+        if earlier.is_empty() {
+            earlier.push_str("started_unix_s,elapsed_s,shard,jobs,ran,failed\n");
+        } else if !earlier.ends_with('\n') {
+            earlier.push('\n');
+        }
+        Ok(SessionLog {
+            path: path.to_path_buf(),
+            earlier,
+            started_unix_s: SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs()),
+            clock: Instant::now(),
+            shard,
+            jobs,
+        })
+    }
+
+    /// Rewrites this invocation's row: elapsed wall time so far, `ran` jobs ended, `failed`.
+    fn record(&self, ran: usize, failed: usize) -> anyhow::Result<()> {
+        let row = format!(
+            "{},{:.1},{}/{},{},{ran},{failed}\n",
+            self.started_unix_s,
+            self.clock.elapsed().as_secs_f64(),
+            self.shard.index,
+            self.shard.count,
+            self.jobs
+        );
+        write_atomic(&self.path, &format!("{}{row}", self.earlier))
+    }
+}
+
 fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
     let tmp = path.with_extension(format!("tmp{}", std::process::id()));
     fs::write(&tmp, text)?;
@@ -720,8 +769,10 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
         })
         .collect();
     let _ = writeln!(out, "{} already finished, {} to run", mine.len() - todo.len(), todo.len());
-    let started = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
-    let clock = Instant::now();
+    let session = SessionLog::open(&args.out.join(SESSIONS_CSV), shard, args.jobs.max(1))?;
+    session.record(0, 0)?;
+    let finished = AtomicUsize::new(0);
+    let failures = AtomicUsize::new(0);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.jobs.max(1)).build()?;
     let results: Vec<(usize, anyhow::Result<()>)> = pool.install(|| {
         use rayon::prelude::*;
@@ -734,6 +785,12 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
                 let r = run_job(&plan, job, &dir, exe, base);
                 let verdict = if r.is_ok() { "done" } else { "FAILED" };
                 eprintln!("{verdict:<6} {} in {:.0} s", job.id(), t.elapsed().as_secs_f64());
+                let ran = finished.fetch_add(1, Ordering::SeqCst) + 1;
+                let failed = failures.fetch_add(usize::from(r.is_err()), Ordering::SeqCst)
+                    + usize::from(r.is_err());
+                if let Err(e) = session.record(ran, failed) {
+                    eprintln!("cannot update {SESSIONS_CSV}: {e:#}");
+                }
                 (j, r)
             })
             .collect()
@@ -742,21 +799,7 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
         .iter()
         .filter_map(|(j, r)| r.as_ref().err().map(|e| format!("{}: {e:#}", plan.jobs[*j].id())))
         .collect();
-    let sessions = args.out.join(SESSIONS_CSV);
-    let mut csv = fs::OpenOptions::new().create(true).append(true).open(&sessions)?;
-    if csv.metadata()?.len() == 0 {
-        writeln!(csv, "started_unix_s,elapsed_s,shard,jobs,ran,failed")?;
-    }
-    writeln!(
-        csv,
-        "{started},{:.1},{}/{},{},{},{}",
-        clock.elapsed().as_secs_f64(),
-        shard.index,
-        shard.count,
-        args.jobs.max(1),
-        todo.len(),
-        failed.len()
-    )?;
+    session.record(todo.len(), failed.len())?;
     if !failed.is_empty() {
         bail!("{} of {} jobs failed:\n{}", failed.len(), todo.len(), failed.join("\n"));
     }
@@ -764,7 +807,7 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
         out,
         "ran {} jobs in {:.0} s into {}",
         todo.len(),
-        clock.elapsed().as_secs_f64(),
+        session.clock.elapsed().as_secs_f64(),
         args.out.display()
     );
     Ok(out)

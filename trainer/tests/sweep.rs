@@ -222,11 +222,16 @@ fn shards_partition_the_jobs_stably() {
 
 /// A stand-in for the binary: logs its arguments, and for `eval` writes `OUT/eval.json`.
 fn fake_exe(dir: &Path) -> (PathBuf, PathBuf) {
+    fake_exe_with(dir, "")
+}
+
+/// [`fake_exe`] running the shell line `prelude` first on every call.
+fn fake_exe_with(dir: &Path, prelude: &str) -> (PathBuf, PathBuf) {
     use std::os::unix::fs::PermissionsExt as _;
     let log = dir.join("calls.log");
     let exe = dir.join("fake-train.sh");
     let script = format!(
-        "#!/bin/sh\necho \"$*\" >> {log}\nif [ \"$1\" = eval ]; then\n  for a in \"$@\"; do\n    \
+        "#!/bin/sh\n{prelude}\necho \"$*\" >> {log}\nif [ \"$1\" = eval ]; then\n  for a in \"$@\"; do\n    \
          case \"$a\" in --out=*) mkdir -p \"${{a#--out=}}\" && echo '[]' > \"${{a#--out=}}/eval.json\";; esac\n  \
          done\nfi\n",
         log = log.display()
@@ -315,6 +320,35 @@ fn resume_skips_finished_jobs_and_continues_the_others() {
     write_args(&random, "random", 999);
     let err = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap_err();
     assert!(format!("{err:#}").contains("other settings"), "{err:#}");
+    let _ = fs::remove_dir_all(&root);
+}
+
+#[test]
+fn a_sweep_records_its_wall_time_while_it_runs() {
+    // Each job's subprocess copies the invocation's row of sessions.csv as it stands, so
+    // the rows seen show what a sweep killed at that moment would have left behind.
+    let root = temp("sessions");
+    let out = root.join("runs");
+    let seen = root.join("seen.log");
+    let prelude = format!("tail -n 1 {} >> {}", out.join("sessions.csv").display(), seen.display());
+    let (exe, _log) = fake_exe_with(&root, &prelude);
+    sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
+    let ran_when_seen: Vec<usize> = fs::read_to_string(&seen)
+        .unwrap()
+        .lines()
+        .map(|row| row.split(',').nth(4).unwrap().parse().unwrap())
+        .collect();
+    // Smoke: two training runs (train + eval) and one references eval, one job at a time.
+    assert_eq!(ran_when_seen.len(), 5, "{ran_when_seen:?}");
+    assert_eq!(ran_when_seen.first(), Some(&0));
+    assert_eq!(ran_when_seen.last(), Some(&2), "the last job sees the first two recorded");
+    let sessions = fs::read_to_string(out.join("sessions.csv")).unwrap();
+    let rows: Vec<&str> = sessions.lines().collect();
+    assert_eq!(rows.len(), 2, "{sessions}");
+    assert_eq!(rows[0], "started_unix_s,elapsed_s,shard,jobs,ran,failed");
+    let fields: Vec<&str> = rows[1].split(',').collect();
+    assert_eq!(&fields[2..], ["0/1", "1", "3", "0"], "{sessions}");
+    assert!(fields[1].parse::<f64>().unwrap() >= 0.0);
     let _ = fs::remove_dir_all(&root);
 }
 

@@ -1,0 +1,77 @@
+//! The `tessera-train` binary's command line: help and usage errors.
+
+use std::process::Command;
+
+fn tessera_train(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tessera-train")).args(args).output().unwrap()
+}
+
+#[test]
+fn help_prints_usage_on_stdout_and_succeeds() {
+    for args in [&["--help"][..], &["train", "--help"], &["sweep", "--help"]] {
+        let out = tessera_train(args);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(out.status.code(), Some(0), "{args:?}: {stdout}");
+        assert!(stdout.contains("Usage: tessera-train"), "{args:?}: {stdout}");
+        assert!(!stdout.contains("Error"), "{args:?}: {stdout}");
+        assert!(out.stderr.is_empty(), "{args:?}");
+    }
+}
+
+#[test]
+fn a_bad_flag_is_a_usage_error() {
+    let out = tessera_train(&["train", "--episodes", "many"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("invalid value 'many'"), "{stderr}");
+    assert!(!stderr.contains("Stack backtrace"), "{stderr}");
+}
+
+#[test]
+fn a_missing_config_file_names_the_file() {
+    let out = tessera_train(&["train", "--config", "/nonexistent/run.toml"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("cannot read /nonexistent/run.toml"), "{stderr}");
+}
+
+/// Reads a file holding one number of seconds.
+fn seconds(path: &std::path::Path) -> f64 {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.trim().parse().unwrap_or_else(|_| panic!("{}: {text:?}", path.display()))
+}
+
+#[test]
+fn a_resumed_run_counts_the_training_time_of_every_attempt() {
+    let out = std::env::temp_dir().join(format!("tessera-cli-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let out_s = out.display().to_string();
+    let tiny = [
+        "--scenario=conference-2ue",
+        "--tile-model=go",
+        "--num-envs=1",
+        "--num-steps=100",
+        "--update-epochs=1",
+        "--checkpoint-every=1",
+        "--quiet",
+    ];
+    // First attempt: two one-episode iterations.
+    let first =
+        tessera_train(&[&["train", "--episodes=2", "--out", &out_s][..], &tiny[..]].concat());
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    let first_s = seconds(&out.join("wall_time_s.txt"));
+    let at_checkpoint_s = seconds(&out.join("checkpoint/train_s.txt"));
+    assert!(0.0 < at_checkpoint_s && at_checkpoint_s <= first_s, "{at_checkpoint_s} {first_s}");
+    // Continue to three episodes: the total includes the first attempt's time.
+    let config = out.join("args.toml").display().to_string();
+    let resumed = tessera_train(
+        &[&["train", "--config", &config, "--resume", "--episodes=3"][..], &tiny[..]].concat(),
+    );
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let total_s = seconds(&out.join("wall_time_s.txt"));
+    assert!(total_s > at_checkpoint_s, "{total_s} after {at_checkpoint_s}");
+    assert!(seconds(&out.join("checkpoint/train_s.txt")) > at_checkpoint_s);
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 1 + 3, "{metrics}");
+    let _ = std::fs::remove_dir_all(&out);
+}
