@@ -21,7 +21,7 @@ use tessera_firmware_sim::report::rssi_plot::{RssiSeries, plot_rssi_comparison};
 use tessera_shared::Scenario;
 
 use crate::cli::{TRAINED_MARKER, load_run_args};
-use crate::sweep::{self, Experiment, Job, JobState, Row, SESSIONS_CSV, job_state, load_plan};
+use crate::sweep::{self, Experiment, Job, JobState, Row, job_state, load_plan};
 
 /// `report`'s settings.
 #[derive(Args, Clone, Debug)]
@@ -738,9 +738,7 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
 
     // Wall time.
     let compute: f64 = outputs.iter().map(|o| o.train_s + o.eval_s).sum();
-    let sessions = fs::read_to_string(args.runs.join(SESSIONS_CSV)).unwrap_or_default();
-    let elapsed: Vec<f64> =
-        sessions.lines().skip(1).filter_map(|l| l.split(',').nth(1)?.parse().ok()).collect();
+    let elapsed = sweep::session_wall_times(&args.runs);
     let session_s: f64 = elapsed.iter().sum();
     let _ = writeln!(
         md,

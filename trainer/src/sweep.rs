@@ -10,7 +10,8 @@
 //! Every job runs as a subprocess of the same binary (`train`, then `eval`) in its own
 //! folder `OUT/{job id}`: `args.toml`, `metrics.csv`, `checkpoint/`, `policy.tsrf`,
 //! `wall_time_s.txt`, `eval/eval.json` (+ CSVs), the subprocesses' `train.log` / `eval.log`, `wall_time.csv`
-//! (one `phase,seconds,ok` row per subprocess) and, last, `finished`. A killed sweep
+//! (one `phase,seconds,ok` row per subprocess) and, last, `finished`; each invocation's
+//! wall time goes to its own file in `OUT/sessions/`. A killed sweep
 //! continues where it stopped: finished jobs are skipped, a run with a checkpoint
 //! resumes with `train --resume`, a trained run is only evaluated.
 //! `--shard I/N` keeps the jobs whose index in the plan is ≡ I (mod N), so N array tasks
@@ -562,8 +563,29 @@ pub fn job_state(job: &Job, dir: &Path) -> JobState {
 
 /// The `sweep.json` of an output folder: what the report rebuilds the plan from.
 pub const SWEEP_JSON: &str = "sweep.json";
-/// One row per sweep invocation: `started_unix_s,elapsed_s,shard,jobs,ran,failed`.
-pub const SESSIONS_CSV: &str = "sessions.csv";
+/// The folder of one small CSV per sweep invocation (`{start time}-shard{I}of{N}-{pid}.csv`:
+/// header `started_unix_s,elapsed_s,shard,jobs,ran,failed` and one row). One file each, so
+/// shards running at the same time into one folder never write the same file.
+pub const SESSIONS_DIR: &str = "sessions";
+const SESSIONS_HEADER: &str = "started_unix_s,elapsed_s,shard,jobs,ran,failed";
+
+/// The wall time in seconds of every recorded sweep invocation into `out` (see
+/// [`SESSIONS_DIR`]), oldest first; unreadable files are skipped.
+pub fn session_wall_times(out: &Path) -> Vec<f64> {
+    let Ok(dir) = fs::read_dir(out.join(SESSIONS_DIR)) else { return Vec::new() };
+    let mut files: Vec<PathBuf> = dir
+        .filter_map(|e| Some(e.ok()?.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+        .collect();
+    files.sort();
+    files
+        .iter()
+        .filter_map(|p| {
+            let text = fs::read_to_string(p).ok()?;
+            text.lines().nth(1)?.split(',').nth(1)?.parse().ok()
+        })
+        .collect()
+}
 
 /// Reads `OUT/sweep.json` back into its plan.
 pub fn load_plan(out: &Path) -> anyhow::Result<Plan> {
@@ -576,12 +598,10 @@ pub fn load_plan(out: &Path) -> anyhow::Result<Plan> {
     Plan::new(preset, v["episodes"].as_u64(), v["ablation_episodes"].as_u64())
 }
 
-/// This invocation's row of [`SESSIONS_CSV`], rewritten after every job so that a killed
+/// This invocation's file in [`SESSIONS_DIR`], rewritten after every job so that a killed
 /// sweep still records its wall time up to its last finished job.
 struct SessionLog {
     path: PathBuf,
-    /// The file as it was when this invocation started (header and earlier rows).
-    earlier: String,
     started_unix_s: u64,
     clock: Instant,
     shard: Shard,
@@ -589,43 +609,41 @@ struct SessionLog {
 }
 
 impl SessionLog {
-    fn open(path: &Path, shard: Shard, jobs: usize) -> anyhow::Result<SessionLog> {
-        let mut earlier = match fs::read_to_string(path) {
-            Ok(text) => text,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-            Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
-        };
-        if earlier.is_empty() {
-            earlier.push_str("started_unix_s,elapsed_s,shard,jobs,ran,failed\n");
-        } else if !earlier.ends_with('\n') {
-            earlier.push('\n');
-        }
-        Ok(SessionLog {
-            path: path.to_path_buf(),
-            earlier,
-            started_unix_s: SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs()),
-            clock: Instant::now(),
-            shard,
-            jobs,
-        })
+    fn open(out: &Path, shard: Shard, jobs: usize) -> anyhow::Result<SessionLog> {
+        let dir = out.join(SESSIONS_DIR);
+        fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
+        let started_unix_s = now.as_secs();
+        let name = format!(
+            "{started_unix_s}.{:09}-shard{}of{}-{}.csv",
+            now.subsec_nanos(),
+            shard.index,
+            shard.count,
+            std::process::id()
+        );
+        Ok(SessionLog { path: dir.join(name), started_unix_s, clock: Instant::now(), shard, jobs })
     }
 
     /// Rewrites this invocation's row: elapsed wall time so far, `ran` jobs ended, `failed`.
     fn record(&self, ran: usize, failed: usize) -> anyhow::Result<()> {
         let row = format!(
-            "{},{:.1},{}/{},{},{ran},{failed}\n",
+            "{SESSIONS_HEADER}\n{},{:.1},{}/{},{},{ran},{failed}\n",
             self.started_unix_s,
             self.clock.elapsed().as_secs_f64(),
             self.shard.index,
             self.shard.count,
             self.jobs
         );
-        write_atomic(&self.path, &format!("{}{row}", self.earlier))
+        write_atomic(&self.path, &row)
     }
 }
 
+/// Writes `text` to `path` through a temporary file renamed over it, so readers and other
+/// writers (shards, threads) only ever see a whole file.
 fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
-    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    static NEXT_TMP: AtomicUsize = AtomicUsize::new(0);
+    let n = NEXT_TMP.fetch_add(1, Ordering::Relaxed);
+    let tmp = path.with_extension(format!("tmp{}-{n}", std::process::id()));
     fs::write(&tmp, text)?;
     fs::rename(&tmp, path)?;
     Ok(())
@@ -769,7 +787,7 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
         })
         .collect();
     let _ = writeln!(out, "{} already finished, {} to run", mine.len() - todo.len(), todo.len());
-    let session = SessionLog::open(&args.out.join(SESSIONS_CSV), shard, args.jobs.max(1))?;
+    let session = SessionLog::open(&args.out, shard, args.jobs.max(1))?;
     session.record(0, 0)?;
     let finished = AtomicUsize::new(0);
     let failures = AtomicUsize::new(0);
@@ -789,7 +807,7 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
                 let failed = failures.fetch_add(usize::from(r.is_err()), Ordering::SeqCst)
                     + usize::from(r.is_err());
                 if let Err(e) = session.record(ran, failed) {
-                    eprintln!("cannot update {SESSIONS_CSV}: {e:#}");
+                    eprintln!("cannot update {}: {e:#}", session.path.display());
                 }
                 (j, r)
             })

@@ -84,8 +84,9 @@ fn report_tables_json_and_missing_runs() {
     let runs = root.join("runs");
     fs::create_dir_all(&runs).unwrap();
     fs::write(runs.join("sweep.json"), r#"{"preset": "paper", "episodes": null}"#).unwrap();
+    fs::create_dir_all(runs.join("sessions")).unwrap();
     fs::write(
-        runs.join("sessions.csv"),
+        runs.join("sessions/0.000000000-shard0of1-1.csv"),
         "started_unix_s,elapsed_s,shard,jobs,ran,failed\n0,123.0,0/1,1,3,0\n",
     )
     .unwrap();

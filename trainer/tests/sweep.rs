@@ -9,7 +9,7 @@ use tessera_firmware_sim::control_loop::Method;
 use tessera_trainer::cli::{TRAINED_MARKER, TrainMethod};
 use tessera_trainer::sweep::{
     Experiment, FINISHED, Job, JobState, Plan, Shard, SweepArgs, SweepPreset, canonical_scenario,
-    job_state, sweep,
+    job_state, session_wall_times, sweep,
 };
 
 fn temp(name: &str) -> PathBuf {
@@ -312,8 +312,7 @@ fn resume_skips_finished_jobs_and_continues_the_others() {
     let again = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
     assert!(again.contains("3 already finished, 0 to run"), "{again}");
     assert!(!log.exists());
-    let sessions = fs::read_to_string(out.join("sessions.csv")).unwrap();
-    assert_eq!(sessions.lines().count(), 3, "{sessions}");
+    assert_eq!(session_wall_times(&out).len(), 2, "one record per invocation");
 
     // A folder trained with other settings is an error, not silently reused.
     fs::remove_file(random.join(FINISHED)).unwrap();
@@ -323,14 +322,22 @@ fn resume_skips_finished_jobs_and_continues_the_others() {
     let _ = fs::remove_dir_all(&root);
 }
 
+/// The one file of `out/sessions/` (panics unless there is exactly one).
+fn only_session_file(out: &Path) -> String {
+    let files: Vec<PathBuf> =
+        fs::read_dir(out.join("sessions")).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    fs::read_to_string(&files[0]).unwrap()
+}
+
 #[test]
 fn a_sweep_records_its_wall_time_while_it_runs() {
-    // Each job's subprocess copies the invocation's row of sessions.csv as it stands, so
-    // the rows seen show what a sweep killed at that moment would have left behind.
+    // Each job's subprocess copies the invocation's session row as it stands, so the rows
+    // seen show what a sweep killed at that moment would have left behind.
     let root = temp("sessions");
     let out = root.join("runs");
     let seen = root.join("seen.log");
-    let prelude = format!("tail -n 1 {} >> {}", out.join("sessions.csv").display(), seen.display());
+    let prelude = format!("tail -q -n 1 {}/sessions/*.csv >> {}", out.display(), seen.display());
     let (exe, _log) = fake_exe_with(&root, &prelude);
     sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
     let ran_when_seen: Vec<usize> = fs::read_to_string(&seen)
@@ -342,13 +349,48 @@ fn a_sweep_records_its_wall_time_while_it_runs() {
     assert_eq!(ran_when_seen.len(), 5, "{ran_when_seen:?}");
     assert_eq!(ran_when_seen.first(), Some(&0));
     assert_eq!(ran_when_seen.last(), Some(&2), "the last job sees the first two recorded");
-    let sessions = fs::read_to_string(out.join("sessions.csv")).unwrap();
+    let sessions = only_session_file(&out);
     let rows: Vec<&str> = sessions.lines().collect();
     assert_eq!(rows.len(), 2, "{sessions}");
     assert_eq!(rows[0], "started_unix_s,elapsed_s,shard,jobs,ran,failed");
     let fields: Vec<&str> = rows[1].split(',').collect();
     assert_eq!(&fields[2..], ["0/1", "1", "3", "0"], "{sessions}");
-    assert!(fields[1].parse::<f64>().unwrap() >= 0.0);
+    assert_eq!(session_wall_times(&out), [fields[1].parse::<f64>().unwrap()]);
+    let _ = fs::remove_dir_all(&root);
+}
+
+#[test]
+fn shards_running_at_once_keep_separate_records() {
+    let root = temp("shards-at-once");
+    let out = root.join("runs");
+    let (exe, _log) = fake_exe_with(&root, "sleep 0.2");
+    std::thread::scope(|s| {
+        for shard in ["0/2", "1/2"] {
+            let mut a = args(SweepPreset::Smoke, &out);
+            a.shard = Some(shard.parse().unwrap());
+            let exe = &exe;
+            s.spawn(move || sweep(&a, exe).unwrap());
+        }
+    });
+    let mut rows: Vec<String> = fs::read_dir(out.join("sessions"))
+        .unwrap()
+        .map(|e| fs::read_to_string(e.unwrap().path()).unwrap().lines().nth(1).unwrap().into())
+        .collect();
+    rows.sort_by_key(|r| r.split(',').nth(2).map(String::from));
+    let shards_and_ran: Vec<(String, String)> = rows
+        .iter()
+        .map(|r| {
+            let c: Vec<&str> = r.split(',').collect();
+            (c[2].to_string(), c[4].to_string())
+        })
+        .collect();
+    // Smoke has 3 jobs: shard 0/2 runs jobs 0 and 2, shard 1/2 job 1.
+    assert_eq!(
+        shards_and_ran,
+        [("0/2".to_string(), "2".to_string()), ("1/2".to_string(), "1".to_string())],
+        "{rows:?}"
+    );
+    assert_eq!(session_wall_times(&out).len(), 2);
     let _ = fs::remove_dir_all(&root);
 }
 
