@@ -3,7 +3,7 @@
 //! returned [`AllocatorOutput`] then scores any allocation in O(L + K)
 //! ([`AllocatorOutput::q_value`]), which is what lets one pass serve every candidate.
 
-use tessera_shared::allocation::Candidates;
+use tessera_shared::allocation::{BestCandidate, Candidates};
 use tessera_shared::compat::CompatMatrix;
 use tessera_shared::image::AllocatorView;
 use tessera_shared::limits::{MAX_ENTITIES, MAX_SEGMENTS, MAX_USERS};
@@ -195,7 +195,9 @@ pub fn allocator_forward(
     out
 }
 
-/// The prior term `α · C` of the decision, when the image enables it.
+/// The compatibility prior of the decision, when the image enables it: the term
+/// `α · Σ_l C[b_l, l]` and the coverage rule (a candidate must serve as many users as the
+/// compatibility-greedy allocation, `CompatMatrix::coverage_floor`).
 #[derive(Clone, Copy, Debug)]
 pub struct CompatPrior<'c> {
     /// The compatibility matrix of the current users.
@@ -208,22 +210,23 @@ pub struct CompatPrior<'c> {
 /// [`Candidates`](tessera_shared::allocation::Candidates) of `Q_H(s, b) + α Σ_l C[b_l, l]`:
 /// all K^L allocations when K^L ≤ 256 (index `Σ_l b_l K^l`, increasing), else the
 /// proposal's mode followed by every single-segment change of it (l ascending, then k
-/// ascending). Ties (and NaN scores) keep the earlier candidate.
+/// ascending). With the prior, only candidates that meet its coverage rule compete
+/// (all of them when none does). Ties (and NaN scores) keep the earlier candidate.
 pub fn decide(out: &AllocatorOutput, prior: Option<CompatPrior<'_>>) -> [u8; MAX_SEGMENTS] {
-    let score = |b: &[u8; MAX_SEGMENTS]| {
-        out.q_value(b) + prior.map_or(0.0, |p| p.alpha * p.matrix.allocation_score(b))
-    };
-    let mut best = (out.proposal_mode(), f32::NEG_INFINITY);
-    let mut consider = |b: [u8; MAX_SEGMENTS]| {
-        let s = score(&b);
-        if s > best.1 {
-            best = (b, s);
-        }
-    };
-    for b in Candidates::new(out.users, out.segments, out.proposal_mode()) {
-        consider(b);
+    let floor = prior.map(|p| p.matrix.coverage_floor());
+    let candidates = || Candidates::new(out.users, out.segments, out.proposal_mode());
+    let mut best = BestCandidate::new();
+    for (i, b) in candidates().enumerate() {
+        let (score, admitted) = match (prior, floor) {
+            (Some(p), Some(floor)) => (
+                out.q_value(&b) + p.alpha * p.matrix.allocation_score(&b),
+                p.matrix.served_users(&b) >= floor,
+            ),
+            _ => (out.q_value(&b), true),
+        };
+        best.consider(i, score, admitted);
     }
-    best.0
+    candidates().nth(best.index()).unwrap_or_else(|| out.proposal_mode())
 }
 
 #[cfg(test)]

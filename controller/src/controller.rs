@@ -11,6 +11,7 @@ use tessera_shared::image::{Image, ImageError, Quantization, VerifyingKey};
 use tessera_shared::limits::{MAX_SEGMENTS, MAX_USERS};
 use tessera_shared::obs::{GlobalState, low_level_observation};
 use tessera_shared::scenario::{Scenario, ScenarioError};
+use tessera_shared::steering::{aim_point, next_focal_point};
 use tessera_shared::tracking::UserTracks;
 
 use crate::allocator::{CompatPrior, Scratch, allocator_forward, decide};
@@ -77,6 +78,7 @@ pub struct Controller<'a> {
     segments: heapless::Vec<SegmentState, MAX_SEGMENTS>,
     tracks: UserTracks,
     last_allocation: Option<u32>,
+    fallback_step_m: Option<f32>,
     frame: ServoFrame,
     scratch: Scratch,
 }
@@ -100,6 +102,7 @@ impl<'a> Controller<'a> {
             segments: heapless::Vec::new(),
             tracks: UserTracks::new(scenario),
             last_allocation: None,
+            fallback_step_m: None,
             frame: ServoFrame::empty(),
             scratch: Scratch::new(),
         };
@@ -174,6 +177,14 @@ impl<'a> Controller<'a> {
     /// fallback and the prior). Default: every pair (the device cannot trace rays).
     pub fn set_visibility(&mut self, visibility: VisibilityMask) {
         self.visibility = visibility;
+    }
+
+    /// How the fallback moves a focal point toward its user: `None` (the default) puts it
+    /// on the user every tick; `Some(g)` moves it at most g metres per tick and axis
+    /// (`tessera_shared::steering::next_focal_point` with no learned action) — the
+    /// simulator's `heuristic-step` reference with g = δmax.
+    pub fn set_fallback_step(&mut self, step_m: Option<f32>) {
+        self.fallback_step_m = step_m;
     }
 
     /// The pulse ranges of the servos (default 1000–2000 µs on both axes).
@@ -252,15 +263,18 @@ impl<'a> Controller<'a> {
                 .get(usize::from(k))
                 .copied()
                 .unwrap_or(seg.centroid);
-            let target = match self.image.as_ref().and_then(|img| img.policy(l)) {
-                None => user,
-                Some(net) => {
-                    let obs = low_level_observation(norm, &user, &seg.centroid, f);
-                    let d = policy_action(&net, &obs, step_m, &mut self.scratch);
-                    *f + Vec3::new(d[0], d[1], d[2])
+            *f = match self.image.as_ref().and_then(|img| Some((img.header(), img.policy(l)?))) {
+                None => match self.fallback_step_m {
+                    None => seg.focal_box.clamp_point(&user),
+                    Some(g) => aim_point(f, &user, g, &seg.focal_box),
+                },
+                Some((header, net)) => {
+                    let aim = aim_point(f, &user, header.tracking_step_m, &seg.focal_box);
+                    let obs = low_level_observation(norm, &user, &seg.centroid, &aim, step_m);
+                    let delta = policy_action(&net, &obs, step_m, &mut self.scratch);
+                    next_focal_point(&aim, delta, &seg.focal_box)
                 }
             };
-            *f = seg.focal_box.clamp_point(&target);
         }
     }
 

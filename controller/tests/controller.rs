@@ -209,25 +209,37 @@ fn bad_or_missing_fixes_hold_the_last_valid_position() {
 #[test]
 fn policy_step_follows_the_documented_order() {
     let s = scenario();
-    let (mut c, _) = Controller::boot(images()[0], s, None);
-    let users = [user(-1.0, 3.0), user(2.0, -2.0)];
-    let fix = Fix::from_positions(&users);
-    let mut previous = c.frame().focal_points().to_vec();
-    let img = *c.image().unwrap();
-    let mut scratch = Scratch::new();
-    for t in 0..25 {
-        let frame = c.step(t, &fix).clone();
-        for l in 0..4 {
-            let seg = s.segment(l).unwrap();
-            let u = users[usize::from(frame.allocation()[l])];
-            let obs = low_level_observation(&s.normalization, &u, &seg.centroid, &previous[l]);
-            let d = policy_action(&img.policy(l).unwrap(), &obs, 0.3, &mut scratch);
-            let want = seg.focal_box.clamp_point(&(previous[l] + Vec3::new(d[0], d[1], d[2])));
-            assert_eq!(frame.focal_points()[l], want, "tick {t} segment {l}");
-            assert!((want - previous[l]).iter().all(|d| d.abs() <= 0.3 + 1e-6));
+    // The paper's action (g = 0, one of `images()`) and a residual image (g = 2 m).
+    let tracking = ImageOptions { tracking_step_m: 2.0, ..ImageOptions::default() };
+    let residual = leak(write_image(s, &weights(1.0), &tracking).unwrap());
+    for (image, g) in [(images()[0], 0.0), (residual, 2.0)] {
+        let (mut c, _) = Controller::boot(image, s, None);
+        let users = [user(-1.0, 3.0), user(2.0, -2.0)];
+        let fix = Fix::from_positions(&users);
+        let mut previous = c.frame().focal_points().to_vec();
+        let img = *c.image().unwrap();
+        assert_eq!(img.header().tracking_step_m, g);
+        let mut scratch = Scratch::new();
+        for t in 0..25 {
+            let frame = c.step(t, &fix).clone();
+            for l in 0..4 {
+                let seg = s.segment(l).unwrap();
+                let u = users[usize::from(frame.allocation()[l])];
+                // The policy sees f̃ = f + clip(u − f, ±g) and adds Δ; written out per axis.
+                let mut aim = previous[l];
+                for a in 0..3 {
+                    aim[a] += (u[a] - previous[l][a]).clamp(-g, g);
+                }
+                let aim = seg.focal_box.clamp_point(&aim);
+                let obs = low_level_observation(&s.normalization, &u, &seg.centroid, &aim, 0.3);
+                let d = policy_action(&img.policy(l).unwrap(), &obs, 0.3, &mut scratch);
+                let want = seg.focal_box.clamp_point(&(aim + Vec3::new(d[0], d[1], d[2])));
+                assert_eq!(frame.focal_points()[l], want, "g {g} tick {t} segment {l}");
+                assert!((want - previous[l]).iter().all(|d| d.abs() <= g + 0.3 + 1e-6));
+            }
+            previous = frame.focal_points().to_vec();
+            assert_invariants(&c);
         }
-        previous = frame.focal_points().to_vec();
-        assert_invariants(&c);
     }
 }
 

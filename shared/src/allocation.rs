@@ -32,6 +32,39 @@ pub fn allocation_from_index(index: usize, users: usize, segments: usize) -> All
     b
 }
 
+/// The running choice of a decision over candidates scored in order: the best score
+/// among the candidates the compatibility prior admits (its coverage rule,
+/// `CompatMatrix::coverage_floor`), or among all of them when it admits none. Ties and
+/// NaN scores keep the earlier candidate. One definition for the device and the trainer.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BestCandidate {
+    admitted: Option<(usize, f32)>,
+    any: Option<(usize, f32)>,
+}
+
+impl BestCandidate {
+    /// No candidate yet.
+    pub const fn new() -> Self {
+        Self { admitted: None, any: None }
+    }
+
+    /// Candidate number `index` with `score`, admitted by the prior or not.
+    pub fn consider(&mut self, index: usize, score: f32, admitted: bool) {
+        let better = |best: Option<(usize, f32)>| best.is_none_or(|(_, s)| score > s);
+        if better(self.any) && !score.is_nan() {
+            self.any = Some((index, score));
+        }
+        if admitted && better(self.admitted) && !score.is_nan() {
+            self.admitted = Some((index, score));
+        }
+    }
+
+    /// The chosen candidate's index (0 when every score was NaN or none was given).
+    pub fn index(&self) -> usize {
+        self.admitted.or(self.any).map_or(0, |(i, _)| i)
+    }
+}
+
 /// The candidate allocations (module docs); `base` is used only when K^L is too large
 /// to enumerate.
 #[derive(Clone, Debug)]
@@ -90,6 +123,22 @@ impl Iterator for Candidates {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn best_candidate_prefers_admitted_then_any_ties_keep_the_first() {
+        let mut b = BestCandidate::new();
+        assert_eq!(b.index(), 0);
+        b.consider(0, 5.0, false);
+        b.consider(1, 1.0, true);
+        b.consider(2, 1.0, true);
+        b.consider(3, f32::NAN, true);
+        assert_eq!(b.index(), 1, "the best admitted, not the best overall");
+        let mut b = BestCandidate::new();
+        b.consider(0, 2.0, false);
+        b.consider(1, 3.0, false);
+        b.consider(2, 3.0, false);
+        assert_eq!(b.index(), 1, "nothing admitted: the best of all, first on ties");
+    }
 
     #[test]
     fn small_problems_enumerate_everything_in_index_order() {

@@ -130,6 +130,25 @@ impl CompatMatrix {
         b
     }
 
+    /// How many users allocation `b` serves with at least one segment that can serve
+    /// them (C > 0: sees them, inside the servo range). Indices out of range serve nobody.
+    pub fn served_users(&self, allocation: &[u8]) -> usize {
+        let mut served = [false; MAX_USERS];
+        for (l, &k) in allocation.iter().take(self.segments).enumerate() {
+            let k = usize::from(k);
+            if k < self.users && self.values[k][l] > 0.0 {
+                served[k] = true;
+            }
+        }
+        served.iter().filter(|&&s| s).count()
+    }
+
+    /// The coverage the prior demands of every candidate: as many served users as the
+    /// compatibility-greedy allocation serves (every user the room allows, while L ≥ K).
+    pub fn coverage_floor(&self) -> usize {
+        self.served_users(&self.greedy_allocation()[..self.segments.min(MAX_SEGMENTS)])
+    }
+
     /// `Σ_l C[b_l, l]` for allocation `b` (`b[l]` = user of segment l); indices out of
     /// range contribute 0.
     pub fn allocation_score(&self, allocation: &[u8]) -> f32 {
@@ -146,6 +165,21 @@ impl CompatMatrix {
 mod tests {
     use super::*;
     use crate::scenario::Preset;
+
+    #[test]
+    fn coverage_counts_users_served_by_a_segment_that_can_serve_them() {
+        let mut c =
+            CompatMatrix { values: [[0.0; MAX_SEGMENTS]; MAX_USERS], users: 3, segments: 4 };
+        // User 0 is seen by every segment, user 1 by segment 3 only, user 2 by nobody.
+        c.values[0][..4].copy_from_slice(&[0.9, 0.8, 0.7, 0.6]);
+        c.values[1][3] = 0.2;
+        assert_eq!(c.served_users(&[0, 0, 0, 0]), 1);
+        assert_eq!(c.served_users(&[0, 1, 0, 1]), 2);
+        // Segment 0 given user 1 (it cannot see it) serves nobody; out of range too.
+        assert_eq!(c.served_users(&[1, 2, 7, 0]), 1);
+        // Greedy serves both servable users, so the floor is 2.
+        assert_eq!(c.coverage_floor(), 2);
+    }
 
     #[test]
     fn values_follow_the_formula_and_the_mask() {

@@ -18,6 +18,7 @@ pub mod material;
 pub mod nets;
 pub mod obs;
 pub mod scenario;
+pub mod steering;
 pub mod tracking;
 
 pub use angles::{ServoLimits, TileAngles};

@@ -6,24 +6,36 @@ use crate::geometry::Vec3;
 use crate::limits::MAX_ENTITIES;
 use crate::scenario::Normalization;
 
-/// Length of one low-level observation: assigned user (3), segment centroid (3),
-/// focal point (3).
+/// Length of one low-level observation: the assigned user relative to the focal point
+/// (3), segment centroid (3), focal point (3).
 pub const LOW_LEVEL_OBS_LEN: usize = 9;
+
+/// Bound of the relative user offset `(û − f)/δmax` in the low-level observation, in
+/// units of δmax (larger offsets read as this bound; at δmax = 0.3 m, 6 m).
+pub const OFFSET_BOUND: f32 = 20.0;
 
 /// Features per entity of the global state: `[is_user, is_segment, x, y, z, fx, fy,
 /// fz]`, positions normalized; a user's focal slots are 0, a segment's position is its
 /// centroid and `f` its focal point.
 pub const ENTITY_FEATURES: usize = 8;
 
-/// The low-level agent's observation `[u_π(l), r_l, f_l]`, normalized.
+/// The low-level agent's observation: the paper's nine values `[u_π(l), r_l, f_l]` in
+/// the frame the policy acts in — the user relative to the focal point in units of the
+/// action bound, `clip((û − f)/δmax, ±OFFSET_BOUND)` (so a 0.1 m miss at δmax = 0.3 m
+/// reads 0.33), then the segment centroid and the focal point normalized by the scenario.
+/// Non-finite input reads as 0; every value is finite and bounded.
 pub fn low_level_observation(
     norm: &Normalization,
     user: &Vec3,
     centroid: &Vec3,
     focal_point: &Vec3,
+    max_focal_step_m: f32,
 ) -> [f32; LOW_LEVEL_OBS_LEN] {
     let mut out = [0.0; LOW_LEVEL_OBS_LEN];
-    out[0..3].copy_from_slice(&norm.apply(user));
+    for (a, o) in out[0..3].iter_mut().enumerate() {
+        let v = (user[a] - focal_point[a]) / max_focal_step_m;
+        *o = if v.is_nan() { 0.0 } else { v.clamp(-OFFSET_BOUND, OFFSET_BOUND) };
+    }
     out[3..6].copy_from_slice(&norm.apply(centroid));
     out[6..9].copy_from_slice(&norm.apply(focal_point));
     out
@@ -80,15 +92,30 @@ mod tests {
     use crate::scenario::{Preset, Scenario};
 
     #[test]
-    fn low_level_observation_normalizes_each_position() {
+    fn low_level_observation_is_the_user_offset_in_steps_then_normalized_positions() {
         let n = Scenario::preset(Preset::Conference2Ue).normalization;
         let o = low_level_observation(
             &n,
-            &Vec3::new(8.2, 1.25, 2.0),
+            &Vec3::new(0.6, -7.0, 1.5),
             &Vec3::new(0.0, 10.5, 4.0),
-            &Vec3::new(f32::NAN, -8.0, 0.0),
+            &Vec3::new(0.0, -8.0, 0.0),
+            0.5,
         );
-        assert_eq!(o, [1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, -1.0, -1.0]);
+        // (û − f)/δmax = (1.2, 2, 3): x and y as is, z from 1.5 m.
+        let expected = [1.2, 2.0, 3.0, 0.0, 1.0, 1.0, 0.0, -1.0, -1.0];
+        for (a, b) in o.iter().zip(expected) {
+            assert!((a - b).abs() < 1e-6, "{o:?}");
+        }
+        // Far offsets saturate, NaN reads 0: always finite.
+        let o = low_level_observation(
+            &n,
+            &Vec3::new(f32::NAN, 1e9, -1e9),
+            &Vec3::zeros(),
+            &Vec3::zeros(),
+            0.3,
+        );
+        assert_eq!(&o[0..3], &[0.0, OFFSET_BOUND, -OFFSET_BOUND]);
+        assert!(o.iter().all(|v| v.is_finite()));
     }
 
     #[test]

@@ -35,7 +35,7 @@ use crate::algos::mappo;
 use crate::algos::ppo::{Learner, PpoArgs};
 use crate::checkpoint;
 use crate::commander::{Allocation, CentralCommander, LowLevel, TrainedCommander};
-use crate::env::{EnvConfig, RandomAllocation, ReflectorEnv};
+use crate::env::{EnvConfig, LowLevelArgs, RandomAllocation, ReflectorEnv};
 use crate::envs::VecEnv;
 use crate::metrics::Metrics;
 use crate::nets::critic::{Critic, EntityCritic, MlpCritic};
@@ -165,9 +165,21 @@ pub struct TrainArgs {
     /// Allocator (high level).
     #[command(flatten)]
     pub allocator: AllocatorArgs,
+    /// Low level: action form, reward, critic input.
+    #[command(flatten)]
+    pub low_level: LowLevelArgs,
 }
 
 impl TrainArgs {
+    /// The low-level settings this method trains with: `no-allocator` has no segment
+    /// agents and no allocation, so it always takes the paper's action and critic.
+    pub fn effective_low_level(&self) -> LowLevelArgs {
+        match self.method {
+            TrainMethod::NoAllocator => LowLevelArgs::default(),
+            _ => self.low_level,
+        }
+    }
+
     /// The output folder.
     pub fn out_dir(&self, scenario: &Scenario) -> PathBuf {
         self.out.clone().unwrap_or_else(|| {
@@ -354,7 +366,7 @@ fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
     out.push_str(&format!(
         "allocator_lr = {}\nallocator_epochs = {}\nproposal_coef = {}\nepsilon_start = {}\n\
          epsilon_end = {}\nepsilon_decay_episodes = {}\ncompat_threshold_episodes = {}\n\
-         proposal_samples = {}\n",
+         compat_schedule = {:?}\nproposal_samples = {}\n",
         a.allocator_lr,
         a.allocator_epochs,
         a.proposal_coef,
@@ -362,7 +374,13 @@ fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
         a.epsilon_end,
         a.epsilon_decay_episodes,
         a.compat_threshold_episodes,
+        a.compat_schedule.name(),
         a.proposal_samples
+    ));
+    let l = &args.low_level;
+    out.push_str(&format!(
+        "tracking_step_m = {}\nsegment_reward = {}\ncritic_sees_allocation = {}\n",
+        l.tracking_step_m, l.segment_reward, l.critic_sees_allocation
     ));
     Ok(out)
 }
@@ -457,7 +475,8 @@ pub fn load_run(run: &Path, device: &Device) -> anyhow::Result<TrainedRun> {
             TrainedPolicy::Central { learner: Box::new(load_checkpoint(template, &dir)?) }
         }
         method => {
-            let template = mappo::learner(&scenario, hidden, log_std, device, seed);
+            let features = args.effective_low_level().critic_features();
+            let template = mappo::learner(&scenario, hidden, features, log_std, device, seed);
             let learner = Box::new(load_checkpoint(template, &dir)?);
             let allocator = match method {
                 TrainMethod::Random => None,
@@ -504,6 +523,7 @@ impl TrainedRun {
             quantization,
             compat_prior: self.args.method == TrainMethod::Allocator,
             compat_alpha: alpha,
+            tracking_step_m: self.args.low_level.tracking_step_m,
             signing_key: None,
         };
         write_image(&self.scenario, &weights, &options).map_err(|e| anyhow::anyhow!("image: {e:?}"))
@@ -536,11 +556,12 @@ impl TrainedRun {
     ) -> TrainedCommander {
         let actors = learner.actors.iter().map(|a| a.valid()).collect();
         let allocation = match allocator {
-            Some(a) => Allocation::Learned { net: Box::new(a.net.valid()), alpha: a.alpha() },
+            Some(a) => Allocation::Learned { net: Box::new(a.net.valid()), prior: a.prior() },
             None => TrainedCommander::random_allocation(eval_seed),
         };
         let name = self.args.method.name();
-        TrainedCommander::new(name, &self.scenario, actors, allocation, &Device::flex())
+        let g = self.args.low_level.tracking_step_m;
+        TrainedCommander::new(name, &self.scenario, actors, allocation, g, &Device::flex())
     }
 
     /// The allocator and the per-segment actors (`None` for `no-allocator`).
@@ -614,9 +635,11 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
         num_envs: ppo.num_envs,
         reward_exponent: args.reward_exponent,
         loc_sigma_m: args.loc_sigma.unwrap_or(scenario.localization.sigma_m),
+        low_level: args.effective_low_level(),
     };
     let (hidden, log_std, every) = (args.critic_hidden, args.init_log_std, args.checkpoint_every);
-    let low_level = || mappo::learner(&scenario, hidden, log_std, &device, ppo.seed);
+    let features = env_cfg.low_level.critic_features();
+    let low_level = || mappo::learner(&scenario, hidden, features, log_std, &device, ppo.seed);
     let wall = match args.method {
         TrainMethod::Random => {
             let env = ReflectorEnv::new(world, env_cfg, RandomAllocation::new(0));
@@ -945,7 +968,12 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
     let scenario = load_scenario(&args.scenario)?;
     let world = world_for(&scenario, args.tile_model)?;
     let n = args.ppo.num_envs;
-    let cfg = EnvConfig { num_envs: n, reward_exponent: 2.0, loc_sigma_m: 0.0 };
+    let cfg = EnvConfig {
+        num_envs: n,
+        reward_exponent: 2.0,
+        loc_sigma_m: 0.0,
+        low_level: LowLevelArgs::default(),
+    };
     let mut env = ReflectorEnv::new(world.clone(), cfg, RandomAllocation::new(0));
     let spec = env.spec();
     let mut obs = vec![0.0; n * spec.num_agents * spec.obs_dim];
@@ -973,7 +1001,14 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
         &device,
     );
     let mut env = ReflectorEnv::new(world, cfg, high);
-    let learner = mappo::learner(&scenario, args.critic_hidden, 0.0, &device, 1);
+    let learner = mappo::learner(
+        &scenario,
+        args.critic_hidden,
+        LowLevelArgs::default().critic_features(),
+        0.0,
+        &device,
+        1,
+    );
     let t = Instant::now();
     let mut rollout_sps = 0.0;
     let _ = crate::algos::ppo::train(&ppo, &mut env, learner, &device, |m, _| rollout_sps = m.sps);

@@ -22,12 +22,13 @@ use crate::nets::tensor_to_vec;
 
 /// Who allocates in a [`TrainedCommander`].
 pub enum Allocation {
-    /// The learned allocator with the prior weight α of the image (0: no prior).
+    /// The learned allocator with the image's compatibility prior (`Some(α)`; `None`:
+    /// no prior).
     Learned {
         /// The network (inference copy).
         net: Box<Allocator>,
-        /// α of the decision.
-        alpha: f32,
+        /// α of the decision's prior, when the prior is on.
+        prior: Option<f32>,
     },
     /// Uniform random allocations (the `random` method), seeded.
     Random(Box<StdRng>),
@@ -58,18 +59,21 @@ pub struct TrainedCommander {
 }
 
 impl TrainedCommander {
-    /// `actors` (one per segment) and `allocation` on the inference `device`.
+    /// `actors` (one per segment) and `allocation` on the inference `device`, moving the
+    /// focal points with tracking step `tracking_step_m` (the image's g).
     pub fn new(
         name: &str,
         scenario: &Scenario,
         actors: Vec<Actor>,
         allocation: Allocation,
+        tracking_step_m: f32,
         device: &Device,
     ) -> Self {
+        let focal_init = DeviceState::device_focal_init(scenario);
         Self {
             name: name.into(),
             segments: segments(scenario),
-            state: DeviceState::new(scenario, DeviceState::device_focal_init(scenario)),
+            state: DeviceState::new(scenario, focal_init, tracking_step_m),
             scenario: scenario.clone(),
             actors,
             allocation,
@@ -93,8 +97,8 @@ impl TrainedCommander {
     /// (a learned allocator only; others are returned unchanged), renamed `name`.
     pub fn with_alpha(mut self, name: &str, alpha: f32) -> Self {
         self.name = name.into();
-        if let Allocation::Learned { alpha: a, .. } = &mut self.allocation {
-            *a = alpha;
+        if let Allocation::Learned { prior, .. } = &mut self.allocation {
+            *prior = Some(alpha);
         }
         self
     }
@@ -109,7 +113,7 @@ impl TrainedCommander {
         self.state.allocation = match &mut self.allocation {
             Allocation::Random(rng) => (0..l).map(|_| rng.random_range(0..k) as u8).collect(),
             Allocation::Greedy => compat.greedy_allocation()[..l].to_vec(),
-            Allocation::Learned { net, alpha } => {
+            Allocation::Learned { net, prior } => {
                 let request = AllocationRequest {
                     state: self.state.global_state(&self.scenario, &self.segments),
                     compat,
@@ -119,7 +123,7 @@ impl TrainedCommander {
                 let logits = tensor_to_vec(heads.proposal_logits.clone());
                 let candidates = vec![device_candidates(&logits, k, l)];
                 let mut b =
-                    greedy(&heads, &candidates, &[&requests[0].compat], *alpha, &self.device);
+                    greedy(&heads, &candidates, &[&requests[0].compat], *prior, &self.device);
                 b.remove(0)
             }
         };
@@ -176,7 +180,7 @@ impl CentralCommander {
     pub fn new(scenario: &Scenario, actor: Actor, device: &Device) -> Self {
         Self {
             segments: segments(scenario),
-            state: DeviceState::new(scenario, DeviceState::device_focal_init(scenario)),
+            state: DeviceState::new(scenario, DeviceState::device_focal_init(scenario), 0.0),
             scenario: scenario.clone(),
             actor,
             device: device.clone(),

@@ -45,6 +45,7 @@ use tessera_shared::geometry::{Vec3, vec3};
 use tessera_shared::limits::MAX_USERS;
 use tessera_shared::obs::{ENTITY_FEATURES, GlobalState, LOW_LEVEL_OBS_LEN, low_level_observation};
 use tessera_shared::scenario::{Scenario, Segment};
+use tessera_shared::steering::{aim_point, next_focal_point};
 use tessera_shared::tracking::UserTracks;
 
 use crate::envs::{EnvSpec, EpisodeStats, VecEnv, VecStep};
@@ -61,6 +62,46 @@ pub const REWARD_REF_DISTANCE_M: f64 = 5.0;
 const MIN_DISTANCE_M: f64 = 0.1;
 /// Salt between the users' and the localization RNG streams of an episode.
 const LOCALIZATION_STREAM: u64 = 0x6c6f_6361_6c69_7a65;
+/// Floor of a segment's own power in its reward ([`LowLevelArgs::segment_reward`]), dBm:
+/// a segment that sends nothing to its user scores as if it sent this.
+pub const SEGMENT_POWER_FLOOR_DBM: f64 = -120.0;
+/// Features the critic reads per entity when it sees the allocation
+/// ([`LowLevelArgs::critic_sees_allocation`]): the 8 of the global state, then 3 more.
+pub const CRITIC_ALLOCATION_FEATURES: usize = ENTITY_FEATURES + 3;
+
+/// The low level's settings beyond PPO: the action's form, the reward and the critic's
+/// input. Defaults are the paper's method.
+#[derive(clap::Args, Clone, Copy, Debug, PartialEq)]
+pub struct LowLevelArgs {
+    /// g: the geometric move toward the user per tick and axis, metres, added to the
+    /// policy's `tanh(μ)·δmax` (a residual action around it; stored in the image). 0 is
+    /// the paper's action. The servos (600°/s, 0.1 s ticks: 60° per tick against a ±29.9°
+    /// range) reach any aim within one tick, so g may be as large as the room.
+    #[arg(long, default_value_t = 0.0)]
+    pub tracking_step_m: f32,
+    /// Each segment's reward is its own reflected power at its user (floored at −120 dBm,
+    /// path-loss compensated with the same n) instead of the user's total RSSI.
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub segment_reward: bool,
+    /// The centralized critic also reads the allocation: each segment row gets its
+    /// user's offset from its focal point (in units of δmax, squashed to (−1, 1)), each
+    /// user row the fraction of segments serving it.
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub critic_sees_allocation: bool,
+}
+
+impl Default for LowLevelArgs {
+    fn default() -> Self {
+        Self { tracking_step_m: 0.0, segment_reward: false, critic_sees_allocation: false }
+    }
+}
+
+impl LowLevelArgs {
+    /// Features per entity of the critic's state.
+    pub fn critic_features(&self) -> usize {
+        if self.critic_sees_allocation { CRITIC_ALLOCATION_FEATURES } else { ENTITY_FEATURES }
+    }
+}
 
 /// The normalized reward of a segment whose user receives `rssi_dbm` at `distance_m`
 /// from the segment centroid, path-loss exponent `n` (0 = plain RSSI).
@@ -86,11 +127,13 @@ pub struct DeviceState {
     /// User of each segment.
     pub allocation: Vec<u8>,
     last_allocation: Option<u32>,
+    tracking_step_m: f32,
 }
 
 impl DeviceState {
-    /// The device's power-up state with the given initial focal points.
-    pub fn new(scenario: &Scenario, focal_points: Vec<Vec3>) -> Self {
+    /// The device's power-up state with the given initial focal points, moving them with
+    /// tracking step g = `tracking_step_m` (the image's, `tessera_shared::steering`).
+    pub fn new(scenario: &Scenario, focal_points: Vec<Vec3>, tracking_step_m: f32) -> Self {
         let tracks = UserTracks::new(scenario);
         Self {
             users: tracks.positions(scenario.user_count()).to_vec(),
@@ -98,6 +141,7 @@ impl DeviceState {
             allocation: vec![0; focal_points.len()],
             focal_points,
             last_allocation: None,
+            tracking_step_m,
         }
     }
 
@@ -137,26 +181,68 @@ impl DeviceState {
         self.users.get(usize::from(self.allocation[l])).copied().unwrap_or(segments[l].centroid)
     }
 
-    /// Segment l's observation `[u_π(l), r_l, f_l]`, normalized.
+    /// Segment l's focal point after the geometric move toward its user
+    /// (`tessera_shared::steering::aim_point`), what its policy observes and corrects.
+    fn aim_of(&self, segments: &[Segment], l: usize) -> Vec3 {
+        let user = self.user_of(segments, l);
+        aim_point(&self.focal_points[l], &user, self.tracking_step_m, &segments[l].focal_box)
+    }
+
+    /// Segment l's observation (`tessera_shared::obs::low_level_observation` of its
+    /// user and its focal point after the geometric move).
     pub fn observation(
         &self,
         scenario: &Scenario,
         segments: &[Segment],
         l: usize,
     ) -> [f32; LOW_LEVEL_OBS_LEN] {
-        let user = self.user_of(segments, l);
         low_level_observation(
             &scenario.normalization,
-            &user,
+            &self.user_of(segments, l),
             &segments[l].centroid,
-            &self.focal_points[l],
+            &self.aim_of(segments, l),
+            scenario.control.max_focal_step_m,
         )
     }
 
-    /// `f_l ← clip_box(f_l + Δf)`, Δf in metres.
+    /// The device's move of segment l's focal point with the policy's action Δf (metres):
+    /// the geometric move toward its user, then Δf (`tessera_shared::steering`).
     pub fn move_focal_point(&mut self, segments: &[Segment], l: usize, delta: [f32; 3]) {
-        let f = self.focal_points[l] + Vec3::new(delta[0], delta[1], delta[2]);
-        self.focal_points[l] = segments[l].focal_box.clamp_point(&f);
+        let aim = self.aim_of(segments, l);
+        self.focal_points[l] = next_focal_point(&aim, delta, &segments[l].focal_box);
+    }
+
+    /// Writes the critic's state: the global state's rows, each followed — when the
+    /// critic sees the allocation (`features` = [`CRITIC_ALLOCATION_FEATURES`]) — by a
+    /// user's share of the segments, or a segment's user offset from its focal point in
+    /// units of δmax squashed by `v / (1 + |v|)`.
+    pub fn write_critic_state(
+        &self,
+        scenario: &Scenario,
+        segments: &[Segment],
+        features: usize,
+        out: &mut [f32],
+    ) {
+        let state = self.global_state(scenario, segments);
+        if features == ENTITY_FEATURES {
+            write_state(&state, out);
+            return;
+        }
+        let k_n = state.users;
+        for (e, (chunk, row)) in out.chunks_mut(features).zip(state.rows()).enumerate() {
+            chunk[..ENTITY_FEATURES].copy_from_slice(row);
+            let extra = &mut chunk[ENTITY_FEATURES..];
+            extra.fill(0.0);
+            if e < k_n {
+                let served = self.allocation.iter().filter(|&&k| usize::from(k) == e).count();
+                extra[0] = served as f32 / segments.len().max(1) as f32;
+            } else {
+                let obs = self.observation(scenario, segments, e - k_n);
+                for (x, v) in extra.iter_mut().zip(&obs[0..3]) {
+                    *x = v / (1.0 + v.abs());
+                }
+            }
+        }
     }
 
     /// Every tile's angles for the current focal points.
@@ -221,6 +307,8 @@ pub struct EnvConfig {
     pub reward_exponent: f32,
     /// Localization error σ per horizontal axis, metres.
     pub loc_sigma_m: f32,
+    /// The action's form, the reward and the critic's input.
+    pub low_level: LowLevelArgs,
 }
 
 struct Slot {
@@ -273,7 +361,11 @@ impl<H: HighLevel> ReflectorEnv<H> {
                 links: Vec::new(),
                 users_rng: StdRng::seed_from_u64(0),
                 loc_rng: StdRng::seed_from_u64(0),
-                device: DeviceState::new(&scenario, DeviceState::device_focal_init(&scenario)),
+                device: DeviceState::new(
+                    &scenario,
+                    DeviceState::device_focal_init(&scenario),
+                    config.low_level.tracking_step_m,
+                ),
                 angles: world.rest_angles(),
                 tick: 0,
                 episode: 0,
@@ -328,16 +420,15 @@ impl<H: HighLevel> ReflectorEnv<H> {
         let (s, segs) = (self.inner.world.scenario(), &self.inner.segments);
         let l_n = segs.len();
         let state_dim = self.spec().state_dim;
+        let features = self.inner.config.low_level.critic_features();
         for (e, slot) in self.slots.iter().enumerate() {
             for l in 0..l_n {
                 let o = slot.device.observation(s, segs, l);
                 let at = (e * l_n + l) * LOW_LEVEL_OBS_LEN;
                 obs[at..at + LOW_LEVEL_OBS_LEN].copy_from_slice(&o);
             }
-            write_state(
-                &slot.device.global_state(s, segs),
-                &mut states[e * state_dim..(e + 1) * state_dim],
-            );
+            let out = &mut states[e * state_dim..(e + 1) * state_dim];
+            slot.device.write_critic_state(s, segs, features, out);
         }
     }
 }
@@ -367,7 +458,7 @@ impl Inner {
                 seg.focal_box.clamp_point(&p)
             })
             .collect();
-        slot.device = DeviceState::new(s, focal);
+        slot.device = DeviceState::new(s, focal, self.config.low_level.tracking_step_m);
         slot.tick = 0;
         slot.episodic_return = 0.0;
         slot.rssi_sum = 0.0;
@@ -411,7 +502,8 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
             num_agents: self.inner.segments.len(),
             obs_dim: LOW_LEVEL_OBS_LEN,
             action_dim: 3,
-            state_dim: (s.user_count() + self.inner.segments.len()) * ENTITY_FEATURES,
+            state_dim: (s.user_count() + self.inner.segments.len())
+                * self.inner.config.low_level.critic_features(),
             action_bound: s.control.max_focal_step_m,
         }
     }
@@ -436,6 +528,8 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
         let (l_n, k_n) = (spec.num_agents, world.scenario().user_count());
         let episode_ticks = u32::from(world.scenario().control.episode_ticks.max(1));
         let n_exp = f64::from(inner.config.reward_exponent);
+        let segment_reward = inner.config.low_level.segment_reward;
+        let features = inner.config.low_level.critic_features();
         out.episodes.clear();
 
         // Act: move the focal points, aim the tiles.
@@ -460,7 +554,12 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
             for (l, seg) in segments.iter().enumerate() {
                 let k = usize::from(slot.device.allocation[l]).min(k_n - 1);
                 let d = f64::from((slot.users[k] - seg.centroid).norm());
-                let r = reward(report.power_dbm[k], d, n_exp);
+                let rssi = if segment_reward {
+                    report.segment_power_dbm(k, l).max(SEGMENT_POWER_FLOOR_DBM)
+                } else {
+                    report.power_dbm[k]
+                };
+                let r = reward(rssi, d, n_exp);
                 out.rewards[e * l_n + l] = r;
                 sum += r;
             }
@@ -481,10 +580,8 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
             out.truncated[e] = done;
             if done {
                 ended = true;
-                write_state(
-                    &slot.device.global_state(world.scenario(), segments),
-                    &mut out.final_states[e * state_dim..(e + 1) * state_dim],
-                );
+                let final_state = &mut out.final_states[e * state_dim..(e + 1) * state_dim];
+                slot.device.write_critic_state(world.scenario(), segments, features, final_state);
                 out.episodes.push(EpisodeStats {
                     env: e,
                     episodic_return: slot.episodic_return,
@@ -564,7 +661,12 @@ mod tests {
 
     #[test]
     fn episodes_truncate_reset_and_are_reproducible() {
-        let cfg = EnvConfig { num_envs: 2, reward_exponent: 2.0, loc_sigma_m: 0.1 };
+        let cfg = EnvConfig {
+            num_envs: 2,
+            reward_exponent: 2.0,
+            loc_sigma_m: 0.1,
+            low_level: LowLevelArgs::default(),
+        };
         let run = || {
             let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(3));
             let spec = env.spec();
@@ -598,7 +700,12 @@ mod tests {
     fn the_env_step_matches_the_device_heuristic_geometry() {
         // With the focal points on the users (the heuristic's rule) the reward must be far
         // above the rest pose's: checks that actions move the tiles the device's way.
-        let cfg = EnvConfig { num_envs: 1, reward_exponent: 0.0, loc_sigma_m: 0.0 };
+        let cfg = EnvConfig {
+            num_envs: 1,
+            reward_exponent: 0.0,
+            loc_sigma_m: 0.0,
+            low_level: LowLevelArgs::default(),
+        };
         let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(1));
         let spec = env.spec();
         let (mut obs, mut states) = (vec![0.0; 36], vec![0.0; 48]);

@@ -122,6 +122,7 @@ fn exported_policy_matches_the_controller_forward_and_closed_loop() {
                 &users[l % k_n],
                 &centroids[l],
                 &focal[l],
+                scenario.control.max_focal_step_m,
             );
             let mu_dev = policy_mean(&image.policy(l).expect("policy"), &obs, &mut scratch);
             let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [1, 9]), &device);

@@ -17,6 +17,9 @@ pub enum Method {
     Policy,
     /// The controller's fallback: compatibility-greedy allocation, focal point on user.
     Heuristic,
+    /// The same rule limited to δmax per tick and axis (the focal move a learned policy
+    /// with the paper's action may make): the fair reference for `policy` at g = 0.
+    HeuristicStep,
     /// Full-knowledge search with the tracer (upper bound).
     Oracle,
     /// Tiles at rest angles.
@@ -27,14 +30,21 @@ pub enum Method {
 
 impl Method {
     /// Every method, in report order.
-    pub const ALL: [Method; 5] =
-        [Method::Policy, Method::Heuristic, Method::Oracle, Method::Static, Method::None];
+    pub const ALL: [Method; 6] = [
+        Method::Policy,
+        Method::Heuristic,
+        Method::HeuristicStep,
+        Method::Oracle,
+        Method::Static,
+        Method::None,
+    ];
 
     /// The name on the command line and in reports.
     pub fn name(self) -> &'static str {
         match self {
             Method::Policy => "policy",
             Method::Heuristic => "heuristic",
+            Method::HeuristicStep => "heuristic-step",
             Method::Oracle => "oracle",
             Method::Static => "static",
             Method::None => "none",
@@ -54,7 +64,8 @@ impl FromStr for Method {
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
             format!(
-                "unknown method `{s}` (expected one of: policy, heuristic, oracle, static, none)"
+                "unknown method `{s}` (expected one of: policy, heuristic, heuristic-step, \
+                 oracle, static, none)"
             )
         })
     }
@@ -70,9 +81,12 @@ pub fn commander_for<'a>(
     key: Option<&VerifyingKey>,
 ) -> (Box<dyn Commander + 'a>, Option<BootOutcome>) {
     match method {
-        Method::Policy | Method::Heuristic => {
+        Method::Policy | Method::Heuristic | Method::HeuristicStep => {
             let bytes = if method == Method::Policy { image.unwrap_or(&[]) } else { &[] };
-            let (controller, outcome) = Controller::boot(bytes, scenario, key);
+            let (mut controller, outcome) = Controller::boot(bytes, scenario, key);
+            if method == Method::HeuristicStep {
+                controller.set_fallback_step(Some(scenario.control.max_focal_step_m));
+            }
             let report = (method == Method::Policy).then_some(outcome);
             (Box::new(DeviceCommander::new(method.name(), controller)), report)
         }

@@ -125,6 +125,23 @@ impl RunResult {
         (mean, var.sqrt())
     }
 
+    /// Fraction of ticks on which every user has at least one segment in the allocation
+    /// (`None` for methods without one: `static`, `none`, `no-allocator`).
+    pub fn all_users_served_fraction(&self) -> Option<f64> {
+        let with_allocation: Vec<&TickRecord> =
+            self.ticks.iter().filter(|t| !t.allocation.is_empty()).collect();
+        if with_allocation.is_empty() {
+            return None;
+        }
+        let served = with_allocation
+            .iter()
+            .filter(|t| {
+                (0..t.users.len()).all(|k| t.allocation.iter().any(|&b| usize::from(b) == k))
+            })
+            .count();
+        Some(served as f64 / with_allocation.len() as f64)
+    }
+
     /// Mean RSSI of each user over the run, dBm.
     pub fn per_user_mean_dbm(&self) -> Vec<f64> {
         let users = self.ticks.first().map_or(0, |t| t.rssi_dbm.len());
@@ -233,4 +250,33 @@ pub fn run(
     }
     let final_angles = command.reflectors.then_some(effective);
     Ok(RunResult { method: commander.name().to_string(), ticks: records, violations, final_angles })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tick(users: usize, allocation: &[u8]) -> TickRecord {
+        TickRecord {
+            tick: 0,
+            users: vec![Vec3::zeros(); users],
+            rssi_dbm: vec![-70.0; users],
+            allocation: allocation.to_vec(),
+            focal_points: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn served_fraction_counts_ticks_where_every_user_has_a_segment() {
+        let run = |ticks| RunResult {
+            method: "m".into(),
+            ticks,
+            violations: Violations::default(),
+            final_angles: None,
+        };
+        let r = run(vec![tick(3, &[0, 1, 2, 2]), tick(3, &[0, 0, 1, 1]), tick(3, &[2, 1, 0, 0])]);
+        assert_eq!(r.all_users_served_fraction(), Some(2.0 / 3.0));
+        // Methods without an allocation have no such fraction.
+        assert_eq!(run(vec![tick(2, &[]), tick(2, &[])]).all_users_served_fraction(), None);
+    }
 }

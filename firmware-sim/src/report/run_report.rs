@@ -10,8 +10,9 @@ use serde_json::{Value, json};
 use crate::control_loop::RunResult;
 
 /// The summary of one run (keys `method`, `mean_rssi_dbm`, `std_rssi_dbm`,
-/// `per_user_mean_rssi_dbm`, `angle_violations`, `focal_violations`, `boot_slot`,
-/// plus `ticks` and `boot`, a sentence on how the controller came up).
+/// `per_user_mean_rssi_dbm`, `all_users_served_fraction` (null without an allocation),
+/// `angle_violations`, `focal_violations`, `boot_slot`, plus `ticks` and `boot`, a
+/// sentence on how the controller came up).
 pub fn summary_json(result: &RunResult, boot_slot: Option<usize>, boot: &str) -> Value {
     let (mean, std) = result.mean_std_dbm();
     json!({
@@ -19,6 +20,7 @@ pub fn summary_json(result: &RunResult, boot_slot: Option<usize>, boot: &str) ->
         "mean_rssi_dbm": mean,
         "std_rssi_dbm": std,
         "per_user_mean_rssi_dbm": result.per_user_mean_dbm(),
+        "all_users_served_fraction": result.all_users_served_fraction(),
         "angle_violations": result.violations.angle,
         "focal_violations": result.violations.focal,
         "boot_slot": boot_slot,

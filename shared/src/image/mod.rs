@@ -36,13 +36,16 @@ use crate::scenario::Scenario;
 
 /// The first four bytes of every image.
 pub const MAGIC: [u8; 4] = *b"TSRF";
-/// The format version this parser reads (and the writer writes).
-pub const VERSION: u16 = 1;
+/// The format version this parser reads (and the writer writes). Version 2: the
+/// low-level observation's user is relative to the focal point in units of δmax
+/// (`tessera_shared::obs`) and the header carries the tracking step
+/// ([`ImageHeader::tracking_step_m`]); version-1 images are refused.
+pub const VERSION: u16 = 2;
 /// Bytes of the SHA-256 digest.
 pub const DIGEST_LEN: usize = 32;
 /// Bytes of an Ed25519 signature.
 pub const SIGNATURE_LEN: usize = 64;
-/// Most bytes the postcard header may take (its v1 encoding needs at most 35).
+/// Most bytes the postcard header may take (its v2 encoding needs at most 39).
 pub const MAX_HEADER_LEN: usize = 64;
 
 /// Named byte ranges of the fixed prefix (little-endian integers), and the variable
@@ -95,6 +98,9 @@ pub struct ImageHeader {
     pub allocation_period_ticks: u16,
     /// δmax: largest focal-point move per tick and axis, metres.
     pub max_focal_step_m: f32,
+    /// g: the geometric move toward the user per tick and axis, metres, added to the
+    /// policy's action (`tessera_shared::steering`); 0 is the paper's action. Finite, ≥ 0.
+    pub tracking_step_m: f32,
     /// Whether the decision adds the compatibility prior `α · Σ_l C[b_l, l]`.
     pub compat_prior: bool,
     /// α of the compatibility prior at the end of training (used when `compat_prior`).
@@ -112,6 +118,12 @@ pub struct ImageHeader {
 }
 
 impl ImageHeader {
+    /// Whether the header's own numbers are usable: α and g finite and ≥ 0.
+    pub fn values_are_valid(&self) -> bool {
+        let ok = |x: f32| x.is_finite() && x >= 0.0;
+        ok(self.compat_alpha) && ok(self.tracking_step_m)
+    }
+
     /// Bytes the weights section must have for this header's shapes.
     pub const fn weights_len(&self) -> usize {
         self.quantization.weights_bytes(self.segments as usize)
@@ -184,6 +196,11 @@ impl fmt::Display for ImageError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             ImageError::BadMagic => write!(f, "not a Tessera policy image (bad magic)"),
+            ImageError::UnsupportedVersion { found } if found < VERSION => write!(
+                f,
+                "image format version {found} is older than this build's {VERSION}: its \
+                 policies read another observation layout; retrain (or re-export) the policy"
+            ),
             ImageError::UnsupportedVersion { found } => {
                 write!(
                     f,
@@ -194,7 +211,9 @@ impl fmt::Display for ImageError {
                 write!(f, "image truncated: needs {needed} bytes, {available} available")
             }
             ImageError::DigestMismatch => write!(f, "image digest mismatch (corrupted)"),
-            ImageError::BadHeader => write!(f, "image header does not decode"),
+            ImageError::BadHeader => {
+                write!(f, "image header does not decode (or holds a non-finite or negative α or g)")
+            }
             ImageError::FingerprintMismatch { image, scenario } => write!(
                 f,
                 "image was trained for scenario {image:016x}, this one is {scenario:016x}"
@@ -280,7 +299,7 @@ impl<T: AsRef<[u8]>> Image<T> {
         }
         let header_bytes = bytes.get(field::header(header_len)).unwrap_or_default();
         let header = match postcard::take_from_bytes::<ImageHeader>(header_bytes) {
-            Ok((h, [])) => h,
+            Ok((h, [])) if h.values_are_valid() => h,
             _ => return Err(ImageError::BadHeader),
         };
         check_scenario(&header, scenario)?;

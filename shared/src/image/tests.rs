@@ -58,19 +58,21 @@ fn with_header(bytes: &[u8], header: &ImageHeader) -> Vec<u8> {
 
 const WEIGHTS_LEN_2UE_F32: u32 = 170_028 + 4 * 276_492;
 
-/// Prefix and postcard header of the conference-2ue f32 image, unsigned.
-const GOLDEN_HEAD: [u8; PREFIX_LEN + 28] = {
+/// Prefix and postcard header of the conference-2ue f32 image, unsigned: the byte
+/// layout of shared/README.md written out by hand (a format pin, not copied from output).
+const GOLDEN_HEAD: [u8; PREFIX_LEN + 32] = {
     let w = WEIGHTS_LEN_2UE_F32.to_le_bytes();
     [
         b'T', b'S', b'R', b'F', // magic
-        0x01, 0x00, // version 1
-        28, 0x00, // header length
+        0x02, 0x00, // version 2
+        32, 0x00, // header length
         w[0], w[1], w[2], w[3], // weights length
         0x00, 0x00, // signature length
         // postcard header:
         0xaf, 0xfb, 0xa3, 0x9c, 0xd5, 0xb8, 0xfc, 0xc2, 0x74, // fingerprint (varint)
         0x02, 0x04, 0x0a, // K = 2, L = 4, T = 10
         0x9a, 0x99, 0x99, 0x3e, // δmax = 0.3 (f32 LE)
+        0x00, 0x00, 0x00, 0x00, // g = 0 (f32 LE)
         0x01, 0x00, 0x00, 0x80, 0x3f, // compat_prior, α = 1.0
         0x00, // quantization F32
         0x40, 0x04, 0x80, 0x01, 0x80, 0x02, // D = 64, H = 4, P = 128, hidden 256
@@ -104,10 +106,10 @@ fn test_deconstruct() {
 #[test]
 fn test_construct_prefix_into_a5_buffer() {
     let mut buf = [0xa5u8; PREFIX_LEN + 2];
-    emit_prefix(&mut buf, 28, WEIGHTS_LEN_2UE_F32 as usize, 0).unwrap();
+    emit_prefix(&mut buf, 32, WEIGHTS_LEN_2UE_F32 as usize, 0).unwrap();
     assert_eq!(&buf[..PREFIX_LEN], &GOLDEN_HEAD[..PREFIX_LEN]);
     assert_eq!(&buf[PREFIX_LEN..], &[0xa5, 0xa5], "wrote past the prefix");
-    let header = header_for(&scenario(), Quantization::F32, true, 1.0).unwrap();
+    let header = header_for(&scenario(), &ImageOptions::default()).unwrap();
     let mut hbuf = [0xa5u8; MAX_HEADER_LEN];
     let n = postcard::to_slice(&header, &mut hbuf).unwrap().len();
     assert_eq!(&hbuf[..n], &GOLDEN_HEAD[PREFIX_LEN..]);
@@ -164,11 +166,34 @@ fn test_parse_bad_magic() {
 #[test]
 fn test_parse_bad_version() {
     let mut b = f32_image().to_vec();
-    b[field::VERSION].copy_from_slice(&2u16.to_le_bytes());
+    b[field::VERSION].copy_from_slice(&4u16.to_le_bytes());
     assert_eq!(
         Image::new_checked(&b[..], &scenario()),
-        Err(ImageError::UnsupportedVersion { found: 2 })
+        Err(ImageError::UnsupportedVersion { found: 4 })
     );
+    // A version-1 image (absolute observations, no tracking step) is refused with why.
+    b[field::VERSION].copy_from_slice(&1u16.to_le_bytes());
+    let e = Image::new_checked(&b[..], &scenario()).unwrap_err();
+    assert_eq!(e, ImageError::UnsupportedVersion { found: 1 });
+    let why = std::format!("{e}");
+    assert!(why.contains("older") && why.contains("retrain"), "{why}");
+}
+
+#[test]
+fn test_parse_refuses_non_finite_or_negative_header_numbers() {
+    let img = Image::new_checked(f32_image(), &scenario()).unwrap();
+    for bad in [f32::NAN, f32::INFINITY, -1.0] {
+        for h in [
+            ImageHeader { compat_alpha: bad, ..*img.header() },
+            ImageHeader { tracking_step_m: bad, ..*img.header() },
+        ] {
+            let b = with_header(f32_image(), &h);
+            assert_eq!(Image::new_checked(&b[..], &scenario()), Err(ImageError::BadHeader));
+        }
+    }
+    let h = ImageHeader { tracking_step_m: 12.5, ..*img.header() };
+    let b = with_header(f32_image(), &h);
+    assert_eq!(Image::new_checked(&b[..], &scenario()).unwrap().header().tracking_step_m, 12.5);
 }
 
 #[test]
@@ -205,7 +230,7 @@ fn test_parse_digest_mismatch() {
 fn test_parse_bad_header() {
     let mut b = f32_image().to_vec();
     // compat_prior is a bool: 2 does not decode.
-    b[PREFIX_LEN + 16] = 2;
+    b[PREFIX_LEN + 20] = 2;
     redigest(&mut b);
     assert_eq!(Image::new_checked(&b[..], &scenario()), Err(ImageError::BadHeader));
 }
@@ -252,7 +277,7 @@ fn test_parse_shape_mismatch() {
 #[test]
 fn test_parse_non_finite_weight() {
     let mut b = f32_image().to_vec();
-    let at = PREFIX_LEN + 28 + 4 * 1000;
+    let at = PREFIX_LEN + 32 + 4 * 1000;
     b[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
     redigest(&mut b);
     assert_eq!(
@@ -265,7 +290,7 @@ fn test_parse_non_finite_weight() {
 fn test_parse_int8_out_of_range() {
     let mut b = int8_image().to_vec();
     // embed: scales 64·4 bytes, then the int8 values.
-    let at = PREFIX_LEN + 28 + 64 * 4 + 3;
+    let at = PREFIX_LEN + 32 + 64 * 4 + 3;
     b[at] = 0x80;
     redigest(&mut b);
     assert_eq!(
@@ -326,13 +351,18 @@ fn test_writer_refuses_bad_input() {
     );
     let w = NetworkWeights::random(4, 1);
     let opts = ImageOptions { compat_alpha: f32::NAN, ..ImageOptions::default() };
-    assert_eq!(write_image(&s, &w, &opts), Err(WriteError::NonFinite { param: "compat_alpha" }));
+    assert_eq!(write_image(&s, &w, &opts), Err(WriteError::OutOfRange { param: "compat_alpha" }));
+    let opts = ImageOptions { tracking_step_m: -0.5, ..ImageOptions::default() };
+    assert_eq!(
+        write_image(&s, &w, &opts),
+        Err(WriteError::OutOfRange { param: "tracking_step_m" })
+    );
 }
 
 #[test]
 fn test_errors_display_their_cause() {
     let e = ImageError::UnsupportedVersion { found: 9 };
-    assert_eq!(std::format!("{e}"), "image format version 9 is not supported (this build reads 1)");
+    assert_eq!(std::format!("{e}"), "image format version 9 is not supported (this build reads 2)");
     let e: &dyn core::error::Error = &ImageError::DigestMismatch;
     assert!(std::format!("{e}").contains("digest"));
 }
@@ -414,7 +444,7 @@ fn test_checks_run_in_the_documented_order() {
     b[9000] ^= 0xff;
     assert_eq!(Image::new_checked(&b[..], &other), Err(ImageError::DigestMismatch));
     // Fingerprint before weights: a NaN weight on the wrong scenario reports the scenario.
-    let at = PREFIX_LEN + 28 + 4 * 77;
+    let at = PREFIX_LEN + 32 + 4 * 77;
     let mut b = f32_image().to_vec();
     b[at..at + 4].copy_from_slice(&f32::INFINITY.to_le_bytes());
     redigest(&mut b);

@@ -175,17 +175,21 @@ pub struct ImageOptions<'k> {
     pub compat_prior: bool,
     /// α of the prior at the end of training.
     pub compat_alpha: f32,
+    /// g, the geometric move toward the user per tick and axis, metres (0: the paper's
+    /// action; see `tessera_shared::steering`).
+    pub tracking_step_m: f32,
     /// Signs the digest when set.
     pub signing_key: Option<&'k SigningKey>,
 }
 
 impl Default for ImageOptions<'_> {
-    /// f32, compatibility prior on with α = 1, unsigned.
+    /// f32, compatibility prior on with α = 1, the paper's action (g = 0), unsigned.
     fn default() -> Self {
         Self {
             quantization: Quantization::F32,
             compat_prior: true,
             compat_alpha: 1.0,
+            tracking_step_m: 0.0,
             signing_key: None,
         }
     }
@@ -210,9 +214,15 @@ pub enum WriteError {
         /// Policies given.
         found: usize,
     },
-    /// A value or `compat_alpha` is NaN or infinite.
+    /// A weight is NaN or infinite.
     NonFinite {
-        /// The parameter's name (`"compat_alpha"` for α).
+        /// The parameter's name.
+        param: &'static str,
+    },
+    /// A header number (`"compat_alpha"`, `"tracking_step_m"`) is NaN, infinite or
+    /// negative.
+    OutOfRange {
+        /// The option's name.
         param: &'static str,
     },
     /// K, L or the weights do not fit the format's integer fields.
@@ -229,6 +239,9 @@ impl core::fmt::Display for WriteError {
                 write!(f, "{found} low-level policies, the scenario has {expected} segments")
             }
             WriteError::NonFinite { param } => write!(f, "parameter {param} is not finite"),
+            WriteError::OutOfRange { param } => {
+                write!(f, "{param} must be a finite number ≥ 0")
+            }
             WriteError::TooLarge => write!(f, "scenario or weights too large for the image format"),
         }
     }
@@ -300,12 +313,13 @@ pub fn write_image(
     if weights.policies.len() != segments {
         return Err(WriteError::PolicyCount { expected: segments, found: weights.policies.len() });
     }
-    if !options.compat_alpha.is_finite() {
-        return Err(WriteError::NonFinite { param: "compat_alpha" });
+    if !(options.compat_alpha.is_finite() && options.compat_alpha >= 0.0) {
+        return Err(WriteError::OutOfRange { param: "compat_alpha" });
     }
-    let header =
-        header_for(scenario, options.quantization, options.compat_prior, options.compat_alpha)
-            .ok_or(WriteError::TooLarge)?;
+    if !(options.tracking_step_m.is_finite() && options.tracking_step_m >= 0.0) {
+        return Err(WriteError::OutOfRange { param: "tracking_step_m" });
+    }
+    let header = header_for(scenario, options).ok_or(WriteError::TooLarge)?;
     let mut header_buf = [0u8; MAX_HEADER_LEN];
     let header_len =
         postcard::to_slice(&header, &mut header_buf).map_err(|_| WriteError::TooLarge)?.len();
@@ -336,9 +350,7 @@ pub fn write_image(
 /// The header a scenario's image carries (network widths from [`nets`]).
 pub(crate) fn header_for(
     scenario: &Scenario,
-    quantization: Quantization,
-    compat_prior: bool,
-    compat_alpha: f32,
+    options: &ImageOptions<'_>,
 ) -> Option<super::ImageHeader> {
     Some(super::ImageHeader {
         fingerprint: scenario.fingerprint().0,
@@ -346,9 +358,10 @@ pub(crate) fn header_for(
         segments: u8::try_from(scenario.segment_count()).ok()?,
         allocation_period_ticks: scenario.control.allocation_period_ticks,
         max_focal_step_m: scenario.control.max_focal_step_m,
-        compat_prior,
-        compat_alpha,
-        quantization,
+        tracking_step_m: options.tracking_step_m,
+        compat_prior: options.compat_prior,
+        compat_alpha: options.compat_alpha,
+        quantization: options.quantization,
         model_dim: nets::MODEL_DIM as u16,
         heads: nets::HEADS as u8,
         pair_hidden: nets::PAIR_HIDDEN as u16,

@@ -33,10 +33,31 @@ use crate::checkpoint::CheckpointError;
 use crate::env::{AllocationRequest, HighLevel, write_state};
 use crate::nets::allocator::{Allocator, AllocatorConfig, AllocatorHeads};
 use crate::nets::tensor_to_vec;
-use tessera_shared::allocation::{Allocation as SharedAllocation, Candidates, enumerable_count};
+use tessera_shared::allocation::{
+    Allocation as SharedAllocation, BestCandidate, Candidates, enumerable_count,
+};
 use tessera_shared::compat::CompatMatrix;
 use tessera_shared::limits::MAX_SEGMENTS;
 use tessera_shared::obs::ENTITY_FEATURES;
+
+/// How α(t) of the compatibility prior falls over training.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CompatSchedule {
+    /// 1 before the threshold, 0 after (the paper's).
+    Step,
+    /// Linear from 1 at episode 0 to 0 at the threshold.
+    Linear,
+}
+
+impl CompatSchedule {
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Step => "step",
+            Self::Linear => "linear",
+        }
+    }
+}
 
 /// The allocator's hyper-parameters.
 #[derive(clap::Args, Clone, Debug, PartialEq)]
@@ -59,9 +80,13 @@ pub struct AllocatorArgs {
     /// Episodes over which ε decays linearly.
     #[arg(long, default_value_t = 1000)]
     pub epsilon_decay_episodes: u64,
-    /// α(t) = 1 before this many episodes, 0 after (the compatibility prior's schedule).
+    /// The compatibility prior's schedule reaches α = 0 at this many episodes.
     #[arg(long, default_value_t = 1600)]
     pub compat_threshold_episodes: u64,
+    /// α(t): `step` (the paper's: 1 before the threshold, 0 after) or `linear` (from 1
+    /// down to 0 at the threshold).
+    #[arg(long, value_enum, default_value_t = CompatSchedule::Step)]
+    pub compat_schedule: CompatSchedule,
     /// Proposal draws added to the candidates when K^L > 256.
     #[arg(long, default_value_t = 32)]
     pub proposal_samples: usize,
@@ -134,13 +159,15 @@ pub fn entity_tensor(requests: &[AllocationRequest], device: &Device) -> Tensor<
     Tensor::from_data(TensorData::new(flat, [requests.len(), e, ENTITY_FEATURES]), device)
 }
 
-/// The greedy decision for every request: argmax over `candidates[i]` of
-/// `Q_H + α Σ_l C[b_l, l]`, from `heads` of the same batch.
+/// The greedy decision for every request, the device's rule (`docs/NETWORKS.md`
+/// "Decision"): argmax over `candidates[i]` of `Q_H + α Σ_l C[b_l, l]`, from `heads` of
+/// the same batch; with the prior (`prior`), among the candidates that meet its coverage
+/// rule ([`CompatMatrix::coverage_floor`]) when any does.
 pub fn greedy(
     heads: &AllocatorHeads,
     candidates: &[Vec<Vec<u8>>],
     compat: &[&CompatMatrix],
-    alpha: f32,
+    prior: Option<f32>,
     device: &Device,
 ) -> Vec<Vec<u8>> {
     let q = tensor_to_vec(heads.q_values(allocation_tensor(candidates, device)));
@@ -149,12 +176,20 @@ pub fn greedy(
         .iter()
         .enumerate()
         .map(|(i, cands)| {
-            let scores: Vec<f32> = cands
-                .iter()
-                .enumerate()
-                .map(|(c, b)| q[i * c_n + c] + alpha * compat[i].allocation_score(b))
-                .collect();
-            cands[argmax_first(&scores)].clone()
+            let floor = prior.map(|_| compat[i].coverage_floor());
+            let mut best = BestCandidate::new();
+            for (c, b) in cands.iter().enumerate() {
+                let q = q[i * c_n + c];
+                match (prior, floor) {
+                    (Some(alpha), Some(floor)) => best.consider(
+                        c,
+                        q + alpha * compat[i].allocation_score(b),
+                        compat[i].served_users(b) >= floor,
+                    ),
+                    _ => best.consider(c, q, true),
+                }
+            }
+            cands[best.index()].clone()
         })
         .collect()
 }
@@ -214,13 +249,21 @@ impl QAllocator {
         }
     }
 
-    /// α(t) now: 1 before the threshold (when the prior is on), else 0.
+    /// α(t) now (0 without the prior): the schedule of [`AllocatorArgs::compat_schedule`].
     pub fn alpha(&self) -> f32 {
-        if self.compat_prior && self.episodes < self.args.compat_threshold_episodes {
-            1.0
-        } else {
-            0.0
+        let threshold = self.args.compat_threshold_episodes;
+        match (self.compat_prior, self.args.compat_schedule) {
+            (false, _) => 0.0,
+            (true, CompatSchedule::Step) => f32::from(u8::from(self.episodes < threshold)),
+            (true, CompatSchedule::Linear) => {
+                (1.0 - self.episodes as f32 / threshold.max(1) as f32).max(0.0)
+            }
         }
+    }
+
+    /// The prior as the decision uses it: `Some(α)` when the prior is on.
+    pub fn prior(&self) -> Option<f32> {
+        self.compat_prior.then(|| self.alpha())
     }
 
     /// ε(t) now.
@@ -316,7 +359,7 @@ impl HighLevel for QAllocator {
             })
             .collect();
         let compat: Vec<&CompatMatrix> = requests.iter().map(|r| &r.compat).collect();
-        let greedy = greedy(&heads, &candidates, &compat, self.alpha(), &infer);
+        let greedy = greedy(&heads, &candidates, &compat, self.prior(), &infer);
         let eps = self.epsilon();
         self.pending.resize_with(requests.len(), || None);
         for (i, (g, slot)) in greedy.into_iter().zip(out.iter_mut()).enumerate() {

@@ -176,7 +176,12 @@ mod tests {
         let s = Scenario::preset(Preset::Conference2Ue);
         let world =
             World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
-        let cfg = EnvConfig { num_envs, reward_exponent: 2.0, loc_sigma_m: 0.0 };
+        let cfg = EnvConfig {
+            num_envs,
+            reward_exponent: 2.0,
+            loc_sigma_m: 0.0,
+            low_level: Default::default(),
+        };
         CentralEnv::new(ReflectorEnv::new(world, cfg, SystemRewardTap::default()))
     }
 

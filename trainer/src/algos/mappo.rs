@@ -19,14 +19,18 @@ use crate::envs::EpisodeStats;
 use crate::metrics::Metrics;
 use crate::nets::actor::ActorConfig;
 use crate::nets::critic::{EntityCritic, EntityCriticConfig};
+use crate::nets::encoder::EncoderConfig;
 use tessera_shared::Scenario;
 
 /// The low-level learner of `scenario`: one focal-point actor per segment (initial
 /// log-std `init_log_std` of the pre-tanh Gaussian) and the entity critic with a value MLP
-/// `critic_hidden` wide; initialised from `device.seed(seed)`.
+/// `critic_hidden` wide over `critic_features` per entity (8, or
+/// [`CRITIC_ALLOCATION_FEATURES`](crate::env::CRITIC_ALLOCATION_FEATURES) when it sees
+/// the allocation); initialised from `device.seed(seed)`.
 pub fn learner(
     scenario: &Scenario,
     critic_hidden: usize,
+    critic_features: usize,
     init_log_std: f32,
     device: &Device,
     seed: u64,
@@ -35,9 +39,11 @@ pub fn learner(
     let actor =
         ActorConfig { init_log_std, ..ActorConfig::focal_point(scenario.control.max_focal_step_m) };
     let actors = (0..scenario.segment_count()).map(|_| actor.init(device)).collect();
+    let base = EntityCriticConfig::new(scenario.user_count(), scenario.segment_count());
     let critic = EntityCriticConfig {
         hidden: critic_hidden,
-        ..EntityCriticConfig::new(scenario.user_count(), scenario.segment_count())
+        encoder: EncoderConfig { features: critic_features, ..base.encoder },
+        ..base
     };
     Learner::new(actors, critic.init(device))
 }
@@ -82,6 +88,7 @@ mod tests {
     use crate::env::{EnvConfig, RandomAllocation};
     use crate::nets::tensor_to_vec;
     use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+    use tessera_shared::obs::ENTITY_FEATURES;
     use tessera_shared::scenario::Preset;
 
     fn args() -> PpoArgs {
@@ -99,7 +106,12 @@ mod tests {
         let s = Scenario::preset(Preset::Conference2Ue);
         let world =
             World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
-        let cfg = EnvConfig { num_envs: 2, reward_exponent: 2.0, loc_sigma_m: 0.0 };
+        let cfg = EnvConfig {
+            num_envs: 2,
+            reward_exponent: 2.0,
+            loc_sigma_m: 0.0,
+            low_level: Default::default(),
+        };
         ReflectorEnv::new(world, cfg, RandomAllocation::new(0))
     }
 
@@ -131,7 +143,7 @@ mod tests {
         let device = Device::flex().autodiff();
         let s = Scenario::preset(Preset::Conference2Ue);
         // The networks are initialised once (burn's init RNG is shared by parallel tests).
-        let start = learner(&s, 32, 0.0, &device, 3);
+        let start = learner(&s, 32, ENTITY_FEATURES, 0.0, &device, 3);
         let (full, full_returns) = run(start.clone(), 2, &device);
         assert!(full_returns.iter().all(|r| r.is_finite()));
 
