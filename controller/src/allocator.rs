@@ -197,7 +197,8 @@ pub fn allocator_forward(
 
 /// The compatibility prior of the decision, when the image enables it: the term
 /// `α · Σ_l C[b_l, l]` and the coverage rule (a candidate must serve as many users as the
-/// compatibility-greedy allocation, `CompatMatrix::coverage_floor`).
+/// compatibility-greedy allocation, with a segment that sees them and with any segment:
+/// `CompatMatrix::coverage_floor`).
 #[derive(Clone, Copy, Debug)]
 pub struct CompatPrior<'c> {
     /// The compatibility matrix of the current users.
@@ -220,7 +221,7 @@ pub fn decide(out: &AllocatorOutput, prior: Option<CompatPrior<'_>>) -> [u8; MAX
         let (score, admitted) = match (prior, floor) {
             (Some(p), Some(floor)) => (
                 out.q_value(&b) + p.alpha * p.matrix.allocation_score(&b),
-                p.matrix.served_users(&b) >= floor,
+                p.matrix.coverage(&b).meets(&floor),
             ),
             _ => (out.q_value(&b), true),
         };

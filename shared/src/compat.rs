@@ -39,6 +39,22 @@ impl VisibilityMask {
     }
 }
 
+/// How many users an allocation serves ([`CompatMatrix::coverage`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Coverage {
+    /// Users with at least one segment that can serve them (C > 0).
+    pub seen: usize,
+    /// Users with at least one segment.
+    pub assigned: usize,
+}
+
+impl Coverage {
+    /// Whether this coverage reaches `floor` on both counts.
+    pub fn meets(&self, floor: &Coverage) -> bool {
+        self.seen >= floor.seen && self.assigned >= floor.assigned
+    }
+}
+
 /// C as a K × L matrix (rows users, columns segments), values in [0, 1].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CompatMatrix {
@@ -130,23 +146,27 @@ impl CompatMatrix {
         b
     }
 
-    /// How many users allocation `b` serves with at least one segment that can serve
-    /// them (C > 0: sees them, inside the servo range). Indices out of range serve nobody.
-    pub fn served_users(&self, allocation: &[u8]) -> usize {
-        let mut served = [false; MAX_USERS];
+    /// The coverage of allocation `b`: how many users it serves with at least one segment
+    /// that can serve them (C > 0: sees them, inside the servo range), and how many users
+    /// have any segment at all. Indices out of range serve nobody.
+    pub fn coverage(&self, allocation: &[u8]) -> Coverage {
+        let (mut seen, mut assigned) = ([false; MAX_USERS], [false; MAX_USERS]);
         for (l, &k) in allocation.iter().take(self.segments).enumerate() {
             let k = usize::from(k);
-            if k < self.users && self.values[k][l] > 0.0 {
-                served[k] = true;
+            if k < self.users {
+                assigned[k] = true;
+                seen[k] |= self.values[k][l] > 0.0;
             }
         }
-        served.iter().filter(|&&s| s).count()
+        let count = |v: [bool; MAX_USERS]| v.iter().filter(|&&s| s).count();
+        Coverage { seen: count(seen), assigned: count(assigned) }
     }
 
-    /// The coverage the prior demands of every candidate: as many served users as the
-    /// compatibility-greedy allocation serves (every user the room allows, while L ≥ K).
-    pub fn coverage_floor(&self) -> usize {
-        self.served_users(&self.greedy_allocation()[..self.segments.min(MAX_SEGMENTS)])
+    /// The coverage the prior demands of every candidate: the compatibility-greedy
+    /// allocation's (every user the room allows with a segment that sees it, and every
+    /// user with some segment while L ≥ K).
+    pub fn coverage_floor(&self) -> Coverage {
+        self.coverage(&self.greedy_allocation()[..self.segments.min(MAX_SEGMENTS)])
     }
 
     /// `Σ_l C[b_l, l]` for allocation `b` (`b[l]` = user of segment l); indices out of
@@ -167,18 +187,23 @@ mod tests {
     use crate::scenario::Preset;
 
     #[test]
-    fn coverage_counts_users_served_by_a_segment_that_can_serve_them() {
+    fn coverage_counts_seen_and_assigned_users() {
         let mut c =
             CompatMatrix { values: [[0.0; MAX_SEGMENTS]; MAX_USERS], users: 3, segments: 4 };
         // User 0 is seen by every segment, user 1 by segment 3 only, user 2 by nobody.
         c.values[0][..4].copy_from_slice(&[0.9, 0.8, 0.7, 0.6]);
         c.values[1][3] = 0.2;
-        assert_eq!(c.served_users(&[0, 0, 0, 0]), 1);
-        assert_eq!(c.served_users(&[0, 1, 0, 1]), 2);
-        // Segment 0 given user 1 (it cannot see it) serves nobody; out of range too.
-        assert_eq!(c.served_users(&[1, 2, 7, 0]), 1);
-        // Greedy serves both servable users, so the floor is 2.
-        assert_eq!(c.coverage_floor(), 2);
+        let cov = |seen, assigned| Coverage { seen, assigned };
+        assert_eq!(c.coverage(&[0, 0, 0, 0]), cov(1, 1));
+        assert_eq!(c.coverage(&[0, 1, 0, 1]), cov(2, 2));
+        // Segment 0 given user 1 (it cannot see it) does not serve it; out of range: nobody.
+        assert_eq!(c.coverage(&[1, 2, 7, 0]), cov(1, 3));
+        // Greedy serves both servable users and gives user 2 a segment too.
+        let floor = c.coverage_floor();
+        assert_eq!(floor, cov(2, 3));
+        assert!(c.coverage(&[0, 2, 0, 1]).meets(&floor));
+        assert!(!c.coverage(&[0, 1, 0, 1]).meets(&floor), "user 2 has no segment");
+        assert!(!c.coverage(&[1, 2, 7, 0]).meets(&floor), "user 1 is not seen");
     }
 
     #[test]

@@ -216,18 +216,18 @@ fn enumeration_finds_the_brute_force_argmax_with_the_prior() {
         let got = decide(&out, Some(prior));
         let score = |b: &[u8]| out.q_value(b) + c.allocation_score(b);
         let floor = c.coverage_floor();
-        assert_eq!(floor, 4, "every user of this room can be served");
+        assert_eq!(floor.seen, 4, "every user of this room can be served");
         let mut best = (f32::NEG_INFINITY, [0u8; 4]);
         for i in 0..256usize {
             let b = [(i % 4) as u8, (i / 4 % 4) as u8, (i / 16 % 4) as u8, (i / 64) as u8];
-            if c.served_users(&b) >= floor && score(&b) > best.0 {
+            if c.coverage(&b).meets(&floor) && score(&b) > best.0 {
                 best = (score(&b), b);
             }
         }
         assert_eq!(&got[..4], &best.1);
         assert_eq!(&got[4..], &[0; 4]);
         // Served users: the prior never starves one (here: every segment on its own user).
-        assert_eq!(c.served_users(&got[..4]), 4);
+        assert_eq!(c.coverage(&got[..4]).seen, 4);
         // Without the prior the same scores may pick a starving allocation; the
         // unconstrained argmax of Q is what `decide(.., None)` returns.
         let free = decide(&out, None);

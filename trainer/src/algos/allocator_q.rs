@@ -184,7 +184,7 @@ pub fn greedy(
                     (Some(alpha), Some(floor)) => best.consider(
                         c,
                         q + alpha * compat[i].allocation_score(b),
-                        compat[i].served_users(b) >= floor,
+                        compat[i].coverage(b).meets(&floor),
                     ),
                     _ => best.consider(c, q, true),
                 }
