@@ -558,6 +558,18 @@ impl TrainedRun {
 /// attempt (so a resumed run's total counts a killed attempt up to its last checkpoint).
 const CHECKPOINT_TRAIN_SECONDS: &str = "train_s.txt";
 
+/// Writes `seconds` to `path` as the shortest decimal that reads back to the same `f64`:
+/// never rounded, so a resumed run adds every attempt's time without loss (however short
+/// an attempt was) and the report's train wall times are the measured ones.
+pub fn write_seconds(path: &Path, seconds: f64) -> std::io::Result<()> {
+    fs::write(path, format!("{seconds}\n"))
+}
+
+/// Reads a file written by [`write_seconds`] (`None` when it is missing or not a number).
+pub fn read_seconds(path: &Path) -> Option<f64> {
+    fs::read_to_string(path).ok()?.trim().parse().ok()
+}
+
 fn write_atomic_checkpoint<C: Critic, E>(
     out: &Path,
     learner: &Learner<C>,
@@ -571,7 +583,7 @@ fn write_atomic_checkpoint<C: Critic, E>(
     }
     checkpoint::save(learner, &tmp).map_err(|e| anyhow::anyhow!("checkpoint: {e}"))?;
     save_env(env, &tmp)?;
-    fs::write(tmp.join(CHECKPOINT_TRAIN_SECONDS), format!("{train_s:.1}\n"))?;
+    write_seconds(&tmp.join(CHECKPOINT_TRAIN_SECONDS), train_s)?;
     let dst = out.join("checkpoint");
     if dst.exists() {
         fs::remove_dir_all(&dst)?;
@@ -665,7 +677,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
         fs::write(out.join("policy.tsrf"), trained.image(Quantization::F32)?)?;
     }
     training_curve(&out.join("metrics.csv"), &out.join("curve.png"), episode_ticks)?;
-    fs::write(out.join(TRAINED_MARKER), format!("{wall:.1}\n"))?;
+    write_seconds(&out.join(TRAINED_MARKER), wall)?;
     Ok(out)
 }
 
@@ -697,10 +709,7 @@ fn train_with<E: VecEnv, C: Critic>(
     let mut earlier_s = 0.0;
     if args.resume {
         learner = checkpoint::load(learner, &ckpt).map_err(|e| anyhow::anyhow!("resume: {e}"))?;
-        earlier_s = fs::read_to_string(ckpt.join(CHECKPOINT_TRAIN_SECONDS))
-            .ok()
-            .and_then(|t| t.trim().parse::<f64>().ok())
-            .unwrap_or(0.0);
+        earlier_s = read_seconds(&ckpt.join(CHECKPOINT_TRAIN_SECONDS)).unwrap_or(0.0);
         // Keep the metric rows up to the checkpoint.
         let kept: Vec<String> = fs::read_to_string(&metrics_path)
             .unwrap_or_default()
@@ -1068,5 +1077,22 @@ mod tests {
             ])
             .is_err()
         );
+    }
+
+    #[test]
+    fn seconds_files_read_back_exactly() {
+        let dir = std::env::temp_dir().join(format!("tessera-cli-seconds-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("train_s.txt");
+        // A fast iteration (well below the 0.05 s a one-decimal file would round away), a
+        // sum with no short decimal form, and a long run.
+        for s in [0.012_345_678_901_234_567, 0.1 + 0.2, 1e-9, 679.180_442_935_001, 1e6 / 7.0] {
+            write_seconds(&path, s).unwrap();
+            assert_eq!(read_seconds(&path), Some(s), "{:?}", fs::read_to_string(&path));
+        }
+        fs::write(&path, "not a number\n").unwrap();
+        assert_eq!(read_seconds(&path), None);
+        assert_eq!(read_seconds(&dir.join("missing.txt")), None);
+        let _ = fs::remove_dir_all(&dir);
     }
 }

@@ -11,7 +11,8 @@
 //! folder `OUT/{job id}`: `args.toml`, `metrics.csv`, `checkpoint/`, `policy.tsrf`,
 //! `wall_time_s.txt`, `eval/eval.json` (+ CSVs), the subprocesses' `train.log` / `eval.log`, `wall_time.csv`
 //! (one `phase,seconds,ok` row per subprocess) and, last, `finished`; each invocation's
-//! wall time goes to its own file in `OUT/sessions/`. A killed sweep
+//! wall time goes to its own file in `OUT/sessions/`. Seconds are written unrounded (the
+//! shortest decimal that reads back to the measured `f64`). A killed sweep
 //! continues where it stopped: finished jobs are skipped, a run with a checkpoint
 //! resumes with `train --resume`, a trained run is only evaluated.
 //! `--shard I/N` keeps the jobs whose index in the plan is ≡ I (mod N), so N array tasks
@@ -116,6 +117,11 @@ impl Experiment {
             Self::Localization => "localization",
         }
     }
+
+    /// The experiment [`name`](Self::name) names.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|e| e.name() == name)
+    }
 }
 
 /// One unit of work.
@@ -219,6 +225,35 @@ pub struct Row {
     pub track_fixes: bool,
     /// Index of its job in [`Plan::jobs`].
     pub job: usize,
+}
+
+impl Row {
+    /// A row of `experiment` on the preset `scenario` (its users and aperture read from the
+    /// preset) produced by job `job`.
+    pub fn new(
+        experiment: Experiment,
+        scenario: &str,
+        method: &str,
+        reward_exponent: Option<f32>,
+        loc_sigma_m: f32,
+        track_fixes: bool,
+        job: usize,
+    ) -> anyhow::Result<Row> {
+        let s = Scenario::preset_named(scenario).with_context(|| format!("preset `{scenario}`"))?;
+        let a = s.arrays.first().context("a scenario without arrays")?;
+        Ok(Row {
+            experiment,
+            method: method.to_string(),
+            scenario: scenario.to_string(),
+            users: s.user_count(),
+            aperture_rows: a.rows,
+            tiles_per_array: usize::from(a.rows) * usize::from(a.columns),
+            reward_exponent,
+            loc_sigma_m,
+            track_fixes,
+            job,
+        })
+    }
 }
 
 /// Jobs, rows and the settings shared by every job.
@@ -351,20 +386,8 @@ impl Plan {
         reward_exponent: Option<f32>,
         job: usize,
     ) -> anyhow::Result<Row> {
-        let s = Scenario::preset_named(scenario).with_context(|| format!("preset `{scenario}`"))?;
-        let a = s.arrays.first().context("a scenario without arrays")?;
-        Ok(Row {
-            experiment,
-            method: method.to_string(),
-            scenario: scenario.to_string(),
-            users: s.user_count(),
-            aperture_rows: a.rows,
-            tiles_per_array: usize::from(a.rows) * usize::from(a.columns),
-            reward_exponent,
-            loc_sigma_m: self.jobs[job].loc_sigma_m(),
-            track_fixes: self.jobs[job].track_fixes(),
-            job,
-        })
+        let (sigma, track) = (self.jobs[job].loc_sigma_m(), self.jobs[job].track_fixes());
+        Row::new(experiment, scenario, method, reward_exponent, sigma, track, job)
     }
 
     fn add_train(
@@ -627,7 +650,7 @@ impl SessionLog {
     /// Rewrites this invocation's row: elapsed wall time so far, `ran` jobs ended, `failed`.
     fn record(&self, ran: usize, failed: usize) -> anyhow::Result<()> {
         let row = format!(
-            "{SESSIONS_HEADER}\n{},{:.1},{}/{},{},{ran},{failed}\n",
+            "{SESSIONS_HEADER}\n{},{},{}/{},{},{ran},{failed}\n",
             self.started_unix_s,
             self.clock.elapsed().as_secs_f64(),
             self.shard.index,
@@ -690,7 +713,7 @@ fn run_phase(exe: &Path, argv: &[String], dir: &Path, phase: &str) -> anyhow::Re
     if csv.metadata()?.len() == 0 {
         writeln!(csv, "phase,seconds,ok")?;
     }
-    writeln!(csv, "{phase},{:.1},{}", start.elapsed().as_secs_f64(), status.success())?;
+    writeln!(csv, "{phase},{},{}", start.elapsed().as_secs_f64(), status.success())?;
     if !status.success() {
         bail!("`{phase}` failed ({status}); see {}", dir.join(format!("{phase}.log")).display());
     }

@@ -41,8 +41,24 @@ fn seconds(path: &std::path::Path) -> f64 {
     text.trim().parse().unwrap_or_else(|_| panic!("{}: {text:?}", path.display()))
 }
 
+/// Runs `tessera-train` and returns its output and the seconds it took seen from here: an
+/// upper bound of any time the process measures on the same monotonic clock, on any
+/// machine at any load.
+fn timed(args: &[&str]) -> (std::process::Output, f64) {
+    let start = std::time::Instant::now();
+    let out = tessera_train(args);
+    (out, start.elapsed().as_secs_f64())
+}
+
+/// The training seconds a killed first attempt would have left in its checkpoint: an
+/// hour, with more digits than one decimal keeps.
+const KILLED_ATTEMPT_S: f64 = 3_600.123_456_789;
+
 #[test]
 fn a_resumed_run_counts_the_training_time_of_every_attempt() {
+    // Every assertion compares recorded seconds with each other or with bounds measured
+    // around the processes, never with how long training takes, so a fast idle machine
+    // and a slow loaded one pass alike.
     let out = std::env::temp_dir().join(format!("tessera-cli-resume-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let out_s = out.display().to_string();
@@ -55,22 +71,35 @@ fn a_resumed_run_counts_the_training_time_of_every_attempt() {
         "--checkpoint-every=1",
         "--quiet",
     ];
-    // First attempt: two one-episode iterations.
-    let first =
-        tessera_train(&[&["train", "--episodes=2", "--out", &out_s][..], &tiny[..]].concat());
+    // First attempt: two one-episode iterations, a checkpoint after each.
+    let (first, first_outside_s) =
+        timed(&[&["train", "--episodes=2", "--out", &out_s][..], &tiny[..]].concat());
     assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
     let first_s = seconds(&out.join("wall_time_s.txt"));
     let at_checkpoint_s = seconds(&out.join("checkpoint/train_s.txt"));
-    assert!(0.0 < at_checkpoint_s && at_checkpoint_s <= first_s, "{at_checkpoint_s} {first_s}");
-    // Continue to three episodes: the total includes the first attempt's time.
+    assert!(
+        0.0 <= at_checkpoint_s && at_checkpoint_s <= first_s && first_s <= first_outside_s,
+        "checkpoint {at_checkpoint_s} s, total {first_s} s, process {first_outside_s} s"
+    );
+
+    // Pretend the first attempt had trained for an hour before it was killed: the resumed
+    // run must start its count from exactly what the checkpoint holds.
+    std::fs::write(out.join("checkpoint/train_s.txt"), format!("{KILLED_ATTEMPT_S}\n")).unwrap();
     let config = out.join("args.toml").display().to_string();
-    let resumed = tessera_train(
+    let (resumed, resumed_outside_s) = timed(
         &[&["train", "--config", &config, "--resume", "--episodes=3"][..], &tiny[..]].concat(),
     );
     assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    let checkpoint_s = seconds(&out.join("checkpoint/train_s.txt"));
     let total_s = seconds(&out.join("wall_time_s.txt"));
-    assert!(total_s > at_checkpoint_s, "{total_s} after {at_checkpoint_s}");
-    assert!(seconds(&out.join("checkpoint/train_s.txt")) > at_checkpoint_s);
+    // earlier attempts ≤ the new checkpoint ≤ the total ≤ earlier + this process's life.
+    assert!(
+        KILLED_ATTEMPT_S <= checkpoint_s
+            && checkpoint_s <= total_s
+            && total_s <= KILLED_ATTEMPT_S + resumed_outside_s,
+        "earlier {KILLED_ATTEMPT_S} s, checkpoint {checkpoint_s} s, total {total_s} s, \
+         resumed process {resumed_outside_s} s"
+    );
     let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
     assert_eq!(metrics.lines().count(), 1 + 3, "{metrics}");
     let _ = std::fs::remove_dir_all(&out);
