@@ -16,6 +16,7 @@ use crate::flash::{
     BootChoice, FlashLayout, Slots, load_flash_file, policy_image_check, save_flash_file,
 };
 use crate::report::radio_map::plot_radio_map;
+use crate::report::readme::Block;
 use crate::report::rssi_plot::{RssiSeries, plot_rssi_comparison, plot_rssi_per_user};
 use crate::report::run_report::{summary_json, write_ticks_csv};
 use crate::rt::World;
@@ -101,6 +102,8 @@ impl PolicySource {
 /// The result of one method in a session, with its summary.
 #[derive(Clone, Debug)]
 pub struct MethodRun {
+    /// The method.
+    pub method: Method,
     /// The run.
     pub result: RunResult,
     /// Its summary JSON (`report::run_report::summary_json`).
@@ -178,7 +181,7 @@ pub fn run_methods(
             &result.rssi_matrix(),
         )?;
         write_radio_map_snapshot(world, &result, &out_dir.join(format!("{name}_radiomap.png")))?;
-        runs.push(MethodRun { result, summary });
+        runs.push(MethodRun { method, result, summary });
     }
     bar.finish_and_clear();
     if runs.len() > 1 {
@@ -286,8 +289,19 @@ pub struct RunArgs {
     pub json: bool,
 }
 
-/// Runs `tessera-sim run` and returns what to print.
-pub fn execute_run(args: &RunArgs) -> anyhow::Result<String> {
+/// What one session ran: how the policy booted (when `policy` ran) and each method's run,
+/// in the order asked for.
+#[derive(Clone, Debug)]
+pub struct Session {
+    /// The policy's boot (`None` when `policy` was not among the methods).
+    pub boot: Option<Boot>,
+    /// Every method's run.
+    pub runs: Vec<MethodRun>,
+}
+
+/// Runs `tessera-sim run`'s session: boots the policy when it is among the methods, runs
+/// every method on the same seed and writes their files under `args.out`.
+pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
     use crate::rt::{TileModel, TracerOptions};
     use crate::world::{ServoFault, ServoModel};
 
@@ -327,18 +341,30 @@ pub fn execute_run(args: &RunArgs) -> anyhow::Result<String> {
         config.faults.push((t, ServoFault::Dead));
     }
     let runs = run_methods(&world, &methods, boot.as_ref(), &config, &args.out, !args.json)?;
-    Ok(if args.json {
-        runs.iter().map(|r| format!("{}\n", r.summary)).collect()
-    } else {
+    Ok(Session { boot, runs })
+}
+
+impl Session {
+    /// What `tessera-sim run` prints: one JSON summary line per method with `json`, else
+    /// how the policy booted, the comparison table and where the files went.
+    pub fn text(&self, json: bool, out_dir: &Path) -> String {
+        if json {
+            return self.runs.iter().map(|r| format!("{}\n", r.summary)).collect();
+        }
         let mut text = String::new();
-        if let Some(b) = &boot {
+        if let Some(b) = &self.boot {
             text.push_str(&b.description);
         }
-        let refs: Vec<&RunResult> = runs.iter().map(|r| &r.result).collect();
+        let refs: Vec<&RunResult> = self.runs.iter().map(|r| &r.result).collect();
         text.push_str(&crate::report::run_report::comparison_table(&refs));
-        text.push_str(&format!("files written to {}\n", args.out.display()));
+        text.push_str(&format!("files written to {}\n", out_dir.display()));
         text
-    })
+    }
+}
+
+/// Runs `tessera-sim run` and returns what to print.
+pub fn execute_run(args: &RunArgs) -> anyhow::Result<String> {
+    Ok(run_session(args)?.text(args.json, &args.out))
 }
 
 /// The arguments of the main job (`cargo sim` with no arguments): conference-2ue, 300
@@ -371,15 +397,87 @@ pub fn main_job_args() -> RunArgs {
     }
 }
 
-/// Runs the main job and returns what to print.
-pub fn execute_main_job() -> anyhow::Result<String> {
-    let args = main_job_args();
+/// The name of README.md's block holding the main job's table (see
+/// [`report::readme`](crate::report::readme)).
+pub const MAIN_JOB_BLOCK: &str = "main-job";
+/// The command that rewrites that block from a fresh run of the main job.
+pub const MAIN_JOB_README_COMMAND: &str = "cargo sim --readme README.md";
+
+/// The README block of a main-job session: the table `cargo sim` prints (mean ± std RSSI
+/// over ticks and users, invariant violations) as Markdown, and the policy's difference to
+/// each reference.
+pub fn main_job_block(args: &RunArgs, session: &Session) -> Block {
+    use crate::report::readme::{difference, number};
+    let ticks = session.runs.first().map_or(0, |r| r.result.ticks.len());
+    let mut body = format!(
+        "| method (seed {}, {ticks} ticks, {} tracer) | mean ± std RSSI (dBm) | invariant violations |\n\
+         |---|---|---|\n",
+        args.seed,
+        args.tile_model.to_uppercase()
+    );
+    for r in &session.runs {
+        let (mean, std) = r.result.mean_std_dbm();
+        body.push_str(&format!(
+            "| {} ({}) | {} ± {} | {} |\n",
+            r.method,
+            r.method.description(),
+            number(mean, 2),
+            number(std, 2),
+            r.result.violations.angle + r.result.violations.focal
+        ));
+    }
+    if let Some(policy) = session.runs.iter().find(|r| r.method == Method::Policy) {
+        let policy = policy.result.mean_std_dbm().0;
+        let gaps: Vec<String> = session
+            .runs
+            .iter()
+            .filter(|r| r.method != Method::Policy)
+            .map(|r| {
+                let gap = policy - r.result.mean_std_dbm().0;
+                format!("{} dB against `{}`", difference(gap, 2), r.method)
+            })
+            .collect();
+        body.push_str(&format!(
+            "\nThe policy against each reference (difference of the unrounded means): {}.\n",
+            gaps.join(", ")
+        ));
+    }
+    Block { name: MAIN_JOB_BLOCK.into(), command: MAIN_JOB_README_COMMAND.into(), body }
+}
+
+/// One run of the main job.
+#[derive(Clone, Debug)]
+pub struct MainJob {
+    /// What `cargo sim` prints.
+    pub text: String,
+    /// The methods' runs.
+    pub session: Session,
+    /// Its README block ([`main_job_block`]).
+    pub block: Block,
+}
+
+/// Runs the main job with its files under `out`.
+pub fn run_main_job(out: &Path) -> anyhow::Result<MainJob> {
+    let args = RunArgs { out: out.to_path_buf(), ..main_job_args() };
     let mut text = String::new();
     if args.image.is_none() {
         text.push_str(&format!(
             "note: no shipped policy image at {SHIPPED_POLICY}; comparing the reference methods only\n"
         ));
     }
-    text.push_str(&execute_run(&args)?);
+    let session = run_session(&args)?;
+    text.push_str(&session.text(args.json, &args.out));
+    let block = main_job_block(&args, &session);
+    Ok(MainJob { text, session, block })
+}
+
+/// Runs the main job (`cargo sim`, files under `out/`) and returns what to print; with
+/// `readme`, also rewrites that Markdown file's [`MAIN_JOB_BLOCK`] with this run's table.
+pub fn execute_main_job(readme: Option<&Path>) -> anyhow::Result<String> {
+    let MainJob { mut text, block, .. } = run_main_job(Path::new("out"))?;
+    if let Some(path) = readme {
+        crate::report::readme::rewrite_blocks(path, &[block])?;
+        text.push_str(&format!("rewrote the `{MAIN_JOB_BLOCK}` block of {}\n", path.display()));
+    }
     Ok(text)
 }

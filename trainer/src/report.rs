@@ -3,6 +3,11 @@
 //! value comes from the run folders (`sweep` module docs), rows without outputs are
 //! listed as missing.
 //!
+//! The README's results tables are generated too: [`readme_blocks`] computes them from a
+//! `results.json` alone (so `report --from-json docs/results.json --readme README.md`
+//! regenerates them without the run folders, and a test checks README.md against the
+//! committed `docs/results.json`).
+//!
 //! Flatness criterion of a training curve (stated in `RESULTS.md` too): fit a least-squares
 //! line to the episodic-return points of the last 20 % of the run's episodes (at least
 //! [`MIN_FLAT_POINTS`] points); the curve has flattened when that line changes by less
@@ -20,8 +25,9 @@ use serde_json::{Value, json};
 use tessera_firmware_sim::report::rssi_plot::{RssiSeries, plot_rssi_comparison};
 use tessera_shared::Scenario;
 
-use crate::cli::{TRAINED_MARKER, load_run_args};
+use crate::cli::{TRAINED_MARKER, load_run_args, read_seconds};
 use crate::sweep::{self, Experiment, Job, JobState, Row, job_state, load_plan};
+use tessera_firmware_sim::report::readme::{Block, number, rewrite_blocks};
 
 /// `report`'s settings.
 #[derive(Args, Clone, Debug)]
@@ -36,7 +42,23 @@ pub struct ReportArgs {
     /// the numbers; the tables stay generated).
     #[arg(long)]
     pub notes: Option<PathBuf>,
+    /// Also rewrite this Markdown file's results blocks (README.md's `results-methods` and
+    /// `results-ablations`) from the `results.json` written.
+    #[arg(long, value_name = "FILE")]
+    pub readme: Option<PathBuf>,
+    /// Take the results from this `results.json` instead of a sweep's folders and only
+    /// rewrite `--readme`'s blocks (no `RESULTS.md`, figures or JSON are written).
+    #[arg(long, value_name = "FILE", requires = "readme")]
+    pub from_json: Option<PathBuf>,
 }
+
+/// The README block with the methods table.
+pub const METHODS_BLOCK: &str = "results-methods";
+/// The README block with the ablations table.
+pub const ABLATIONS_BLOCK: &str = "results-ablations";
+/// The command that rewrites the README's results blocks from the committed results.
+pub const README_COMMAND: &str =
+    "cargo train report --from-json docs/results.json --readme README.md";
 
 /// The paper's training length, episodes (DESIGN.md §5).
 pub const PAPER_EPISODES: u64 = 3200;
@@ -190,9 +212,7 @@ fn read_output(job: &Job, dir: &Path) -> anyhow::Result<JobOutput> {
     }
     // `train`'s own total counts killed attempts up to their last checkpoint, which the
     // sweep's per-phase record cannot see; it is never less for runs it measured whole.
-    if let Some(total) =
-        fs::read_to_string(dir.join(TRAINED_MARKER)).ok().and_then(|t| t.trim().parse::<f64>().ok())
-    {
+    if let Some(total) = read_seconds(&dir.join(TRAINED_MARKER)) {
         o.train_s = o.train_s.max(total);
     }
     if let Job::Train { scenario, .. } = job {
@@ -256,6 +276,53 @@ impl Entry {
             "job": self.job,
         })
     }
+}
+
+impl Entry {
+    /// Reads back an entry [`Entry::json`] wrote; `job` is the index of its job (results
+    /// keep the job's id only).
+    fn from_json(v: &Value, job: usize) -> anyhow::Result<Entry> {
+        let text = |k: &str| v[k].as_str().with_context(|| format!("`{k}` in {v}"));
+        let experiment = Experiment::from_name(text("experiment")?)
+            .with_context(|| format!("unknown experiment in {v}"))?;
+        let loc_sigma_m = v["loc_sigma_m"].as_f64().with_context(|| format!("σ in {v}"))? as f32;
+        let reward_exponent = v["reward_exponent"].as_f64().map(|n| n as f32);
+        let track = v["fix_tracking"].as_bool().unwrap_or(false);
+        let row = Row::new(
+            experiment,
+            text("scenario")?,
+            text("method")?,
+            reward_exponent,
+            loc_sigma_m,
+            track,
+            job,
+        )?;
+        let stats = match (v["mean_rssi_dbm"].as_f64(), v["std_rssi_dbm"].as_f64()) {
+            (Some(mean), Some(std)) => {
+                let seeds = v["eval_seeds"].as_u64().unwrap_or(0) as usize;
+                Some(Stats { mean, std, seeds })
+            }
+            _ => None,
+        };
+        Ok(Entry { row, job: text("job")?.to_string(), stats, episodes: v["episodes"].as_u64() })
+    }
+}
+
+/// The entries of a `results.json`, their jobs numbered in order of first appearance (the
+/// plan's order: a job is created by its first row).
+fn entries_from_results(results: &Value) -> anyhow::Result<Vec<Entry>> {
+    let mut jobs: Vec<String> = Vec::new();
+    let list = results["entries"].as_array().context("results.json has no `entries`")?;
+    list.iter()
+        .map(|v| {
+            let id = v["job"].as_str().unwrap_or_default();
+            let job = jobs.iter().position(|j| j == id).unwrap_or_else(|| {
+                jobs.push(id.to_string());
+                jobs.len() - 1
+            });
+            Entry::from_json(v, job)
+        })
+        .collect()
 }
 
 fn stats_cell(s: Option<Stats>) -> String {
@@ -322,18 +389,23 @@ impl Report {
         md.push('\n');
     }
 
+    /// Max − min of the reward-exponent runs' means (`None` until every run has one).
+    fn reward_band(&self) -> Option<f64> {
+        let reward: Vec<f64> =
+            self.of(Experiment::RewardExponent).filter_map(|e| e.stats.map(|s| s.mean)).collect();
+        let planned = self.of(Experiment::RewardExponent).count();
+        (planned > 0 && reward.len() == planned).then(|| {
+            reward.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+                - reward.iter().copied().fold(f64::INFINITY, f64::min)
+        })
+    }
+
     fn derived_table(&self, md: &mut String) {
         let m = |method: &str, users: usize| {
             self.mean(Experiment::Methods, |r| r.method == method && r.users == users)
         };
         let diff = |a: Option<f64>, b: Option<f64>| a.zip(b).map(|(a, b)| a - b);
-        let reward: Vec<f64> =
-            self.of(Experiment::RewardExponent).filter_map(|e| e.stats.map(|s| s.mean)).collect();
-        let planned = self.of(Experiment::RewardExponent).count();
-        let band = (planned > 0 && reward.len() == planned).then(|| {
-            reward.iter().copied().fold(f64::NEG_INFINITY, f64::max)
-                - reward.iter().copied().fold(f64::INFINITY, f64::min)
-        });
+        let band = self.reward_band();
         let _ = writeln!(md, "## Scaling and sensitivity\n");
         let _ = writeln!(md, "| quantity | ours (dB) | paper (dB) |\n|---|---|---|");
         let rows = [
@@ -546,6 +618,175 @@ impl Report {
     }
 }
 
+/// README cells: figures with the minus sign, `missing` / `—` where there is none.
+fn readme_stats(s: Option<Stats>) -> String {
+    s.map_or_else(|| "missing".into(), |s| format!("{} ± {}", number(s.mean, 2), number(s.std, 2)))
+}
+
+fn readme_value(v: Option<f64>) -> String {
+    v.map_or_else(|| "—".into(), |v| number(v, 2))
+}
+
+/// The distinct values of `items`, in first-seen order.
+fn distinct<T: PartialEq>(items: impl IntoIterator<Item = T>) -> Vec<T> {
+    let mut seen: Vec<T> = Vec::new();
+    for i in items {
+        if !seen.contains(&i) {
+            seen.push(i);
+        }
+    }
+    seen
+}
+
+/// [`distinct`] values as cells joined with ` / `.
+fn joined<T: PartialEq>(items: impl IntoIterator<Item = T>, cell: impl Fn(&T) -> String) -> String {
+    distinct(items).iter().map(cell).collect::<Vec<_>>().join(" / ")
+}
+
+impl Report {
+    /// README's methods table: each method's RSSI per user count next to the paper's.
+    fn readme_methods(&self, results: &Value) -> String {
+        let rows: Vec<&Entry> = self.of(Experiment::Methods).collect();
+        let mut users: Vec<usize> = rows.iter().map(|e| e.row.users).collect();
+        users.sort_unstable();
+        users.dedup();
+        let mut md = String::from("| method |");
+        for u in &users {
+            md.push_str(&format!(" {u} users (dBm) |"));
+        }
+        let paper_users = users.iter().map(usize::to_string).collect::<Vec<_>>().join(" / ");
+        md.push_str(&format!(" paper, {paper_users} users (dBm) |\n|---|"));
+        md.push_str(&"---|".repeat(users.len() + 1));
+        md.push('\n');
+        for m in distinct(rows.iter().map(|e| e.row.method.as_str())) {
+            md.push_str(&format!("| {m} |"));
+            for &u in &users {
+                let found = rows.iter().find(|e| e.row.method == m && e.row.users == u);
+                md.push_str(&format!(" {} |", readme_stats(found.and_then(|e| e.stats))));
+            }
+            let paper: Vec<Option<f64>> = users
+                .iter()
+                .map(|&u| PAPER_METHODS.iter().find(|p| p.0 == m && p.1 == u).map(|p| p.2))
+                .collect();
+            let cell = if paper.iter().all(Option::is_none) {
+                "—".to_string()
+            } else {
+                paper.iter().map(|&p| readme_value(p)).collect::<Vec<_>>().join(" / ")
+            };
+            md.push_str(&format!(" {cell} |\n"));
+        }
+        let episodes = joined(rows.iter().filter_map(|e| e.episodes), u64::to_string);
+        let seeds = results["eval_seeds"].as_array().map_or_else(String::new, |s| {
+            s.iter().map(Value::to_string).collect::<Vec<_>>().join(", ")
+        });
+        md.push_str(&format!(
+            "\nLearned methods: {episodes} episodes, one training seed each. RSSI: mean ± std \
+             over evaluation seeds {seeds}, ticks and users.",
+        ));
+        let hours = |key: &str| results[key].as_f64().map(|s| number(s / 3600.0, 2));
+        if let (Some(session), Some(compute)) =
+            (hours("session_wall_time_s"), hours("compute_wall_time_s"))
+        {
+            md.push_str(&format!(
+                " Wall time recorded by the sweep's invocations: {session} h; by the jobs' \
+                 train and eval subprocesses, summed: {compute} h."
+            ));
+        }
+        md.push('\n');
+        md
+    }
+
+    /// README's ablations table: aperture, reward exponent and localization error of the
+    /// allocator next to the paper's.
+    fn readme_ablations(&self) -> String {
+        let allocator = |e: Experiment| -> Vec<&Entry> {
+            self.of(e).filter(|x| x.row.method == "allocator").collect()
+        };
+        let ablations: Vec<&Entry> =
+            [Experiment::Aperture, Experiment::RewardExponent, Experiment::Localization]
+                .into_iter()
+                .flat_map(allocator)
+                .collect();
+        let users = joined(ablations.iter().map(|e| e.row.users), usize::to_string);
+        let episodes = joined(ablations.iter().filter_map(|e| e.episodes), u64::to_string);
+        let mut md = format!(
+            "| ablation (allocator, {users} users, {episodes} episodes) | ours | paper |\n|---|---|---|\n"
+        );
+        let apertures = allocator(Experiment::Aperture);
+        let names = apertures.iter().map(|e| format!("r{}", e.row.aperture_rows));
+        let heuristic = apertures.iter().map(|e| {
+            self.of(Experiment::Aperture)
+                .find(|x| x.row.scenario == e.row.scenario && x.row.method == "heuristic")
+                .and_then(|x| x.stats)
+                .map(|s| s.mean)
+        });
+        let paper = apertures
+            .iter()
+            .map(|e| PAPER_APERTURES.iter().find(|p| p.0 == e.row.aperture_rows).map(|p| p.1));
+        let cells = |v: &mut dyn Iterator<Item = Option<f64>>| {
+            v.map(readme_value).collect::<Vec<_>>().join(" / ")
+        };
+        let means = |rows: &[&Entry]| cells(&mut rows.iter().map(|e| e.stats.map(|s| s.mean)));
+        md.push_str(&format!(
+            "| aperture {} (dBm) | {} | {} |\n| heuristic on the same apertures (dBm) | {} | — |\n",
+            names.collect::<Vec<_>>().join(" / "),
+            means(&apertures),
+            cells(&mut paper.into_iter()),
+            cells(&mut heuristic.into_iter()),
+        ));
+        let reward = allocator(Experiment::RewardExponent);
+        let exponents = reward
+            .iter()
+            .map(|e| e.row.reward_exponent.map_or_else(|| "—".to_string(), |n| n.to_string()));
+        md.push_str(&format!(
+            "| reward exponent n = {} (dBm) | {} | — |\n| reward exponents: band of the means (dB) | {} | {} |\n",
+            exponents.collect::<Vec<_>>().join(" / "),
+            means(&reward),
+            readme_value(self.reward_band()),
+            number(PAPER_REWARD_BAND_DB, 2),
+        ));
+        let sigmas: Vec<f32> = allocator(Experiment::Localization)
+            .iter()
+            .filter(|e| !e.row.track_fixes && e.row.loc_sigma_m > 0.0)
+            .map(|e| e.row.loc_sigma_m)
+            .collect();
+        let loss = |tracked: bool| {
+            cells(&mut sigmas.iter().map(|&s| self.localization_loss("allocator", s, tracked)))
+        };
+        let paper = sigmas.iter().map(|&s| PAPER_LOC_LOSS.iter().find(|p| p.0 == s).map(|p| p.1));
+        md.push_str(&format!(
+            "| localization loss against σ = 0, held, σ = {} m (dB) | {} | {} |\n\
+             | localization loss, tracked (dB) | {} | — |\n",
+            sigmas.iter().map(f32::to_string).collect::<Vec<_>>().join(" / "),
+            loss(false),
+            cells(&mut paper.into_iter()),
+            loss(true),
+        ));
+        md
+    }
+}
+
+/// README.md's results blocks ([`METHODS_BLOCK`], [`ABLATIONS_BLOCK`]) from the contents
+/// of a `results.json`: the README's figures are a function of that file alone.
+pub fn readme_blocks(results: &Value) -> anyhow::Result<Vec<Block>> {
+    let rep = Report { entries: entries_from_results(results)? };
+    let block = |name: &str, body: String| Block {
+        name: name.into(),
+        command: README_COMMAND.into(),
+        body,
+    };
+    Ok(vec![
+        block(METHODS_BLOCK, rep.readme_methods(results)),
+        block(ABLATIONS_BLOCK, rep.readme_ablations()),
+    ])
+}
+
+/// Rewrites `readme`'s results blocks from the `results.json` text `json`.
+fn rewrite_readme(readme: &Path, json: &str) -> anyhow::Result<()> {
+    let results: Value = serde_json::from_str(json).context("results.json")?;
+    rewrite_blocks(readme, &readme_blocks(&results)?)
+}
+
 fn flatness_cell(f: Flatness) -> String {
     match f {
         Flatness::TooShort => "too short to tell".into(),
@@ -623,8 +864,19 @@ fn read_ticks(path: &Path) -> Option<Vec<Vec<f64>>> {
     (!rows.is_empty() && !cols.is_empty()).then_some(rows)
 }
 
-/// `report`: writes `OUT/RESULTS.md`, `OUT/results.json`, `OUT/figures/*.png`.
+/// `report`: writes `OUT/RESULTS.md`, `OUT/results.json`, `OUT/figures/*.png` (and with
+/// `--readme` that file's results blocks); with `--from-json` only the README's blocks.
 pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
+    if let (Some(json), Some(readme)) = (&args.from_json, &args.readme) {
+        let text =
+            fs::read_to_string(json).with_context(|| format!("cannot read {}", json.display()))?;
+        rewrite_readme(readme, &text).with_context(|| format!("from {}", json.display()))?;
+        return Ok(format!(
+            "rewrote the results blocks of {} from {}\n",
+            readme.display(),
+            json.display()
+        ));
+    }
     let plan = load_plan(&args.runs)?;
     let mut outputs = Vec::new();
     for job in &plan.jobs {
@@ -846,7 +1098,12 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
         "compute_wall_time_s": compute,
         "session_wall_time_s": session_s,
     });
-    fs::write(args.out.join("results.json"), serde_json::to_string_pretty(&json)? + "\n")?;
+    let json = serde_json::to_string_pretty(&json)? + "\n";
+    fs::write(args.out.join("results.json"), &json)?;
+    // From the text written, so the README is what `--from-json` gives for that file.
+    if let Some(readme) = &args.readme {
+        rewrite_readme(readme, &json)?;
+    }
     Ok(format!(
         "{} rows ({} missing), {} of {} jobs finished: wrote {} and {}\n",
         rep.entries.len(),

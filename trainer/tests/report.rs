@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 
 use clap::ValueEnum;
 use serde_json::{Value, json};
+use tessera_firmware_sim::report::readme::check_blocks;
 use tessera_trainer::cli::TrainMethod;
-use tessera_trainer::report::{Flatness, ReportArgs, flatness, pooled, report};
+use tessera_trainer::report::{Flatness, ReportArgs, flatness, pooled, readme_blocks, report};
 use tessera_trainer::sweep::{FINISHED, Plan, SweepPreset};
 
 fn temp(name: &str) -> PathBuf {
@@ -125,7 +126,17 @@ fn report_tables_json_and_missing_runs() {
     let notes = root.join("notes.md");
     fs::write(&notes, "## Discussion\n\nWhy the numbers differ.\n").unwrap();
     let docs = root.join("docs");
-    let args = ReportArgs { runs: runs.clone(), out: docs.clone(), notes: Some(notes) };
+    let empty_readme = "# Results\n\n<!-- results-methods:begin -->\n<!-- results-methods:end -->\n\n\
+                        text\n\n<!-- results-ablations:begin -->\n<!-- results-ablations:end -->\n";
+    let readme = root.join("README.md");
+    fs::write(&readme, empty_readme).unwrap();
+    let args = ReportArgs {
+        runs: runs.clone(),
+        out: docs.clone(),
+        notes: Some(notes),
+        readme: Some(readme.clone()),
+        from_json: None,
+    };
     let summary = report(&args).unwrap();
     let plan = Plan::new(SweepPreset::Paper, None, None).unwrap();
     let md = fs::read_to_string(docs.join("RESULTS.md")).unwrap();
@@ -236,5 +247,56 @@ fn report_tables_json_and_missing_runs() {
     assert_eq!(tracked, 12);
     assert_eq!(json["missing_jobs"].as_array().unwrap().len(), missing_jobs);
     assert!(summary.contains(&format!("{} missing", plan.rows.len() - oks)), "{summary}");
+
+    // The README's blocks, in README typography, and the same from `results.json` alone.
+    let written = fs::read_to_string(&readme).unwrap();
+    for row in [
+        "| method | 2 users (dBm) | 4 users (dBm) | paper, 2 / 4 users (dBm) |",
+        "| allocator | −65.00 ± 1.41 | −67.00 ± 2.00 | −65.23 / −66.62 |",
+        "| no-compat | missing | missing | −66.63 / −70.16 |",
+        "| random | missing | missing | — |",
+        "| heuristic | −70.00 ± 3.00 | missing | — |",
+        "| ablation (allocator, 2 users, 3200 episodes) | ours | paper |",
+        "| aperture r5 / r7 / r9 / r11 (dBm) | — / −65.00 / — / — | −66.43 / −65.22 / −64.85 / −64.76 |",
+        "| heuristic on the same apertures (dBm) | — / −70.00 / — / — | — |",
+        "| reward exponents: band of the means (dB) | — | 0.81 |",
+        "| localization loss, tracked (dB) | — / — / 4.00 / — / — / — | — |",
+    ] {
+        assert!(written.lines().any(|l| l == row), "no row\n{row}\nin\n{written}");
+    }
+    assert!(written.contains("Learned methods: 3200 / 800 episodes"), "{written}");
+    assert!(
+        written.contains(
+            "sweep's invocations: 0.03 h; by the jobs' train and eval subprocesses, summed: 0.09 h."
+        ),
+        "{written}"
+    );
+    assert!(written.contains("\ntext\n"), "the prose between the blocks stays");
+    let again = root.join("README-again.md");
+    fs::write(&again, empty_readme).unwrap();
+    let from_json = ReportArgs {
+        runs: root.join("nonexistent"),
+        out: root.join("unused"),
+        notes: None,
+        readme: Some(again.clone()),
+        from_json: Some(docs.join("results.json")),
+    };
+    report(&from_json).unwrap();
+    assert_eq!(fs::read_to_string(&again).unwrap(), written);
+    assert!(!root.join("unused").exists(), "--from-json writes the README only");
     let _ = fs::remove_dir_all(&root);
+}
+
+/// README.md's results tables are what `report --from-json docs/results.json --readme
+/// README.md` writes: no figure in them is typed by hand or left stale.
+#[test]
+fn the_readme_results_tables_match_docs_results_json() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let results: Value =
+        serde_json::from_str(&fs::read_to_string(root.join("docs/results.json")).unwrap()).unwrap();
+    let blocks = readme_blocks(&results).unwrap();
+    let readme = fs::read_to_string(root.join("README.md")).unwrap();
+    if let Err(stale) = check_blocks(&readme, &blocks) {
+        panic!("README.md against docs/results.json: {stale}");
+    }
 }

@@ -1,35 +1,59 @@
 //! The policy shipped as `firmware-sim/policies/conference-2ue.tsrf` (the default of
 //! `cargo sim` and `tessera-sim run --method policy`): it parses, matches the current
-//! conference-2ue scenario (fingerprint, sizes) and, deployed on the controller in the
-//! control loop (PO tracer, evaluation protocol, seed 0), beats the tiles at rest.
-//! Regenerate it with the command in `trainer/README.md` ("Shipped policy").
+//! conference-2ue scenario (fingerprint, sizes), boots as a policy, and on the main job's
+//! protocol scores exactly what README.md's `main-job` block says, to 0.01 dB.
+//!
+//! That block is the one place the shipped image's figures are pinned: the test runs the
+//! main job (the code `cargo sim` runs, its files in a temporary folder) and compares the
+//! block it would write with README.md's. After retraining or replacing the image (or any
+//! change to the simulator, the controller or the image format that moves a figure),
+//! regenerate the pin and commit README.md:
+//!
+//! ```sh
+//! cargo sim --readme README.md
+//! ```
+//!
+//! Regenerate the image itself with the command in `trainer/README.md` ("Shipped policy").
 
 use tessera_controller::{BootOutcome, Controller};
-use tessera_firmware_sim::control_loop::{DeviceCommander, RestCommander, RunConfig, run};
-use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
-use tessera_firmware_sim::session::SHIPPED_POLICY;
+use tessera_firmware_sim::control_loop::Method;
+use tessera_firmware_sim::report::readme::check_blocks;
+use tessera_firmware_sim::session::{MAIN_JOB_BLOCK, SHIPPED_POLICY, main_job_args, run_main_job};
 use tessera_shared::image::Image;
 use tessera_shared::scenario::{Preset, Scenario};
 
+const README: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md");
+
 #[test]
-fn shipped_policy_parses_matches_the_scenario_and_beats_static() {
+fn the_shipped_policy_boots_and_scores_what_the_readme_says() {
     let scenario = Scenario::preset(Preset::Conference2Ue);
     let bytes: &'static [u8] = Box::leak(
         std::fs::read(SHIPPED_POLICY).expect("the shipped policy exists").into_boxed_slice(),
     );
     Image::new_checked(bytes, &scenario).expect("parses and matches the scenario fingerprint");
-    let (controller, outcome) = Controller::boot(bytes, &scenario, None);
+    let (_, outcome) = Controller::boot(bytes, &scenario, None);
     assert!(matches!(outcome, BootOutcome::Policy { .. }), "{outcome:?}");
+    assert!(main_job_args().compare.contains(&Method::Policy), "the main job runs the policy");
 
-    let world = World::new(&scenario, TracerOptions::with_tile_model(TileModel::PhysicalOptics))
-        .expect("world");
-    let cfg = RunConfig::evaluation(&world, 0);
-    let policy = run(&world, &mut DeviceCommander::new("policy", controller), &cfg).expect("run");
-    let mut rest_pose = RestCommander::STATIC;
-    let rest = run(&world, &mut rest_pose, &cfg).expect("run");
-    let (p, _) = policy.mean_std_dbm();
-    let (s, _) = rest.mean_std_dbm();
-    eprintln!("shipped policy {p:.2} dBm, static {s:.2} dBm");
-    assert!(p > s, "policy {p:.2} dBm does not beat static {s:.2} dBm");
-    assert_eq!(policy.violations.angle + policy.violations.focal, 0);
+    let out = std::env::temp_dir().join(format!("tessera-main-job-{}", std::process::id()));
+    let job = run_main_job(&out).expect("the main job runs");
+    let _ = std::fs::remove_dir_all(&out);
+    eprintln!("{}", job.text);
+    let run = |m: Method| job.session.runs.iter().find(|r| r.method == m).expect("in the job");
+    let boot = run(Method::Policy).summary["boot"].as_str().unwrap_or_default();
+    assert!(boot.contains("controller runs the learned policy"), "{boot}");
+    // What any shipped policy must do, whatever its pinned figures: no invariant
+    // violation, and better than leaving the tiles at rest.
+    let mean = |m: Method| {
+        let violations = run(m).result.violations;
+        assert_eq!(violations.angle + violations.focal, 0, "{m}");
+        run(m).result.mean_std_dbm().0
+    };
+    let (policy, rest) = (mean(Method::Policy), mean(Method::Static));
+    assert!(policy > rest, "policy {policy:.2} dBm does not beat static {rest:.2} dBm");
+    // The pin: the figures a user sees, to 0.01 dB.
+    let readme = std::fs::read_to_string(README).expect("README.md");
+    if let Err(stale) = check_blocks(&readme, &[job.block]) {
+        panic!("README.md's `{MAIN_JOB_BLOCK}` block (the shipped policy's pin): {stale}");
+    }
 }

@@ -449,6 +449,8 @@ fn smoke_sweep_and_report_end_to_end() {
         runs: out.clone(),
         out: docs.clone(),
         notes: None,
+        readme: None,
+        from_json: None,
     })
     .unwrap();
     assert!(text.contains("0 missing"), "{text}");

@@ -12,8 +12,12 @@ use tessera_shared::Scenario;
 /// ticks, compared with the heuristic, static and no-reflector references; the table
 /// is printed and CSV, JSON and PNG files are written under `out/`.
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(version, about, args_conflicts_with_subcommands = true)]
 struct Cli {
+    /// Main job only: also rewrite this Markdown file's `main-job` block (README.md) with
+    /// the table of this run.
+    #[arg(long, value_name = "FILE")]
+    readme: Option<std::path::PathBuf>,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -110,7 +114,7 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     let Some(command) = cli.command else {
-        print!("{}", tessera_firmware_sim::session::execute_main_job()?);
+        print!("{}", tessera_firmware_sim::session::execute_main_job(cli.readme.as_deref())?);
         return Ok(());
     };
     match command {

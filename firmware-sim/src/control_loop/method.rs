@@ -40,6 +40,17 @@ impl Method {
             Method::None => "none",
         }
     }
+
+    /// What the method is, in a few words (tables for readers).
+    pub fn description(self) -> &'static str {
+        match self {
+            Method::Policy => "learned allocator + focal-point policies",
+            Method::Heuristic => "compatibility-greedy, focal point on user",
+            Method::Oracle => "full-knowledge search with the tracer",
+            Method::Static => "tiles at rest",
+            Method::None => "no reflector",
+        }
+    }
 }
 
 impl fmt::Display for Method {

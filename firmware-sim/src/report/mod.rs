@@ -2,5 +2,6 @@
 
 pub mod font;
 pub mod radio_map;
+pub mod readme;
 pub mod rssi_plot;
 pub mod run_report;
