@@ -91,6 +91,12 @@ mod tests {
         assert_eq!(got, [(Preset::Conference2Ue, GOLDEN_2UE), (Preset::Conference4Ue, GOLDEN_4UE)]);
     }
 
+    // Regression pins copied from the output of `fingerprint()` (nothing computes them
+    // independently): they catch an unintended change of the hashed fields or their
+    // encoding. After a deliberate change, copy the new values (`tessera-sim summary
+    // --scenario conference-2ue` / `conference-4ue` prints them in hex; the failing assert
+    // prints them in decimal) into these two constants and into the no_std proof's copy
+    // of GOLDEN_2UE (tests/nostd-proof/src/main.rs).
     const GOLDEN_2UE: u64 = 0x7485_f1c5_5388_fdaf;
     const GOLDEN_4UE: u64 = 0xb3e9_1b40_5a59_3d92;
 

@@ -108,6 +108,12 @@ fn an_image_for_another_scenario_is_refused_at_deploy_and_at_boot() {
     let layout = FlashLayout::default();
     let mut slots = Slots::new(layout.erased_flash(), layout);
     let err = slots.deploy(&image(&four, 3), policy_image_check(&two, None)).unwrap_err();
-    assert!(err.to_string().contains("trained for scenario b3e91b405a593d92"), "{err}");
+    // The error names the image's scenario and the device's, by fingerprint (computed
+    // here, not copied from output: the fingerprints' own pins are in
+    // shared/src/fingerprint.rs).
+    let (image_s, device_s) = (four.fingerprint().to_string(), two.fingerprint().to_string());
+    let err = err.to_string();
+    assert!(err.contains(&format!("trained for scenario {image_s}")), "{err}");
+    assert!(err.contains(&device_s), "{err}");
     assert!(booted(&slots, &two).is_none());
 }

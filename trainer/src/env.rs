@@ -599,25 +599,70 @@ mod tests {
         // With the focal points on the users (the heuristic's rule) the reward must be far
         // above the rest pose's: checks that actions move the tiles the device's way.
         let cfg = EnvConfig { num_envs: 1, reward_exponent: 0.0, loc_sigma_m: 0.0 };
-        let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(1));
+        let mut env = ReflectorEnv::new(physical_optics_world(), cfg, GreedyAllocation);
         let spec = env.spec();
         let (mut obs, mut states) = (vec![0.0; 36], vec![0.0; 48]);
         env.reset(2, &mut obs, &mut states);
         let mut out = VecStep::new(&spec);
-        let mut focused = 0.0;
+        let rest_angles = env.world().rest_angles();
+        let mut rest_report = [PowerReport::default()];
+        let (mut focused, mut rest) = (0.0, 0.0);
         for _ in 0..20 {
             // Δf toward the assigned user, as far as δmax allows.
             let slot = &env.slots[0];
+            let segments = &env.inner.segments;
             let actions: Vec<f32> = (0..4)
                 .flat_map(|l| {
-                    let d =
-                        slot.device.user_of(&env.inner.segments, l) - slot.device.focal_points[l];
+                    let d = slot.device.user_of(segments, l) - slot.device.focal_points[l];
                     [d.x, d.y, d.z].map(|v| v.clamp(-0.3, 0.3))
                 })
                 .collect();
+            // The rest pose, scored on what this step scores: the same true positions and
+            // allocation, each segment rewarded with its user's RSSI.
+            let at_rest = Environment { links: &slot.links, angles: &rest_angles };
+            env.world().received_power_batch(&[at_rest], &mut rest_report).expect("rest pose");
+            rest = (0..4)
+                .map(|l| {
+                    let k = usize::from(slot.device.allocation[l]);
+                    let d = f64::from((slot.users[k] - segments[l].centroid).norm());
+                    reward(rest_report[0].power_dbm[k], d, 0.0)
+                })
+                .sum::<f32>()
+                / 4.0;
             env.step(&actions, &mut out);
             focused = out.rewards.iter().sum::<f32>() / 4.0;
         }
-        assert!(focused > -1.5, "focused reward {focused}");
+        // n = 0: a unit of reward is REWARD_SCALE_DB of RSSI.
+        let gain_db = f64::from(focused - rest) * REWARD_SCALE_DB;
+        assert!(gain_db > FOCUS_GAIN_DB, "focused {focused}, rest {rest}: {gain_db:.1} dB");
+    }
+
+    /// What aiming every segment at its user gains over the rest pose at least, dB. Tiles
+    /// focused on a user they can serve add tens of dB (compare `heuristic` and `static`
+    /// in docs/RESULTS.md); a step that ignored the actions, or aimed the tiles anywhere
+    /// else, gains a few dB or loses.
+    const FOCUS_GAIN_DB: f64 = 15.0;
+
+    /// The evaluation's tile model: GO tiles reflect all or nothing, so a focal point a
+    /// step behind a moving user can miss it entirely.
+    fn physical_optics_world() -> World {
+        let s = Scenario::preset(Preset::Conference2Ue);
+        World::new(&s, TracerOptions::with_tile_model(TileModel::PhysicalOptics)).expect("world")
+    }
+
+    /// The heuristic's allocation: compatibility-greedy, so every segment serves a user it
+    /// can see and reach.
+    struct GreedyAllocation;
+
+    impl HighLevel for GreedyAllocation {
+        fn allocate(&mut self, requests: &[AllocationRequest], out: &mut [Vec<u8>]) {
+            for (r, b) in requests.iter().zip(out) {
+                *b = r.compat.greedy_allocation()[..r.state.segments].to_vec();
+            }
+        }
+
+        fn record(&mut self, _system_rewards: &[f32]) {}
+
+        fn reseed(&mut self, _seed: u64) {}
     }
 }

@@ -1,12 +1,23 @@
 //! The `no-allocator` baseline through the command line: `train` writes a complete run
-//! without a flash image, `eval --run` runs its central actor in the evaluation protocol,
-//! and `export` refuses with a reason.
+//! without a flash image, `eval --run` runs its trained central actor in the evaluation
+//! protocol, and `export` refuses with a reason.
+//!
+//! A smoke-length run cannot show the method learning (at paper scale it ends near the
+//! rest pose; a few episodes move its RSSI by ± several dB either way), so the run is
+//! checked against what holds for any policy and what only a trained one does: reflectors
+//! add power to the walls' (every tick at least the `none` reference's on the same users),
+//! and the actor `eval` runs is the trained one (its focal points differ from those of the
+//! same network before training, which a lost or zeroed update would leave unchanged).
 
 use std::fs;
 
-use tessera_trainer::cli::{self, Command, TRAINED_MARKER};
+use burn::prelude::*;
+use tessera_firmware_sim::control_loop::{RestCommander, RunConfig, RunResult, run};
+use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+use tessera_trainer::algos::central_ppo;
+use tessera_trainer::cli::{self, Command, TRAINED_MARKER, TrainedPolicy, TrainedRun};
 
-fn run(argv: &[&str]) -> Command {
+fn parse(argv: &[&str]) -> Command {
     let argv = core::iter::once("tessera-train").chain(argv.iter().copied()).map(String::from);
     cli::parse(argv.collect()).expect("parse").command
 }
@@ -29,7 +40,7 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
         "--out",
         out.as_str(),
     ];
-    let Command::Train(args) = run(&train) else { unreachable!() };
+    let Command::Train(args) = parse(&train) else { unreachable!() };
     cli::train(&args).expect("train");
     for file in ["args.toml", "metrics.csv", "curve.png", TRAINED_MARKER, "checkpoint"] {
         assert!(dir.join(file).exists(), "{file} missing");
@@ -39,19 +50,62 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
     assert_eq!(rows, 1 + 2, "header + one row per iteration (4 episodes / 2 per iteration)");
 
     let Command::Eval(eval) =
-        run(&["eval", "--run", out.as_str(), "--compare=", "--seeds=0", "--tile-model=go"])
+        parse(&["eval", "--run", out.as_str(), "--compare=", "--seeds=0", "--tile-model=go"])
     else {
         unreachable!()
     };
     let json = cli::eval(&eval).expect("eval");
     let summary = &json[0];
     assert_eq!(summary["method"], "no-allocator");
-    let rssi = summary["mean_rssi_dbm"].as_f64().unwrap();
-    assert!((-160.0..-30.0).contains(&rssi), "{rssi} dBm");
     assert_eq!(summary["angle_violations"], 0);
     assert_eq!(summary["focal_violations"], 0);
 
-    let Command::Export(export) = run(&["export", "--run", out.as_str()]) else { unreachable!() };
+    // The same evaluation in process, next to the untrained network and the walls alone.
+    let device = Device::flex().autodiff();
+    let trained = cli::load_run(&dir, &device).expect("load the run");
+    let world =
+        World::new(&trained.scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
+            .expect("world");
+    let evaluate = |r: &TrainedRun| -> RunResult {
+        cli::eval_trained(r, &world, &[0], None).expect("eval").remove(0).0
+    };
+    let ours = evaluate(&trained);
+    assert_eq!(summary["mean_rssi_dbm"].as_f64(), Some(ours.mean_std_dbm().0));
+    // The network training started from (burn's RNG is process-wide, and this binary's one
+    // test is all that draws from it, so the same seed gives the same initialisation).
+    let a = &trained.args;
+    let start = central_ppo::learner(
+        &trained.scenario,
+        a.critic_hidden,
+        a.init_log_std,
+        &device,
+        a.ppo.seed,
+    );
+    let untrained = TrainedRun {
+        args: a.clone(),
+        scenario: trained.scenario.clone(),
+        policy: TrainedPolicy::Central { learner: Box::new(start) },
+    };
+    let focal =
+        |r: &RunResult| -> Vec<_> { r.ticks.iter().map(|t| t.focal_points.clone()).collect() };
+    assert!(
+        focal(&ours) != focal(&evaluate(&untrained)),
+        "the evaluated actor moves the focal points exactly as the untrained one does: \
+         training left it unchanged, or eval did not load the checkpoint"
+    );
+    let mut no_reflectors = RestCommander::NONE;
+    let walls = run(&world, &mut no_reflectors, &RunConfig::evaluation(&world, 0)).expect("none");
+    assert_eq!(ours.ticks.len(), walls.ticks.len());
+    for (t, w) in ours.ticks.iter().zip(&walls.ticks) {
+        assert_eq!(t.users, w.users, "tick {}: the same seed moves the same users", t.tick);
+        for (k, (p, floor)) in t.rssi_dbm.iter().zip(&w.rssi_dbm).enumerate() {
+            assert!(p >= floor, "tick {} user {k}: {p} dBm below the walls' {floor} dBm", t.tick);
+        }
+    }
+    let (p, floor) = (ours.mean_std_dbm().0, walls.mean_std_dbm().0);
+    assert!(p > floor, "the tiles sent nothing: {p} dBm, walls alone {floor} dBm");
+
+    let Command::Export(export) = parse(&["export", "--run", out.as_str()]) else { unreachable!() };
     let err = cli::export(&export).expect_err("no image for a central actor").to_string();
     assert!(err.contains("no flash image"), "{err}");
     let _ = fs::remove_dir_all(&dir);

@@ -363,7 +363,19 @@ fn a_sweep_records_its_wall_time_while_it_runs() {
 fn shards_running_at_once_keep_separate_records() {
     let root = temp("shards-at-once");
     let out = root.join("runs");
-    let (exe, _log) = fake_exe_with(&root, "sleep 0.2");
+    // Each subprocess marks that it started, then waits until subprocesses of both shards
+    // have: the two sweeps are running at the same time however fast or loaded the machine
+    // is (no sleep that hopes for an overlap). The wait gives up after 60 s, which only a
+    // shard that never starts a job can cause, and fails that job, so the test fails
+    // instead of hanging.
+    let started = root.join("started");
+    fs::create_dir_all(&started).unwrap();
+    let rendezvous = format!(
+        "touch {d}/$$; n=0; while [ \"$(ls {d} | wc -l)\" -lt 2 ]; do \
+         n=$((n + 1)); [ $n -gt 6000 ] && exit 1; sleep 0.01; done",
+        d = started.display()
+    );
+    let (exe, _log) = fake_exe_with(&root, &rendezvous);
     std::thread::scope(|s| {
         for shard in ["0/2", "1/2"] {
             let mut a = args(SweepPreset::Smoke, &out);

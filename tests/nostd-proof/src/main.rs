@@ -77,7 +77,9 @@ fn checks() -> i32 {
             }
         }
     }
-    // SHA-256 runs: the fingerprint matches the value the std test suite pins.
+    // SHA-256 runs: the fingerprint matches the value the std test suite pins. A
+    // regression pin copied from output: keep it equal to GOLDEN_2UE in
+    // shared/src/fingerprint.rs (whose test prints the current value when it changes).
     if scenario.fingerprint().0 != 0x7485_f1c5_5388_fdaf {
         return BAD_FINGERPRINT;
     }

@@ -206,8 +206,6 @@ mod tests {
         for (r, system) in out.rewards.iter().zip(&env.inner.high_level.last) {
             assert_eq!(r, system);
         }
-        let rssi_dbm = f64::from(out.rewards[0]) * REWARD_SCALE_DB + REWARD_CENTRE_DBM;
-        assert!((-160.0..-20.0).contains(&rssi_dbm), "{rssi_dbm} dBm");
     }
 
     #[test]
@@ -225,6 +223,12 @@ mod tests {
         }
         assert!((out.episodes[0].episodic_return - sum).abs() < 1e-9);
         assert!(out.truncated[0] && !out.terminated[0]);
+        // Each reward is the plain RSSI of its tick (no path-loss compensation, whatever
+        // n): de-normalized, their mean is the episode's mean RSSI over ticks and users,
+        // which the environment records from the tracer's powers.
+        let rssi_dbm = out.episodes[0].mean_rssi_dbm.expect("reflector episodes record RSSI");
+        let from_rewards = sum / 100.0 * REWARD_SCALE_DB + REWARD_CENTRE_DBM;
+        assert!((from_rewards - rssi_dbm).abs() < 1e-3, "{from_rewards} vs {rssi_dbm} dBm");
     }
 
     #[test]
