@@ -16,15 +16,25 @@ use crate::flash::{
     BootChoice, FlashLayout, Slots, load_flash_file, policy_image_check, save_flash_file,
 };
 use crate::report::radio_map::plot_radio_map;
+use crate::report::readme::Block;
 use crate::report::rssi_plot::{RssiSeries, plot_rssi_comparison, plot_rssi_per_user};
 use crate::report::run_report::{summary_json, write_ticks_csv};
 use crate::rt::World;
 use crate::rt::radio_map::compute_radio_map;
 
-/// The policy image shipped with the simulator for `conference-2ue` (regenerate with
-/// the command in the README).
-pub const SHIPPED_POLICY: &str =
-    concat!(env!("CARGO_MANIFEST_DIR"), "/policies/conference-2ue.tsrf");
+/// The folder of the policy images shipped with the simulator, one `{scenario}.tsrf` per
+/// preset that has one (`conference-2ue`, `conference-4ue`; regenerate them with the
+/// commands in trainer/README.md, "Shipped policies").
+pub const SHIPPED_POLICIES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/policies");
+
+/// The scenario the main job runs when none is named.
+pub const MAIN_JOB_SCENARIO: &str = "conference-2ue";
+
+/// The shipped policy image of scenario `name` (it may not exist: not every scenario
+/// ships one).
+pub fn shipped_policy(name: &str) -> PathBuf {
+    Path::new(SHIPPED_POLICIES).join(format!("{name}.tsrf"))
+}
 
 /// Where the `policy` method gets its image.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -101,6 +111,8 @@ impl PolicySource {
 /// The result of one method in a session, with its summary.
 #[derive(Clone, Debug)]
 pub struct MethodRun {
+    /// The method.
+    pub method: Method,
     /// The run.
     pub result: RunResult,
     /// Its summary JSON (`report::run_report::summary_json`).
@@ -178,7 +190,7 @@ pub fn run_methods(
             &result.rssi_matrix(),
         )?;
         write_radio_map_snapshot(world, &result, &out_dir.join(format!("{name}_radiomap.png")))?;
-        runs.push(MethodRun { result, summary });
+        runs.push(MethodRun { method, result, summary });
     }
     bar.finish_and_clear();
     if runs.len() > 1 {
@@ -286,8 +298,19 @@ pub struct RunArgs {
     pub json: bool,
 }
 
-/// Runs `tessera-sim run` and returns what to print.
-pub fn execute_run(args: &RunArgs) -> anyhow::Result<String> {
+/// What one session ran: how the policy booted (when `policy` ran) and each method's run,
+/// in the order asked for.
+#[derive(Clone, Debug)]
+pub struct Session {
+    /// The policy's boot (`None` when `policy` was not among the methods).
+    pub boot: Option<Boot>,
+    /// Every method's run.
+    pub runs: Vec<MethodRun>,
+}
+
+/// Runs `tessera-sim run`'s session: boots the policy when it is among the methods, runs
+/// every method on the same seed and writes their files under `args.out`.
+pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
     use crate::rt::{TileModel, TracerOptions};
     use crate::world::{ServoFault, ServoModel};
 
@@ -302,7 +325,9 @@ pub fn execute_run(args: &RunArgs) -> anyhow::Result<String> {
     let source = match (&args.flash, &args.image) {
         (Some(f), _) => Some(PolicySource::Flash(f.clone())),
         (None, Some(i)) => Some(PolicySource::Image(i.clone())),
-        (None, None) if needs_policy => Some(PolicySource::Image(PathBuf::from(SHIPPED_POLICY))),
+        (None, None) if needs_policy => {
+            Some(PolicySource::Image(shipped_policy(scenario.name.as_str())))
+        }
         (None, None) => None,
     };
     std::fs::create_dir_all(&args.out)
@@ -327,26 +352,39 @@ pub fn execute_run(args: &RunArgs) -> anyhow::Result<String> {
         config.faults.push((t, ServoFault::Dead));
     }
     let runs = run_methods(&world, &methods, boot.as_ref(), &config, &args.out, !args.json)?;
-    Ok(if args.json {
-        runs.iter().map(|r| format!("{}\n", r.summary)).collect()
-    } else {
-        let mut text = String::new();
-        if let Some(b) = &boot {
-            text.push_str(&b.description);
-        }
-        let refs: Vec<&RunResult> = runs.iter().map(|r| &r.result).collect();
-        text.push_str(&crate::report::run_report::comparison_table(&refs));
-        text.push_str(&format!("files written to {}\n", args.out.display()));
-        text
-    })
+    Ok(Session { boot, runs })
 }
 
-/// The arguments of the main job (`cargo sim` with no arguments): conference-2ue, 300
-/// ticks, the shipped policy deployed into a fresh `out/flash.bin` and booted, compared
-/// with heuristic, static and none. Without a shipped policy the comparison runs
-/// without it (and says so).
-pub fn main_job_args() -> RunArgs {
-    let shipped = Path::new(SHIPPED_POLICY).exists();
+impl Session {
+    /// What `tessera-sim run` prints: one JSON summary line per method with `json`, else
+    /// how the policy booted, the comparison table and where the files went.
+    pub fn text(&self, json: bool, out_dir: &Path) -> String {
+        if json {
+            return self.runs.iter().map(|r| format!("{}\n", r.summary)).collect();
+        }
+        let mut text = String::new();
+        if let Some(b) = &self.boot {
+            text.push_str(&b.description);
+        }
+        let refs: Vec<&RunResult> = self.runs.iter().map(|r| &r.result).collect();
+        text.push_str(&crate::report::run_report::comparison_table(&refs));
+        text.push_str(&format!("files written to {}\n", out_dir.display()));
+        text
+    }
+}
+
+/// Runs `tessera-sim run` and returns what to print.
+pub fn execute_run(args: &RunArgs) -> anyhow::Result<String> {
+    Ok(run_session(args)?.text(args.json, &args.out))
+}
+
+/// The arguments of the main job (`cargo sim`, `cargo sim --scenario NAME`): the
+/// scenario (default [`MAIN_JOB_SCENARIO`]), 300 ticks, its shipped policy deployed into a
+/// fresh `out/flash.bin` and booted, compared with heuristic, static and none. Without a
+/// shipped policy the comparison runs without it (and says so).
+pub fn main_job_args(scenario: &str) -> RunArgs {
+    let image = shipped_policy(scenario);
+    let shipped = image.exists();
     let compare = if shipped {
         vec![Method::Policy, Method::Heuristic, Method::Static, Method::None]
     } else {
@@ -356,8 +394,8 @@ pub fn main_job_args() -> RunArgs {
         method: Method::Policy,
         compare,
         flash: None,
-        image: shipped.then(|| PathBuf::from(SHIPPED_POLICY)),
-        scenario: "conference-2ue".into(),
+        image: shipped.then_some(image),
+        scenario: scenario.into(),
         steps: None,
         loc_sigma: None,
         dropout: 0.0,
@@ -371,15 +409,104 @@ pub fn main_job_args() -> RunArgs {
     }
 }
 
-/// Runs the main job and returns what to print.
-pub fn execute_main_job() -> anyhow::Result<String> {
-    let args = main_job_args();
+/// The name of README.md's block holding the main job's table for `scenario` (see
+/// [`report::readme`](crate::report::readme)): `main-job` for the default scenario,
+/// `main-job-{scenario}` for the others.
+pub fn main_job_block_name(scenario: &str) -> String {
+    if scenario == MAIN_JOB_SCENARIO { "main-job".into() } else { format!("main-job-{scenario}") }
+}
+
+/// The command that rewrites that block from a fresh run of the main job.
+pub fn main_job_readme_command(scenario: &str) -> String {
+    if scenario == MAIN_JOB_SCENARIO {
+        "cargo sim --readme README.md".into()
+    } else {
+        format!("cargo sim --scenario {scenario} --readme README.md")
+    }
+}
+
+/// The README block of a main-job session: the table `cargo sim` prints (mean ± std RSSI
+/// over ticks and users, invariant violations) as Markdown, and the policy's difference to
+/// each reference.
+pub fn main_job_block(args: &RunArgs, session: &Session) -> Block {
+    use crate::report::readme::{difference, number};
+    let ticks = session.runs.first().map_or(0, |r| r.result.ticks.len());
+    let mut body = format!(
+        "| method (seed {}, {ticks} ticks, {} tracer) | mean ± std RSSI (dBm) | invariant violations |\n\
+         |---|---|---|\n",
+        args.seed,
+        args.tile_model.to_uppercase()
+    );
+    for r in &session.runs {
+        let (mean, std) = r.result.mean_std_dbm();
+        body.push_str(&format!(
+            "| {} ({}) | {} ± {} | {} |\n",
+            r.method,
+            r.method.description(),
+            number(mean, 2),
+            number(std, 2),
+            r.result.violations.angle + r.result.violations.focal
+        ));
+    }
+    if let Some(policy) = session.runs.iter().find(|r| r.method == Method::Policy) {
+        let policy = policy.result.mean_std_dbm().0;
+        let gaps: Vec<String> = session
+            .runs
+            .iter()
+            .filter(|r| r.method != Method::Policy)
+            .map(|r| {
+                let gap = policy - r.result.mean_std_dbm().0;
+                format!("{} dB against `{}`", difference(gap, 2), r.method)
+            })
+            .collect();
+        body.push_str(&format!(
+            "\nThe policy against each reference (difference of the unrounded means): {}.\n",
+            gaps.join(", ")
+        ));
+    }
+    Block {
+        name: main_job_block_name(&args.scenario),
+        command: main_job_readme_command(&args.scenario),
+        body,
+    }
+}
+
+/// One run of the main job.
+#[derive(Clone, Debug)]
+pub struct MainJob {
+    /// What `cargo sim` prints.
+    pub text: String,
+    /// The methods' runs.
+    pub session: Session,
+    /// Its README block ([`main_job_block`]).
+    pub block: Block,
+}
+
+/// Runs the main job of `scenario` with its files under `out`.
+pub fn run_main_job(scenario: &str, out: &Path) -> anyhow::Result<MainJob> {
+    let args = RunArgs { out: out.to_path_buf(), ..main_job_args(scenario) };
     let mut text = String::new();
     if args.image.is_none() {
         text.push_str(&format!(
-            "note: no shipped policy image at {SHIPPED_POLICY}; comparing the reference methods only\n"
+            "note: no shipped policy image at {}; comparing the reference methods only\n",
+            shipped_policy(scenario).display()
         ));
     }
-    text.push_str(&execute_run(&args)?);
+    let session = run_session(&args)?;
+    text.push_str(&session.text(args.json, &args.out));
+    let block = main_job_block(&args, &session);
+    Ok(MainJob { text, session, block })
+}
+
+/// Runs the main job of `scenario` (`cargo sim`, files under `out/`) and returns what to
+/// print; with `readme`, also rewrites that Markdown file's block
+/// ([`main_job_block_name`]) with this run's table.
+pub fn execute_main_job(scenario: &str, readme: Option<&Path>) -> anyhow::Result<String> {
+    let MainJob { mut text, block, .. } = run_main_job(scenario, Path::new("out"))?;
+    if let Some(path) = readme {
+        let name = block.name.clone();
+        crate::report::readme::rewrite_blocks(path, &[block])?;
+        text.push_str(&format!("rewrote the `{name}` block of {}\n", path.display()));
+    }
     Ok(text)
 }

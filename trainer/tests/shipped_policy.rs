@@ -1,35 +1,72 @@
-//! The policy shipped as `firmware-sim/policies/conference-2ue.tsrf` (the default of
-//! `cargo sim` and `tessera-sim run --method policy`): it parses, matches the current
-//! conference-2ue scenario (fingerprint, sizes) and, deployed on the controller in the
-//! control loop (PO tracer, evaluation protocol, seed 0), beats the tiles at rest.
-//! Regenerate it with the command in `trainer/README.md` ("Shipped policy").
+//! The policies shipped as `firmware-sim/policies/{conference-2ue,conference-4ue}.tsrf`
+//! (the defaults of `cargo sim [--scenario NAME]` and `tessera-sim run --method policy`):
+//! each parses, matches its scenario (fingerprint, sizes), boots as a policy, and on the
+//! main job's protocol scores exactly what README.md's `main-job` / `main-job-conference-4ue`
+//! block says, to 0.01 dB.
+//!
+//! That block is the one place the shipped image's figures are pinned: the test runs the
+//! main job (the code `cargo sim` runs, its files in a temporary folder) and compares the
+//! block it would write with README.md's. After retraining or replacing the image (or any
+//! change to the simulator, the controller or the image format that moves a figure),
+//! regenerate the pin and commit README.md:
+//!
+//! ```sh
+//! cargo sim --readme README.md
+//! cargo sim --scenario conference-4ue --readme README.md
+//! ```
+//!
+//! Regenerate the image itself with the command in `trainer/README.md` ("Shipped policy").
 
 use tessera_controller::{BootOutcome, Controller};
-use tessera_firmware_sim::control_loop::{DeviceCommander, RestCommander, RunConfig, run};
-use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
-use tessera_firmware_sim::session::SHIPPED_POLICY;
+use tessera_firmware_sim::control_loop::Method;
+use tessera_firmware_sim::report::readme::check_blocks;
+use tessera_firmware_sim::session::{main_job_args, run_main_job, shipped_policy};
 use tessera_shared::image::Image;
 use tessera_shared::scenario::{Preset, Scenario};
 
+const README: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md");
+
 #[test]
-fn shipped_policy_parses_matches_the_scenario_and_beats_static() {
-    let scenario = Scenario::preset(Preset::Conference2Ue);
+fn the_shipped_2_user_policy_boots_and_scores_what_the_readme_says() {
+    shipped_policy_scores_its_readme_block(Preset::Conference2Ue);
+}
+
+#[test]
+fn the_shipped_4_user_policy_boots_and_scores_what_the_readme_says() {
+    shipped_policy_scores_its_readme_block(Preset::Conference4Ue);
+}
+
+fn shipped_policy_scores_its_readme_block(preset: Preset) {
+    let scenario = Scenario::preset(preset);
+    let name = scenario.name.as_str();
     let bytes: &'static [u8] = Box::leak(
-        std::fs::read(SHIPPED_POLICY).expect("the shipped policy exists").into_boxed_slice(),
+        std::fs::read(shipped_policy(name)).expect("the shipped policy exists").into_boxed_slice(),
     );
     Image::new_checked(bytes, &scenario).expect("parses and matches the scenario fingerprint");
-    let (controller, outcome) = Controller::boot(bytes, &scenario, None);
+    let (_, outcome) = Controller::boot(bytes, &scenario, None);
     assert!(matches!(outcome, BootOutcome::Policy { .. }), "{outcome:?}");
+    assert!(main_job_args(name).compare.contains(&Method::Policy), "the main job runs the policy");
 
-    let world = World::new(&scenario, TracerOptions::with_tile_model(TileModel::PhysicalOptics))
-        .expect("world");
-    let cfg = RunConfig::evaluation(&world, 0);
-    let policy = run(&world, &mut DeviceCommander::new("policy", controller), &cfg).expect("run");
-    let mut rest_pose = RestCommander::STATIC;
-    let rest = run(&world, &mut rest_pose, &cfg).expect("run");
-    let (p, _) = policy.mean_std_dbm();
-    let (s, _) = rest.mean_std_dbm();
-    eprintln!("shipped policy {p:.2} dBm, static {s:.2} dBm");
-    assert!(p > s, "policy {p:.2} dBm does not beat static {s:.2} dBm");
-    assert_eq!(policy.violations.angle + policy.violations.focal, 0);
+    let out = std::env::temp_dir().join(format!("tessera-main-job-{name}-{}", std::process::id()));
+    let job = run_main_job(name, &out).expect("the main job runs");
+    let _ = std::fs::remove_dir_all(&out);
+    eprintln!("{}", job.text);
+    let run = |m: Method| job.session.runs.iter().find(|r| r.method == m).expect("in the job");
+    let boot = run(Method::Policy).summary["boot"].as_str().unwrap_or_default();
+    assert!(boot.contains("controller runs the learned policy"), "{boot}");
+    // What any shipped policy must do, whatever its pinned figures: no invariant
+    // violation, and better than leaving the tiles at rest.
+    let mean = |m: Method| {
+        let violations = run(m).result.violations;
+        assert_eq!(violations.angle + violations.focal, 0, "{m}");
+        run(m).result.mean_std_dbm().0
+    };
+    let (policy, rest) = (mean(Method::Policy), mean(Method::Static));
+    assert!(policy > rest, "policy {policy:.2} dBm does not beat static {rest:.2} dBm");
+    // The pin: the figures a user sees, to 0.01 dB.
+    let readme = std::fs::read_to_string(README).expect("README.md");
+    let block = job.block.name.clone();
+    if let Err(stale) = check_blocks(&readme, &[job.block]) {
+        panic!("README.md's `{block}` block (the shipped policy's pin): {stale}");
+    }
 }

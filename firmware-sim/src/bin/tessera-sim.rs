@@ -7,13 +7,22 @@ use tessera_shared::Scenario;
 /// Tessera firmware simulator: the simulated 60 GHz room, its reflectors and the
 /// device's control loop.
 ///
-/// With no subcommand it runs the main job (what `cargo sim` runs): conference-2ue,
-/// the shipped policy image deployed into a fresh `out/flash.bin` and booted, 300
+/// With no subcommand it runs the main job (what `cargo sim` runs): conference-2ue (or
+/// `--scenario conference-4ue`), its shipped policy image deployed into a fresh
+/// `out/flash.bin` and booted, 300
 /// ticks, compared with the heuristic, static and no-reflector references; the table
 /// is printed and CSV, JSON and PNG files are written under `out/`.
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(version, about, args_conflicts_with_subcommands = true)]
 struct Cli {
+    /// Main job only: the scenario whose shipped policy runs (`conference-2ue`,
+    /// `conference-4ue`).
+    #[arg(long, default_value = tessera_firmware_sim::session::MAIN_JOB_SCENARIO)]
+    scenario: String,
+    /// Main job only: also rewrite this Markdown file's `main-job` block (README.md;
+    /// `main-job-{scenario}` for other scenarios) with the table of this run.
+    #[arg(long, value_name = "FILE")]
+    readme: Option<std::path::PathBuf>,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -110,7 +119,8 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     let Some(command) = cli.command else {
-        print!("{}", tessera_firmware_sim::session::execute_main_job()?);
+        let readme = cli.readme.as_deref();
+        print!("{}", tessera_firmware_sim::session::execute_main_job(&cli.scenario, readme)?);
         return Ok(());
     };
     match command {
