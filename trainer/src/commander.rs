@@ -1,8 +1,9 @@
 //! The trainer's own deployed behaviour: a `firmware_sim` [`Commander`] that runs the
 //! burn networks deterministically, step for step what the controller does with an image
 //! of them (`docs/NETWORKS.md` "Device step": hold fixes, allocate every T ticks by the
-//! device's decision rule, `f ← clip_box(f + tanh(μ)·δmax)`, aim every tile). `eval` runs it
-//! in the evaluation protocol; the parity test checks the controller reproduces it.
+//! device's decision rule, move the focal points by `tessera_shared::steering` with
+//! `tanh(μ)·δmax`, aim every tile). `eval` runs it in the evaluation protocol; the parity
+//! test checks the controller reproduces it.
 //! [`CentralCommander`] runs the `no-allocator` baseline's single central actor the same
 //! way (it has no device image).
 
@@ -39,7 +40,8 @@ pub enum Allocation {
 /// How a [`TrainedCommander`] moves the focal points.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LowLevel {
-    /// The learned actors, `f ← clip_box(f + tanh(μ)·δmax)`.
+    /// The learned actors: `tanh(μ)·δmax` after the geometric move
+    /// (`tessera_shared::steering`).
     Learned,
     /// The heuristic's: every focal point on its user's held position, clipped to its box
     /// (for `eval --decompose`).

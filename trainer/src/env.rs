@@ -14,13 +14,16 @@
 //! 3. every T ticks the allocation is *asked of the algorithm* ([`HighLevel::allocate`],
 //!    batched over the environments, with the global state and the compatibility matrix
 //!    of the observed positions, visibility as the control loop computes it);
-//! 4. the agents observe `[u_π(l), r_l, f_l]` and act `Δf_l ∈ [-δmax, δmax]³`;
-//!    `f_l ← clip_box(f_l + Δf_l)`; every tile is aimed with
+//! 4. the agents observe `low_level_observation` (their user relative to the focal point
+//!    after the geometric move, `tessera_shared::steering::aim_point` with the image's g,
+//!    then centroid and that point) and act `Δf_l ∈ [-δmax, δmax]³`;
+//!    `f_l ← next_focal_point(aim, Δf_l)`; every tile is aimed with
 //!    `World::focus_angles_into` (= `tessera_shared::focus::tile_angles`, the device's
 //!    function);
 //! 5. the tracer scores the true positions (in parallel over the environments, rayon);
-//!    the reward of segment l is its assigned user's RSSI, path-loss compensated and
-//!    normalized ([`reward`]).
+//!    the reward of segment l is its assigned user's RSSI (or, with
+//!    [`LowLevelArgs::segment_reward`], the power of its own tiles at that user),
+//!    path-loss compensated and normalized ([`reward`]).
 //!
 //! Simplification: the servos are ideal during training (the tiles reach the commanded
 //! angles within the tick); evaluation (`cli eval`) runs the control loop with servo
