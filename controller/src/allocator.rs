@@ -215,9 +215,8 @@ pub struct CompatPrior<'c> {
 /// (all of them when none does). Ties (and NaN scores) keep the earlier candidate.
 pub fn decide(out: &AllocatorOutput, prior: Option<CompatPrior<'_>>) -> [u8; MAX_SEGMENTS] {
     let floor = prior.map(|p| p.matrix.coverage_floor());
-    let candidates = || Candidates::new(out.users, out.segments, out.proposal_mode());
     let mut best = BestCandidate::new();
-    for (i, b) in candidates().enumerate() {
+    for b in Candidates::new(out.users, out.segments, out.proposal_mode()) {
         let (score, admitted) = match (prior, floor) {
             (Some(p), Some(floor)) => (
                 out.q_value(&b) + p.alpha * p.matrix.allocation_score(&b),
@@ -225,9 +224,9 @@ pub fn decide(out: &AllocatorOutput, prior: Option<CompatPrior<'_>>) -> [u8; MAX
             ),
             _ => (out.q_value(&b), true),
         };
-        best.consider(i, score, admitted);
+        best.consider(b, score, admitted);
     }
-    candidates().nth(best.index()).unwrap_or_else(|| out.proposal_mode())
+    best.best().unwrap_or_else(|| out.proposal_mode())
 }
 
 #[cfg(test)]

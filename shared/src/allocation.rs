@@ -35,33 +35,43 @@ pub fn allocation_from_index(index: usize, users: usize, segments: usize) -> All
 /// The running choice of a decision over candidates scored in order: the best score
 /// among the candidates the compatibility prior admits (its coverage rule,
 /// `CompatMatrix::coverage_floor`), or among all of them when it admits none. Ties and
-/// NaN scores keep the earlier candidate. One definition for the device and the trainer.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct BestCandidate {
-    admitted: Option<(usize, f32)>,
-    any: Option<(usize, f32)>,
+/// NaN scores keep the earlier candidate. One definition for the device and the trainer;
+/// `T` is what identifies a candidate (the allocation itself, or its index in a list).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BestCandidate<T> {
+    admitted: Option<(T, f32)>,
+    any: Option<(T, f32)>,
 }
 
-impl BestCandidate {
+impl<T: Copy> BestCandidate<T> {
     /// No candidate yet.
     pub const fn new() -> Self {
         Self { admitted: None, any: None }
     }
 
-    /// Candidate number `index` with `score`, admitted by the prior or not.
-    pub fn consider(&mut self, index: usize, score: f32, admitted: bool) {
-        let better = |best: Option<(usize, f32)>| best.is_none_or(|(_, s)| score > s);
-        if better(self.any) && !score.is_nan() {
-            self.any = Some((index, score));
+    /// `candidate` with `score`, admitted by the prior or not.
+    pub fn consider(&mut self, candidate: T, score: f32, admitted: bool) {
+        let better = |best: &Option<(T, f32)>| best.as_ref().is_none_or(|(_, s)| score > *s);
+        if score.is_nan() {
+            return;
         }
-        if admitted && better(self.admitted) && !score.is_nan() {
-            self.admitted = Some((index, score));
+        if better(&self.any) {
+            self.any = Some((candidate, score));
+        }
+        if admitted && better(&self.admitted) {
+            self.admitted = Some((candidate, score));
         }
     }
 
-    /// The chosen candidate's index (0 when every score was NaN or none was given).
-    pub fn index(&self) -> usize {
-        self.admitted.or(self.any).map_or(0, |(i, _)| i)
+    /// The chosen candidate (`None` when every score was NaN or none was given).
+    pub fn best(&self) -> Option<T> {
+        self.admitted.or(self.any).map(|(c, _)| c)
+    }
+}
+
+impl<T: Copy> Default for BestCandidate<T> {
+    fn default() -> Self {
+        Self::new()
     }
 }
 
@@ -127,17 +137,20 @@ mod tests {
     #[test]
     fn best_candidate_prefers_admitted_then_any_ties_keep_the_first() {
         let mut b = BestCandidate::new();
-        assert_eq!(b.index(), 0);
+        assert_eq!(b.best(), None);
         b.consider(0, 5.0, false);
         b.consider(1, 1.0, true);
         b.consider(2, 1.0, true);
         b.consider(3, f32::NAN, true);
-        assert_eq!(b.index(), 1, "the best admitted, not the best overall");
+        assert_eq!(b.best(), Some(1), "the best admitted, not the best overall");
         let mut b = BestCandidate::new();
         b.consider(0, 2.0, false);
         b.consider(1, 3.0, false);
         b.consider(2, 3.0, false);
-        assert_eq!(b.index(), 1, "nothing admitted: the best of all, first on ties");
+        assert_eq!(b.best(), Some(1), "nothing admitted: the best of all, first on ties");
+        let mut b = BestCandidate::new();
+        b.consider(7, f32::NAN, true);
+        assert_eq!(b.best(), None, "NaN never wins");
     }
 
     #[test]

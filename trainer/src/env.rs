@@ -74,7 +74,7 @@ pub const CRITIC_ALLOCATION_FEATURES: usize = ENTITY_FEATURES + 3;
 
 /// The low level's settings beyond PPO: the action's form, the reward and the critic's
 /// input. Defaults are the paper's method.
-#[derive(clap::Args, Clone, Copy, Debug, PartialEq)]
+#[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq)]
 pub struct LowLevelArgs {
     /// g: the geometric move toward the user per tick and axis, metres, added to the
     /// policy's `tanh(μ)·δmax` (a residual action around it; stored in the image). 0 is
@@ -91,12 +91,6 @@ pub struct LowLevelArgs {
     /// user row the fraction of segments serving it.
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
     pub critic_sees_allocation: bool,
-}
-
-impl Default for LowLevelArgs {
-    fn default() -> Self {
-        Self { tracking_step_m: 0.0, segment_reward: false, critic_sees_allocation: false }
-    }
 }
 
 impl LowLevelArgs {

@@ -189,7 +189,7 @@ pub fn greedy(
                     _ => best.consider(c, q, true),
                 }
             }
-            cands[best.index()].clone()
+            cands[best.best().unwrap_or(0)].clone()
         })
         .collect()
 }
