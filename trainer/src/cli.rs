@@ -30,7 +30,7 @@ use tessera_shared::Scenario;
 use tessera_shared::image::{ImageOptions, NetworkWeights, Quantization, write_image};
 
 use crate::algos::allocator_q::{AllocatorArgs, QAllocator};
-use crate::algos::central_ppo::{self, CentralEnv, SystemRewardTap};
+use crate::algos::central_ppo::{self, CentralArgs, CentralEnv, SystemRewardTap};
 use crate::algos::mappo;
 use crate::algos::ppo::{Learner, PpoArgs};
 use crate::checkpoint;
@@ -168,6 +168,9 @@ pub struct TrainArgs {
     /// Low level: action form, reward, critic input.
     #[command(flatten)]
     pub low_level: LowLevelArgs,
+    /// `no-allocator`: the central agent's input and step.
+    #[command(flatten)]
+    pub central: CentralArgs,
 }
 
 impl TrainArgs {
@@ -382,6 +385,12 @@ fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
         "tracking_step_m = {}\nsegment_reward = {}\ncritic_sees_allocation = {}\n",
         l.tracking_step_m, l.segment_reward, l.critic_sees_allocation
     ));
+    let c = &args.central;
+    out.push_str(&format!(
+        "central_frame = {:?}\ncentral_step_m = {}\n",
+        c.central_frame.name(),
+        c.central_step_m
+    ));
     Ok(out)
 }
 
@@ -471,7 +480,8 @@ pub fn load_run(run: &Path, device: &Device) -> anyhow::Result<TrainedRun> {
     let (hidden, log_std, seed) = (args.critic_hidden, args.init_log_std, args.ppo.seed);
     let policy = match args.method {
         TrainMethod::NoAllocator => {
-            let template = central_ppo::learner(&scenario, hidden, log_std, device, seed);
+            let central = &args.central;
+            let template = central_ppo::learner(&scenario, central, hidden, log_std, device, seed);
             TrainedPolicy::Central { learner: Box::new(load_checkpoint(template, &dir)?) }
         }
         method => {
@@ -537,7 +547,8 @@ impl TrainedRun {
             }
             TrainedPolicy::Central { learner } => {
                 let actor = learner.actors[0].valid();
-                Box::new(CentralCommander::new(&self.scenario, actor, &Device::flex()))
+                let central = self.args.central;
+                Box::new(CentralCommander::new(&self.scenario, actor, central, &Device::flex()))
             }
         }
     }
@@ -680,9 +691,11 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
             })?
         }
         TrainMethod::NoAllocator => {
-            let learner = central_ppo::learner(&scenario, hidden, log_std, &device, ppo.seed);
-            let env =
-                CentralEnv::new(ReflectorEnv::new(world, env_cfg, SystemRewardTap::default()));
+            let central = args.central;
+            let learner =
+                central_ppo::learner(&scenario, &central, hidden, log_std, &device, ppo.seed);
+            let inner = ReflectorEnv::new(world, env_cfg, SystemRewardTap::default());
+            let env = CentralEnv::new(inner, central);
             train_with(
                 args,
                 &ppo,

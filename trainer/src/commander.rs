@@ -16,6 +16,7 @@ use tessera_shared::obs::ENTITY_FEATURES;
 use tessera_shared::scenario::{Scenario, Segment};
 
 use crate::algos::allocator_q::{device_candidates, entity_tensor, greedy};
+use crate::algos::central_ppo::CentralArgs;
 use crate::env::{AllocationRequest, DeviceState, segments, write_state};
 use crate::nets::actor::Actor;
 use crate::nets::allocator::Allocator;
@@ -167,24 +168,26 @@ impl Commander for TrainedCommander {
 }
 
 /// Runs the `no-allocator` actor: every tick it holds the fixes like the device, reads the
-/// global state (held fixes, centroids, focal points) and moves all L focal points by
-/// `tanh(μ)·δmax`; no allocation is made.
+/// global state (held fixes, centroids, focal points) through its [`CentralArgs`] frame
+/// and moves all L focal points by `tanh(μ)·s`; no allocation is made.
 pub struct CentralCommander {
     scenario: Scenario,
     segments: Vec<Segment>,
     actor: Actor,
+    central: CentralArgs,
     state: DeviceState,
     device: Device,
 }
 
 impl CentralCommander {
-    /// The central `actor` (`(K + L)·8 → 3L`) on the inference `device`.
-    pub fn new(scenario: &Scenario, actor: Actor, device: &Device) -> Self {
+    /// The central `actor` (`central.input_dim → 3L`) on the inference `device`.
+    pub fn new(scenario: &Scenario, actor: Actor, central: CentralArgs, device: &Device) -> Self {
         Self {
             segments: segments(scenario),
             state: DeviceState::new(scenario, DeviceState::device_focal_init(scenario), 0.0),
             scenario: scenario.clone(),
             actor,
+            central,
             device: device.clone(),
         }
     }
@@ -200,8 +203,10 @@ impl Commander for CentralCommander {
         let global = self.state.global_state(&self.scenario, &self.segments);
         let mut flat = vec![0.0; global.rows().len() * ENTITY_FEATURES];
         write_state(&global, &mut flat);
-        let width = flat.len();
-        let x = Tensor::<2>::from_data(TensorData::new(flat, [1, width]), &self.device);
+        let width = self.central.input_dim(&self.scenario);
+        let mut input = vec![0.0; width];
+        self.central.write_input(&self.scenario, &flat, &mut input);
+        let x = Tensor::<2>::from_data(TensorData::new(input, [1, width]), &self.device);
         let d = tensor_to_vec(self.actor.deterministic_action(x));
         for (l, delta) in d.chunks_exact(3).enumerate().take(self.segments.len()) {
             self.state.move_focal_point(&self.segments, l, [delta[0], delta[1], delta[2]]);

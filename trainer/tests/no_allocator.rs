@@ -36,6 +36,8 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
         "--update-epochs=2",
         "--num-minibatches=2",
         "--tile-model=go",
+        "--central-frame=relative",
+        "--central-step-m=1.5",
         "--quiet",
         "--out",
         out.as_str(),
@@ -76,6 +78,7 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
     let a = &trained.args;
     let start = central_ppo::learner(
         &trained.scenario,
+        &a.central,
         a.critic_hidden,
         a.init_log_std,
         &device,

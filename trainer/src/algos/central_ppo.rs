@@ -5,15 +5,17 @@
 //! The world, the users, localization and the scoring are those of [`ReflectorEnv`];
 //! [`CentralEnv`] only changes who acts and what is rewarded:
 //!
-//! - observation = the global state (`(K + L) · 8` values: every held user fix, every
-//!   segment centroid and focal point, normalized), the same vector the critic reads;
-//! - action = `[Δf_1 … Δf_L]` (3L values in `[−δmax, δmax]`), applied exactly as the
-//!   segment agents' actions are;
+//! - observation = [`CentralArgs::central_frame`]: the paper's global state (`(K + L) · 8`
+//!   values: every held user fix, every segment centroid and focal point, normalized), or
+//!   the same information relative to the focal points ([`CentralFrame::Relative`]); the
+//!   critic reads the same vector;
+//! - action = `[Δf_1 … Δf_L]` (3L values in `[−s, s]`, s = [`CentralArgs::step_m`]),
+//!   applied exactly as the segment agents' actions are;
 //! - reward = the system reward, `mean_k (RSSI_k + 70 dBm) / 10 dB` — the paper's "average
 //!   RSSI across all users".
 //!
-//! The actor is the focal-point actor widened to `state_dim → 256 → 256 → 3L`, the critic an
-//! MLP on the same state; [`ppo::train_in_intervals`] trains them. This policy cannot go
+//! The actor is the focal-point actor widened to `input → 256 → 256 → 3L`, the critic an
+//! MLP on the same input; [`ppo::train_in_intervals`] trains them. This policy cannot go
 //! into a flash image (the image holds one 9-input policy per segment); `eval` runs it with
 //! [`CentralCommander`](crate::commander::CentralCommander).
 
@@ -26,32 +28,117 @@ use crate::metrics::Metrics;
 use crate::nets::actor::ActorConfig;
 use crate::nets::critic::{MlpCritic, MlpCriticConfig};
 use tessera_shared::Scenario;
-use tessera_shared::obs::ENTITY_FEATURES;
+use tessera_shared::obs::{ENTITY_FEATURES, OFFSET_BOUND};
 
-/// The flat global-state width of `scenario`: `(K + L) · 8`.
-pub fn state_dim(scenario: &Scenario) -> usize {
-    (scenario.user_count() + scenario.segment_count()) * ENTITY_FEATURES
+/// What the central agent reads.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CentralFrame {
+    /// The paper's: the normalized global state, `(K + L) · 8` values.
+    #[default]
+    Global,
+    /// Beyond the paper: the same positions in the frame the agent acts in. Per segment,
+    /// every user's offset from its focal point in units of the step s (clipped to
+    /// ±[`OFFSET_BOUND`]), then its normalized centroid and focal point; then every user
+    /// normalized: `L · (3K + 6) + 3K` values.
+    Relative,
 }
 
-/// The central learner of `scenario`: one actor `state_dim → 256 → 256 → 3L` (initial
-/// log-std `init_log_std`) and an MLP critic `critic_hidden` wide; initialised from
-/// `device.seed(seed)`.
+impl CentralFrame {
+    /// The name on the command line and in `args.toml`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Global => "global",
+            Self::Relative => "relative",
+        }
+    }
+}
+
+/// The central agent's input and action bound. Defaults are the paper's baseline.
+#[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq)]
+pub struct CentralArgs {
+    /// What the `no-allocator` agent reads: the normalized global state (`global`, the
+    /// paper's) or every user's offset from every focal point (`relative`).
+    #[arg(long, value_enum, default_value_t)]
+    pub central_frame: CentralFrame,
+    /// Bound s of the `no-allocator` agent's focal move per tick and axis, metres; 0 is
+    /// the scenario's δmax (the paper's).
+    #[arg(long, default_value_t = 0.0)]
+    pub central_step_m: f32,
+}
+
+impl CentralArgs {
+    /// The step bound s on `scenario`, metres.
+    pub fn step_m(&self, scenario: &Scenario) -> f32 {
+        if self.central_step_m > 0.0 {
+            self.central_step_m
+        } else {
+            scenario.control.max_focal_step_m
+        }
+    }
+
+    /// The width of the agent's input on `scenario`.
+    pub fn input_dim(&self, scenario: &Scenario) -> usize {
+        let (k, l) = (scenario.user_count(), scenario.segment_count());
+        match self.central_frame {
+            CentralFrame::Global => (k + l) * ENTITY_FEATURES,
+            CentralFrame::Relative => l * (3 * k + 6) + 3 * k,
+        }
+    }
+
+    /// Writes the agent's input from the flat global state `global` (K user rows, then L
+    /// segment rows, [`ENTITY_FEATURES`] each, as [`write_state`](crate::env::write_state)
+    /// lays them) into `out` (`input_dim` values). Offsets are recovered in metres from the
+    /// normalization; every value is finite and bounded.
+    pub fn write_input(&self, scenario: &Scenario, global: &[f32], out: &mut [f32]) {
+        if self.central_frame == CentralFrame::Global {
+            out.copy_from_slice(global);
+            return;
+        }
+        let k = scenario.user_count();
+        let (step, scale) = (self.step_m(scenario), scenario.normalization.scale);
+        let rows: Vec<&[f32]> = global.chunks_exact(ENTITY_FEATURES).collect();
+        let (users, segments) = rows.split_at(k);
+        let mut o = out.iter_mut();
+        for seg in segments {
+            for u in users {
+                for a in 0..3 {
+                    let metres = (u[2 + a] - seg[5 + a]) * scale[a];
+                    *o.next().expect("input_dim values") =
+                        (metres / step).clamp(-OFFSET_BOUND, OFFSET_BOUND);
+                }
+            }
+            for v in &seg[2..8] {
+                *o.next().expect("input_dim values") = *v;
+            }
+        }
+        for u in users {
+            for v in &u[2..5] {
+                *o.next().expect("input_dim values") = *v;
+            }
+        }
+    }
+}
+
+/// The central learner of `scenario`: one actor `input → 256 → 256 → 3L` with bound s
+/// (initial log-std `init_log_std`) and an MLP critic `critic_hidden` wide on the same
+/// input; initialised from `device.seed(seed)`.
 pub fn learner(
     scenario: &Scenario,
+    central: &CentralArgs,
     critic_hidden: usize,
     init_log_std: f32,
     device: &Device,
     seed: u64,
 ) -> Learner<MlpCritic> {
     device.seed(seed);
+    let input = central.input_dim(scenario);
     let actor = ActorConfig {
-        obs_dim: state_dim(scenario),
+        obs_dim: input,
         action_dim: 3 * scenario.segment_count(),
         init_log_std,
-        ..ActorConfig::focal_point(scenario.control.max_focal_step_m)
+        ..ActorConfig::focal_point(central.step_m(scenario))
     };
-    let critic =
-        MlpCriticConfig { state_dim: state_dim(scenario), hidden: critic_hidden, agents: 1 };
+    let critic = MlpCriticConfig { state_dim: input, hidden: critic_hidden, agents: 1 };
     Learner::new(vec![actor.init(device)], critic.init(device))
 }
 
@@ -81,20 +168,34 @@ impl HighLevel for SystemRewardTap {
 /// N reflector worlds × one central agent (see the module docs).
 pub struct CentralEnv {
     inner: ReflectorEnv<SystemRewardTap>,
+    central: CentralArgs,
     inner_obs: Vec<f32>,
+    inner_states: Vec<f32>,
     inner_step: VecStep,
     returns: Vec<f64>,
 }
 
 impl CentralEnv {
-    /// The central view of `inner` (whose high level only taps the system reward).
-    pub fn new(inner: ReflectorEnv<SystemRewardTap>) -> Self {
+    /// The central view of `inner` (whose high level only taps the system reward, and
+    /// whose critic state is the paper's global state), read through `central`.
+    pub fn new(inner: ReflectorEnv<SystemRewardTap>, central: CentralArgs) -> Self {
         let spec = inner.spec();
         Self {
             inner_obs: vec![0.0; spec.num_envs * spec.num_agents * spec.obs_dim],
+            inner_states: vec![0.0; spec.num_envs * spec.state_dim],
             inner_step: VecStep::new(&spec),
             returns: vec![0.0; spec.num_envs],
             inner,
+            central,
+        }
+    }
+
+    /// Writes every environment's agent input from the inner flat global states.
+    fn write_inputs(&self, global: &[f32], out: &mut [f32]) {
+        let scenario = self.inner.world().scenario();
+        let (from, to) = (self.inner.spec().state_dim, self.central.input_dim(scenario));
+        for (g, o) in global.chunks_exact(from).zip(out.chunks_exact_mut(to)) {
+            self.central.write_input(scenario, g, o);
         }
     }
 }
@@ -102,18 +203,23 @@ impl CentralEnv {
 impl VecEnv for CentralEnv {
     fn spec(&self) -> EnvSpec {
         let inner = self.inner.spec();
+        let scenario = self.inner.world().scenario();
+        let input = self.central.input_dim(scenario);
         EnvSpec {
             num_envs: inner.num_envs,
             num_agents: 1,
-            obs_dim: inner.state_dim,
+            obs_dim: input,
             action_dim: 3 * inner.num_agents,
-            state_dim: inner.state_dim,
-            action_bound: inner.action_bound,
+            state_dim: input,
+            action_bound: self.central.step_m(scenario),
         }
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32], states: &mut [f32]) {
-        self.inner.reset(seed, &mut self.inner_obs, states);
+        let mut global = core::mem::take(&mut self.inner_states);
+        self.inner.reset(seed, &mut self.inner_obs, &mut global);
+        self.write_inputs(&global, states);
+        self.inner_states = global;
         obs.copy_from_slice(states);
         self.returns.fill(0.0);
     }
@@ -127,11 +233,11 @@ impl VecEnv for CentralEnv {
         for (ret, r) in self.returns.iter_mut().zip(system) {
             *ret += f64::from(*r);
         }
-        out.obs.copy_from_slice(&step.states);
-        out.states.copy_from_slice(&step.states);
+        self.write_inputs(&step.states, &mut out.states);
+        self.write_inputs(&step.final_states, &mut out.final_states);
+        out.obs.copy_from_slice(&out.states);
         out.terminated.copy_from_slice(&step.terminated);
         out.truncated.copy_from_slice(&step.truncated);
-        out.final_states.copy_from_slice(&step.final_states);
         out.episodes.clear();
         for e in &step.episodes {
             let episodic_return = core::mem::take(&mut self.returns[e.env]);
@@ -167,12 +273,18 @@ pub fn train(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::{EnvConfig, REWARD_CENTRE_DBM, REWARD_SCALE_DB};
+    use crate::env::{EnvConfig, REWARD_CENTRE_DBM, REWARD_SCALE_DB, write_state};
     use crate::nets::tensor_to_vec;
     use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+    use tessera_shared::geometry::Vec3;
+    use tessera_shared::obs::GlobalState;
     use tessera_shared::scenario::Preset;
 
     fn env(num_envs: usize) -> CentralEnv {
+        env_with(num_envs, CentralArgs::default())
+    }
+
+    fn env_with(num_envs: usize, central: CentralArgs) -> CentralEnv {
         let s = Scenario::preset(Preset::Conference2Ue);
         let world =
             World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
@@ -182,7 +294,71 @@ mod tests {
             loc_sigma_m: 0.0,
             low_level: Default::default(),
         };
-        CentralEnv::new(ReflectorEnv::new(world, cfg, SystemRewardTap::default()))
+        CentralEnv::new(ReflectorEnv::new(world, cfg, SystemRewardTap::default()), central)
+    }
+
+    #[test]
+    fn the_relative_frame_reads_every_user_from_every_focal_point_in_steps() {
+        let s = Scenario::preset(Preset::Conference2Ue);
+        let central = CentralArgs { central_frame: CentralFrame::Relative, central_step_m: 0.5 };
+        assert_eq!(central.step_m(&s), 0.5);
+        assert_eq!(CentralArgs::default().step_m(&s), s.control.max_focal_step_m);
+        let n = &s.normalization;
+        let segments = crate::env::segments(&s);
+        let centroids: Vec<Vec3> = segments.iter().map(|g| g.centroid).collect();
+        let users = [Vec3::new(1.0, -6.0, 1.5), Vec3::new(-2.0, -5.0, 1.5)];
+        let mut focal = vec![Vec3::new(0.0, -6.0, 1.5); 4];
+        focal[3] = Vec3::new(-50.0, -5.0, 1.5);
+        let state = GlobalState::encode(n, &users, &centroids, &focal);
+        let mut global = vec![0.0; 6 * ENTITY_FEATURES];
+        write_state(&state, &mut global);
+        let mut input = vec![f32::NAN; central.input_dim(&s)];
+        assert_eq!(input.len(), 4 * (3 * 2 + 6) + 3 * 2);
+        central.write_input(&s, &global, &mut input);
+        // Segment 0: user 0 is 1 m away in x (2 steps), user 1 −2 m in x and 1 m in y.
+        let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
+        assert!(close(&input[0..6], &[2.0, 0.0, 0.0, -4.0, 2.0, 0.0]), "{:?}", &input[0..6]);
+        assert_eq!(&input[6..9], &n.apply(&centroids[0]));
+        assert_eq!(&input[9..12], &n.apply(&focal[0]));
+        // A focal point beyond the room: the offsets saturate at the bound.
+        assert_eq!(input[36], OFFSET_BOUND);
+        // The users, normalized, close the input; every value is finite.
+        assert_eq!(&input[48..51], &n.apply(&users[0]));
+        assert!(input.iter().all(|v| v.is_finite()));
+        // The paper's frame is the global state itself.
+        let mut paper = vec![0.0; CentralArgs::default().input_dim(&s)];
+        CentralArgs::default().write_input(&s, &global, &mut paper);
+        assert_eq!(paper, global);
+    }
+
+    #[test]
+    fn the_relative_central_env_acts_with_its_step_and_bootstraps_from_the_same_frame() {
+        let central = CentralArgs { central_frame: CentralFrame::Relative, central_step_m: 1.5 };
+        let mut env = env_with(1, central);
+        let spec = env.spec();
+        assert_eq!((spec.obs_dim, spec.state_dim, spec.action_bound), (54, 54, 1.5));
+        let (mut obs, mut states) = (vec![0.0; 54], vec![0.0; 54]);
+        env.reset(2, &mut obs, &mut states);
+        assert_eq!(obs, states);
+        let s = env.inner.world().scenario().clone();
+        let frame = |global: &[f32]| {
+            let mut o = vec![0.0; 54];
+            central.write_input(&s, global, &mut o);
+            o
+        };
+        let mut out = VecStep::new(&spec);
+        let mut actions = vec![0.0; 12];
+        actions[0] = 1.5;
+        for t in 0..100 {
+            env.step(&actions, &mut out);
+            assert_eq!(out.obs, frame(&env.inner_step.states), "tick {t}");
+            assert_eq!(out.obs, out.states);
+        }
+        assert!(out.truncated[0]);
+        // The bootstrap state of the ended episode is in the agent's frame too, and is
+        // not the next episode's first state.
+        assert_eq!(out.final_states, frame(&env.inner_step.final_states));
+        assert_ne!(out.final_states, out.states);
     }
 
     #[test]
@@ -240,7 +416,7 @@ mod tests {
     fn central_training_resumes_exactly_from_a_checkpoint() {
         let device = Device::flex().autodiff();
         let s = Scenario::preset(Preset::Conference2Ue);
-        let start = learner(&s, 32, 0.0, &device, 3);
+        let start = learner(&s, &CentralArgs::default(), 32, 0.0, &device, 3);
         let args = |iterations: u64| PpoArgs {
             total_timesteps: 200 * iterations,
             num_envs: 2,
