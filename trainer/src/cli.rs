@@ -506,7 +506,9 @@ impl TrainedRun {
     /// The image weights and options (`compat_prior` for `allocator`, α = α(t) at the end).
     ///
     /// # Errors
-    /// For `no-allocator`, whose central actor has no place in the image.
+    /// For `no-allocator`, whose central actor has no place in the image, and for
+    /// `random`, which learned no allocator (an image would carry an untrained one, so the
+    /// device would not run what was trained).
     pub fn image(&self, quantization: Quantization) -> anyhow::Result<Vec<u8>> {
         let TrainedPolicy::Hierarchical { learner, allocator } = &self.policy else {
             bail!(
@@ -514,21 +516,18 @@ impl TrainedRun {
                  segment, this method one central actor (evaluate it with `eval --run`)"
             );
         };
-        let device = Device::flex();
-        let allocator_weights = match allocator {
-            Some(a) => a.net.valid().export(),
-            // `random` has no learned allocator: the image carries a fresh one (its
-            // allocations are not what training used; evaluate `random` with `eval`).
-            None => {
-                device.seed(self.args.ppo.seed);
-                crate::nets::allocator::AllocatorConfig::device().init(&device).export()
-            }
+        let Some(allocator) = allocator else {
+            bail!(
+                "`random` has no flash image: it learned no allocator (its allocations are \
+                 uniform draws the device does not make), so an image would carry an \
+                 untrained one (evaluate it with `eval --run`)"
+            );
         };
         let weights = NetworkWeights {
-            allocator: allocator_weights,
+            allocator: allocator.net.valid().export(),
             policies: learner.actors.iter().map(|a| a.valid().export()).collect(),
         };
-        let alpha = allocator.as_ref().map_or(0.0, |a| a.alpha());
+        let alpha = allocator.alpha();
         let options = ImageOptions {
             quantization,
             compat_prior: self.args.method == TrainMethod::Allocator,
@@ -709,7 +708,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
         }
     };
     let trained = load_run(&out, &Device::flex().autodiff())?;
-    if trained.hierarchical().is_some() {
+    if matches!(args.method, TrainMethod::Allocator | TrainMethod::NoCompat) {
         fs::write(out.join("policy.tsrf"), trained.image(Quantization::F32)?)?;
     }
     training_curve(&out.join("metrics.csv"), &out.join("curve.png"), episode_ticks)?;

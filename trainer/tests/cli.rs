@@ -104,3 +104,34 @@ fn a_resumed_run_counts_the_training_time_of_every_attempt() {
     assert_eq!(metrics.lines().count(), 1 + 3, "{metrics}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn a_random_run_has_no_image_and_export_says_why() {
+    // `random` learned no allocator: an image would carry an untrained one, so the device
+    // would not run what training did. `train` writes none, `export` refuses by name.
+    let out = std::env::temp_dir().join(format!("tessera-cli-random-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let out_s = out.display().to_string();
+    let train = tessera_train(&[
+        "train",
+        "--method=random",
+        "--scenario=conference-2ue",
+        "--tile-model=go",
+        "--episodes=1",
+        "--num-envs=1",
+        "--num-steps=100",
+        "--update-epochs=1",
+        "--quiet",
+        "--out",
+        &out_s,
+    ]);
+    assert!(train.status.success(), "{}", String::from_utf8_lossy(&train.stderr));
+    assert!(out.join("checkpoint").is_dir(), "the run is complete");
+    assert!(!out.join("policy.tsrf").exists(), "a random run wrote a device image");
+    let export = tessera_train(&["export", "--run", &out_s]);
+    assert!(!export.status.success(), "export of a random run succeeded");
+    let err = String::from_utf8_lossy(&export.stderr);
+    assert!(err.contains("`random` has no flash image"), "{err}");
+    assert!(!out.join("policy.tsrf").exists(), "the refused export left a file");
+    let _ = std::fs::remove_dir_all(&out);
+}
