@@ -168,14 +168,16 @@ impl Commander for TrainedCommander {
 }
 
 /// Runs the `no-allocator` actor: every tick it holds the fixes like the device, reads the
-/// global state (held fixes, centroids, focal points) through its [`CentralArgs`] frame
-/// and moves all L focal points by `tanh(μ)·s`; no allocation is made.
+/// global state (held fixes, centroids, focal points; the compatibility of the held fixes,
+/// refreshed every T ticks as in training) through its [`CentralArgs`] frame and moves all
+/// L focal points by `tanh(μ)·s`; no allocation is made.
 pub struct CentralCommander {
     scenario: Scenario,
     segments: Vec<Segment>,
     actor: Actor,
     central: CentralArgs,
     state: DeviceState,
+    compat: Option<CompatMatrix>,
     device: Device,
 }
 
@@ -188,6 +190,7 @@ impl CentralCommander {
             scenario: scenario.clone(),
             actor,
             central,
+            compat: None,
             device: device.clone(),
         }
     }
@@ -200,12 +203,17 @@ impl Commander for CentralCommander {
 
     fn command(&mut self, ctx: &TickContext<'_>, out: &mut Command) {
         self.state.hold_fixes(&self.scenario, ctx.fix);
+        if self.state.take_allocation_due(&self.scenario, ctx.tick) {
+            let users = &self.state.users;
+            self.compat = Some(CompatMatrix::compute(&self.scenario, users, &ctx.visibility));
+        }
+        let compat = self.compat.as_ref().expect("computed on the first tick");
         let global = self.state.global_state(&self.scenario, &self.segments);
         let mut flat = vec![0.0; global.rows().len() * ENTITY_FEATURES];
         write_state(&global, &mut flat);
         let width = self.central.input_dim(&self.scenario);
         let mut input = vec![0.0; width];
-        self.central.write_input(&self.scenario, &flat, &mut input);
+        self.central.write_input(&self.scenario, &flat, compat, &mut input);
         let x = Tensor::<2>::from_data(TensorData::new(input, [1, width]), &self.device);
         let d = tensor_to_vec(self.actor.deterministic_action(x));
         for (l, delta) in d.chunks_exact(3).enumerate().take(self.segments.len()) {

@@ -28,6 +28,7 @@ use crate::metrics::Metrics;
 use crate::nets::actor::ActorConfig;
 use crate::nets::critic::{MlpCritic, MlpCriticConfig};
 use tessera_shared::Scenario;
+use tessera_shared::compat::CompatMatrix;
 use tessera_shared::obs::{ENTITY_FEATURES, OFFSET_BOUND};
 
 /// What the central agent reads.
@@ -41,6 +42,10 @@ pub enum CentralFrame {
     /// ±[`OFFSET_BOUND`]), then its normalized centroid and focal point; then every user
     /// normalized: `L · (3K + 6) + 3K` values.
     Relative,
+    /// Beyond the paper: [`Relative`](Self::Relative) with the compatibility C[k, l]
+    /// after each user's offset (the prior the allocator reads, refreshed every T ticks
+    /// like the allocator's): `L · (4K + 6) + 3K` values.
+    RelativeCompat,
 }
 
 impl CentralFrame {
@@ -49,6 +54,7 @@ impl CentralFrame {
         match self {
             Self::Global => "global",
             Self::Relative => "relative",
+            Self::RelativeCompat => "relative-compat",
         }
     }
 }
@@ -57,7 +63,8 @@ impl CentralFrame {
 #[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq)]
 pub struct CentralArgs {
     /// What the `no-allocator` agent reads: the normalized global state (`global`, the
-    /// paper's) or every user's offset from every focal point (`relative`).
+    /// paper's), every user's offset from every focal point (`relative`), or those offsets
+    /// with the compatibility of each user and segment (`relative-compat`).
     #[arg(long, value_enum, default_value_t)]
     pub central_frame: CentralFrame,
     /// Bound s of the `no-allocator` agent's focal move per tick and axis, metres; 0 is
@@ -82,29 +89,43 @@ impl CentralArgs {
         match self.central_frame {
             CentralFrame::Global => (k + l) * ENTITY_FEATURES,
             CentralFrame::Relative => l * (3 * k + 6) + 3 * k,
+            CentralFrame::RelativeCompat => l * (4 * k + 6) + 3 * k,
         }
     }
 
     /// Writes the agent's input from the flat global state `global` (K user rows, then L
     /// segment rows, [`ENTITY_FEATURES`] each, as [`write_state`](crate::env::write_state)
-    /// lays them) into `out` (`input_dim` values). Offsets are recovered in metres from the
-    /// normalization; every value is finite and bounded.
-    pub fn write_input(&self, scenario: &Scenario, global: &[f32], out: &mut [f32]) {
+    /// lays them) and the compatibility `compat` (read by `relative-compat` only) into
+    /// `out` (`input_dim` values). Offsets are recovered in metres from the normalization;
+    /// every value is finite and bounded.
+    pub fn write_input(
+        &self,
+        scenario: &Scenario,
+        global: &[f32],
+        compat: &CompatMatrix,
+        out: &mut [f32],
+    ) {
         if self.central_frame == CentralFrame::Global {
             out.copy_from_slice(global);
             return;
         }
         let k = scenario.user_count();
         let (step, scale) = (self.step_m(scenario), scenario.normalization.scale);
+        let with_compat = self.central_frame == CentralFrame::RelativeCompat;
         let rows: Vec<&[f32]> = global.chunks_exact(ENTITY_FEATURES).collect();
         let (users, segments) = rows.split_at(k);
         let mut o = out.iter_mut();
-        for seg in segments {
-            for u in users {
+        for (l, seg) in segments.iter().enumerate() {
+            for (ki, u) in users.iter().enumerate() {
                 for a in 0..3 {
                     let metres = (u[2 + a] - seg[5 + a]) * scale[a];
                     *o.next().expect("input_dim values") =
                         (metres / step).clamp(-OFFSET_BOUND, OFFSET_BOUND);
+                }
+                if with_compat {
+                    let c = compat.values.get(ki).and_then(|row| row.get(l)).copied();
+                    *o.next().expect("input_dim values") =
+                        c.filter(|c| c.is_finite()).unwrap_or(0.0);
                 }
             }
             for v in &seg[2..8] {
@@ -143,17 +164,22 @@ pub fn learner(
 }
 
 /// The inner environment's high level for the central agent: nobody allocates (every
-/// segment is nominally user 0's, which only the unused segment observations read), and
-/// the system reward of the last tick is kept for [`CentralEnv`].
+/// segment is nominally user 0's, which only the unused segment observations read); the
+/// system reward of the last tick and each environment's compatibility of the last
+/// allocation tick (every T ticks, all environments in lockstep) are kept for
+/// [`CentralEnv`].
 #[derive(Clone, Debug, Default)]
 pub struct SystemRewardTap {
     last: Vec<f32>,
+    compat: Vec<CompatMatrix>,
 }
 
 impl HighLevel for SystemRewardTap {
     fn allocate(&mut self, requests: &[AllocationRequest], out: &mut [Vec<u8>]) {
+        self.compat.clear();
         for (r, b) in requests.iter().zip(out) {
             *b = vec![0; r.state.segments];
+            self.compat.push(r.compat);
         }
     }
 
@@ -190,12 +216,14 @@ impl CentralEnv {
         }
     }
 
-    /// Writes every environment's agent input from the inner flat global states.
-    fn write_inputs(&self, global: &[f32], out: &mut [f32]) {
+    /// Writes every environment's agent input from the inner flat global states and each
+    /// environment's compatibility in `compat`.
+    fn write_inputs(&self, global: &[f32], compat: &[CompatMatrix], out: &mut [f32]) {
         let scenario = self.inner.world().scenario();
         let (from, to) = (self.inner.spec().state_dim, self.central.input_dim(scenario));
-        for (g, o) in global.chunks_exact(from).zip(out.chunks_exact_mut(to)) {
-            self.central.write_input(scenario, g, o);
+        let envs = global.chunks_exact(from).zip(out.chunks_exact_mut(to)).zip(compat);
+        for ((g, o), c) in envs {
+            self.central.write_input(scenario, g, c, o);
         }
     }
 }
@@ -218,14 +246,16 @@ impl VecEnv for CentralEnv {
     fn reset(&mut self, seed: u64, obs: &mut [f32], states: &mut [f32]) {
         let mut global = core::mem::take(&mut self.inner_states);
         self.inner.reset(seed, &mut self.inner_obs, &mut global);
-        self.write_inputs(&global, states);
+        self.write_inputs(&global, &self.inner.high_level.compat, states);
         self.inner_states = global;
         obs.copy_from_slice(states);
         self.returns.fill(0.0);
     }
 
     fn step(&mut self, actions: &[f32], out: &mut VecStep) {
-        // `[N][1][3L]` is the inner `[N][L][3]`, segment by segment.
+        // `[N][1][3L]` is the inner `[N][L][3]`, segment by segment. An episode's last
+        // state reads the compatibility from before the next episode's first allocation.
+        let last_compat = self.inner.high_level.compat.clone();
         self.inner.step(actions, &mut self.inner_step);
         let step = &self.inner_step;
         let system = &self.inner.high_level.last;
@@ -233,8 +263,8 @@ impl VecEnv for CentralEnv {
         for (ret, r) in self.returns.iter_mut().zip(system) {
             *ret += f64::from(*r);
         }
-        self.write_inputs(&step.states, &mut out.states);
-        self.write_inputs(&step.final_states, &mut out.final_states);
+        self.write_inputs(&step.states, &self.inner.high_level.compat, &mut out.states);
+        self.write_inputs(&step.final_states, &last_compat, &mut out.final_states);
         out.obs.copy_from_slice(&out.states);
         out.terminated.copy_from_slice(&step.terminated);
         out.truncated.copy_from_slice(&step.truncated);
@@ -276,6 +306,7 @@ mod tests {
     use crate::env::{EnvConfig, REWARD_CENTRE_DBM, REWARD_SCALE_DB, write_state};
     use crate::nets::tensor_to_vec;
     use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+    use tessera_shared::compat::VisibilityMask;
     use tessera_shared::geometry::Vec3;
     use tessera_shared::obs::GlobalState;
     use tessera_shared::scenario::Preset;
@@ -314,7 +345,8 @@ mod tests {
         write_state(&state, &mut global);
         let mut input = vec![f32::NAN; central.input_dim(&s)];
         assert_eq!(input.len(), 4 * (3 * 2 + 6) + 3 * 2);
-        central.write_input(&s, &global, &mut input);
+        let compat = CompatMatrix::compute(&s, &users, &VisibilityMask::all_visible());
+        central.write_input(&s, &global, &compat, &mut input);
         // Segment 0: user 0 is 1 m away in x (2 steps), user 1 −2 m in x and 1 m in y.
         let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
         assert!(close(&input[0..6], &[2.0, 0.0, 0.0, -4.0, 2.0, 0.0]), "{:?}", &input[0..6]);
@@ -327,37 +359,51 @@ mod tests {
         assert!(input.iter().all(|v| v.is_finite()));
         // The paper's frame is the global state itself.
         let mut paper = vec![0.0; CentralArgs::default().input_dim(&s)];
-        CentralArgs::default().write_input(&s, &global, &mut paper);
+        CentralArgs::default().write_input(&s, &global, &compat, &mut paper);
         assert_eq!(paper, global);
+        // With the compatibility: C[k, l] follows each user's offset.
+        let with_c = CentralArgs { central_frame: CentralFrame::RelativeCompat, ..central };
+        let mut input = vec![f32::NAN; with_c.input_dim(&s)];
+        assert_eq!(input.len(), 4 * (4 * 2 + 6) + 3 * 2);
+        with_c.write_input(&s, &global, &compat, &mut input);
+        assert!(close(&input[0..3], &[2.0, 0.0, 0.0]) && close(&input[4..7], &[-4.0, 2.0, 0.0]));
+        assert_eq!([input[3], input[7]], [compat.values[0][0], compat.values[1][0]]);
+        assert_eq!(input[14 + 3], compat.values[0][1], "segment 1's first user");
+        assert!(compat.values[0][0] != compat.values[1][0], "the check tells users apart");
     }
 
     #[test]
     fn the_relative_central_env_acts_with_its_step_and_bootstraps_from_the_same_frame() {
-        let central = CentralArgs { central_frame: CentralFrame::Relative, central_step_m: 1.5 };
+        let central =
+            CentralArgs { central_frame: CentralFrame::RelativeCompat, central_step_m: 1.5 };
         let mut env = env_with(1, central);
         let spec = env.spec();
-        assert_eq!((spec.obs_dim, spec.state_dim, spec.action_bound), (54, 54, 1.5));
-        let (mut obs, mut states) = (vec![0.0; 54], vec![0.0; 54]);
+        assert_eq!((spec.obs_dim, spec.state_dim, spec.action_bound), (62, 62, 1.5));
+        let (mut obs, mut states) = (vec![0.0; 62], vec![0.0; 62]);
         env.reset(2, &mut obs, &mut states);
         assert_eq!(obs, states);
         let s = env.inner.world().scenario().clone();
-        let frame = |global: &[f32]| {
-            let mut o = vec![0.0; 54];
-            central.write_input(&s, global, &mut o);
+        let frame = |global: &[f32], compat: &CompatMatrix| {
+            let mut o = vec![0.0; 62];
+            central.write_input(&s, global, compat, &mut o);
             o
         };
         let mut out = VecStep::new(&spec);
         let mut actions = vec![0.0; 12];
         actions[0] = 1.5;
+        let mut before = env.inner.high_level.compat[0];
         for t in 0..100 {
+            before = env.inner.high_level.compat[0];
             env.step(&actions, &mut out);
-            assert_eq!(out.obs, frame(&env.inner_step.states), "tick {t}");
+            let now = env.inner.high_level.compat[0];
+            assert_eq!(out.obs, frame(&env.inner_step.states, &now), "tick {t}");
             assert_eq!(out.obs, out.states);
         }
         assert!(out.truncated[0]);
-        // The bootstrap state of the ended episode is in the agent's frame too, and is
-        // not the next episode's first state.
-        assert_eq!(out.final_states, frame(&env.inner_step.final_states));
+        // The bootstrap state of the ended episode is in the agent's frame too, with the
+        // compatibility it was acting on, and is not the next episode's first state.
+        assert_eq!(out.final_states, frame(&env.inner_step.final_states, &before));
+        assert_ne!(before, env.inner.high_level.compat[0], "a new episode, new users");
         assert_ne!(out.final_states, out.states);
     }
 
