@@ -238,17 +238,39 @@ fn read_output(job: &Job, dir: &Path) -> anyhow::Result<JobOutput> {
     Ok(o)
 }
 
-/// One row with its numbers.
+/// One row with its numbers, aggregated over the row's training seeds.
 #[derive(Clone, Debug)]
 pub struct Entry {
     /// The plan's row.
     pub row: Row,
-    /// The job's folder name.
-    pub job: String,
-    /// Evaluation statistics (`None`: missing).
+    /// The folder names of the row's jobs, in [`Row::jobs`] order.
+    pub jobs: Vec<String>,
+    /// The training seeds of a learned method's runs, in [`Row::jobs`] order (empty for a
+    /// reference method, which trains nothing).
+    pub training_seeds: Vec<u64>,
+    /// Each training seed's mean RSSI, pooled over evaluation seeds, ticks and users, dBm
+    /// (`None`: that run has no results yet), in `training_seeds` order.
+    pub per_seed_mean_dbm: Vec<Option<f64>>,
+    /// Over the jobs with results (`None`: none has): `mean` is the mean of their means,
+    /// dBm; `std` the std over every (training seed, evaluation seed, tick, user) sample,
+    /// dB; `seeds` the evaluation seeds.
     pub stats: Option<Stats>,
+    /// Sample std (n − 1) between the training seeds' means, dB (0 with one seed; `None`:
+    /// no results, or a reference method).
+    pub seed_std_db: Option<f64>,
     /// Episodes the training used (training rows).
     pub episodes: Option<u64>,
+}
+
+/// Sample standard deviation (n − 1) of `values`: 0 for one value, `None` for none.
+pub fn sample_std(values: &[f64]) -> Option<f64> {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    match values.len() {
+        0 => None,
+        1 => Some(0.0),
+        _ => Some((values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()),
+    }
 }
 
 fn f32_value(x: f32) -> Value {
@@ -256,6 +278,51 @@ fn f32_value(x: f32) -> Value {
 }
 
 impl Entry {
+    /// The entry of `row` from its jobs' evaluations (`per_job`, in [`Row::jobs`] order;
+    /// `None`: no results) and their training seeds (empty: a reference row).
+    pub fn aggregate(
+        row: Row,
+        jobs: Vec<String>,
+        training_seeds: Vec<u64>,
+        per_job: &[Option<Stats>],
+        episodes: Option<u64>,
+    ) -> Entry {
+        let present: Vec<Stats> = per_job.iter().flatten().copied().collect();
+        let pairs: Vec<(f64, f64)> = present.iter().map(|s| (s.mean, s.std)).collect();
+        let stats = pooled(&pairs).map(|p| Stats { seeds: present[0].seeds, ..p });
+        let learned = !training_seeds.is_empty();
+        let means: Vec<f64> = present.iter().map(|s| s.mean).collect();
+        Entry {
+            row,
+            jobs,
+            per_seed_mean_dbm: if learned {
+                per_job.iter().map(|s| s.map(|s| s.mean)).collect()
+            } else {
+                Vec::new()
+            },
+            training_seeds,
+            stats,
+            seed_std_db: if learned { sample_std(&means) } else { None },
+            episodes,
+        }
+    }
+
+    /// The training seeds whose run has no results yet.
+    pub fn missing_seeds(&self) -> Vec<u64> {
+        let seeds = self.training_seeds.iter().zip(&self.per_seed_mean_dbm);
+        seeds.filter(|(_, m)| m.is_none()).map(|(s, _)| *s).collect()
+    }
+
+    /// `ok`, `partial` (some training seeds have no results yet: the numbers are over the
+    /// others) or `missing`.
+    pub fn status(&self) -> &'static str {
+        match (self.stats, self.missing_seeds().is_empty()) {
+            (None, _) => "missing",
+            (Some(_), false) => "partial",
+            (Some(_), true) => "ok",
+        }
+    }
+
     /// The `results.json` object.
     pub fn json(&self) -> Value {
         let r = &self.row;
@@ -272,22 +339,42 @@ impl Entry {
             "mean_rssi_dbm": self.stats.map(|s| s.mean),
             "std_rssi_dbm": self.stats.map(|s| s.std),
             "eval_seeds": self.stats.map(|s| s.seeds),
-            "status": if self.stats.is_some() { "ok" } else { "missing" },
-            "job": self.job,
+            "training_seeds": self.training_seeds,
+            "per_seed_mean_rssi_dbm": self.per_seed_mean_dbm,
+            "seed_std_db": self.seed_std_db,
+            "missing_training_seeds": self.missing_seeds(),
+            "status": self.status(),
+            "jobs": self.jobs,
         })
     }
-}
 
-impl Entry {
-    /// Reads back an entry [`Entry::json`] wrote; `job` is the index of its job (results
-    /// keep the job's id only).
-    fn from_json(v: &Value, job: usize) -> anyhow::Result<Entry> {
+    /// Reads back an entry [`Entry::json`] wrote; `known` lists the job ids seen so far
+    /// (results keep the jobs' ids only): the row's jobs are their indices there, new ids
+    /// appended. An entry from before training seeds were an axis (a `job` id, no
+    /// `training_seeds`) reads as one run at [`sweep::default_training_seed`].
+    fn from_json(v: &Value, known: &mut Vec<String>) -> anyhow::Result<Entry> {
         let text = |k: &str| v[k].as_str().with_context(|| format!("`{k}` in {v}"));
         let experiment = Experiment::from_name(text("experiment")?)
             .with_context(|| format!("unknown experiment in {v}"))?;
         let loc_sigma_m = v["loc_sigma_m"].as_f64().with_context(|| format!("σ in {v}"))? as f32;
         let reward_exponent = v["reward_exponent"].as_f64().map(|n| n as f32);
         let track = v["fix_tracking"].as_bool().unwrap_or(false);
+        let ids: Vec<String> = match v["jobs"].as_array() {
+            Some(list) => list
+                .iter()
+                .map(|j| j.as_str().map(String::from).with_context(|| format!("a job in {v}")))
+                .collect::<anyhow::Result<_>>()?,
+            None => vec![text("job")?.to_string()],
+        };
+        let jobs = ids
+            .iter()
+            .map(|id| {
+                known.iter().position(|j| j == id).unwrap_or_else(|| {
+                    known.push(id.clone());
+                    known.len() - 1
+                })
+            })
+            .collect();
         let row = Row::new(
             experiment,
             text("scenario")?,
@@ -295,7 +382,7 @@ impl Entry {
             reward_exponent,
             loc_sigma_m,
             track,
-            job,
+            jobs,
         )?;
         let stats = match (v["mean_rssi_dbm"].as_f64(), v["std_rssi_dbm"].as_f64()) {
             (Some(mean), Some(std)) => {
@@ -304,29 +391,91 @@ impl Entry {
             }
             _ => None,
         };
-        Ok(Entry { row, job: text("job")?.to_string(), stats, episodes: v["episodes"].as_u64() })
+        // Training rows are the ones with a reward exponent.
+        let (training_seeds, per_seed_mean_dbm, seed_std_db) = match v["training_seeds"].as_array()
+        {
+            Some(seeds) => (
+                seeds
+                    .iter()
+                    .map(|s| s.as_u64().with_context(|| format!("a training seed in {v}")))
+                    .collect::<anyhow::Result<Vec<u64>>>()?,
+                v["per_seed_mean_rssi_dbm"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .map(Value::as_f64)
+                    .collect(),
+                v["seed_std_db"].as_f64(),
+            ),
+            None if reward_exponent.is_some() => (
+                vec![sweep::default_training_seed()],
+                vec![stats.map(|s| s.mean)],
+                stats.map(|_| 0.0),
+            ),
+            None => (Vec::new(), Vec::new(), None),
+        };
+        if per_seed_mean_dbm.len() != training_seeds.len() {
+            let (seeds, means) = (training_seeds.len(), per_seed_mean_dbm.len());
+            anyhow::bail!("{seeds} training seeds but {means} per-seed means in {v}");
+        }
+        Ok(Entry {
+            row,
+            jobs: ids,
+            training_seeds,
+            per_seed_mean_dbm,
+            stats,
+            seed_std_db,
+            episodes: v["episodes"].as_u64(),
+        })
     }
 }
 
-/// The entries of a `results.json`, their jobs numbered in order of first appearance (the
-/// plan's order: a job is created by its first row).
-fn entries_from_results(results: &Value) -> anyhow::Result<Vec<Entry>> {
-    let mut jobs: Vec<String> = Vec::new();
+/// The entries of a `results.json` (one written before training seeds were an axis reads
+/// as one run per learned row, at [`sweep::default_training_seed`]), their jobs numbered in order of first appearance (the plan's
+/// order: a job is created by its first row).
+pub fn entries_from_results(results: &Value) -> anyhow::Result<Vec<Entry>> {
+    let mut known: Vec<String> = Vec::new();
     let list = results["entries"].as_array().context("results.json has no `entries`")?;
-    list.iter()
-        .map(|v| {
-            let id = v["job"].as_str().unwrap_or_default();
-            let job = jobs.iter().position(|j| j == id).unwrap_or_else(|| {
-                jobs.push(id.to_string());
-                jobs.len() - 1
-            });
-            Entry::from_json(v, job)
-        })
-        .collect()
+    list.iter().map(|v| Entry::from_json(v, &mut known)).collect()
 }
 
 fn stats_cell(s: Option<Stats>) -> String {
     s.map_or_else(|| "missing".to_string(), |s| format!("{:.2} ± {:.2}", s.mean, s.std))
+}
+
+/// A methods-table cell: a learned method's mean over training seeds ± the std between
+/// them, a reference method's mean.
+fn seed_mean_cell(e: &Entry) -> String {
+    match (e.stats, e.seed_std_db) {
+        (None, _) => "missing".to_string(),
+        (Some(s), Some(between)) => format!("{:.2} ± {between:.2}", s.mean),
+        (Some(s), None) => format!("{:.2}", s.mean),
+    }
+}
+
+/// The training seeds of a row, and which of them have no results (`—`: a reference).
+fn training_seeds_cell(e: &Entry) -> String {
+    if e.training_seeds.is_empty() {
+        return "—".to_string();
+    }
+    let list = |s: &[u64]| s.iter().map(u64::to_string).collect::<Vec<_>>().join(", ");
+    let missing = e.missing_seeds();
+    if missing.is_empty() {
+        list(&e.training_seeds)
+    } else if missing.len() == e.training_seeds.len() {
+        format!("{} (all missing)", list(&e.training_seeds))
+    } else {
+        format!("{} ({} missing)", list(&e.training_seeds), list(&missing))
+    }
+}
+
+/// Each training seed's mean, in the row's seed order (`—`: a reference).
+fn per_seed_cell(e: &Entry) -> String {
+    if e.per_seed_mean_dbm.is_empty() {
+        return "—".to_string();
+    }
+    let cell = |m: &Option<f64>| m.map_or_else(|| "missing".to_string(), |m| format!("{m:.2}"));
+    e.per_seed_mean_dbm.iter().map(cell).collect::<Vec<_>>().join(" / ")
 }
 
 fn opt_cell(v: Option<f64>, signed: bool) -> String {
@@ -358,7 +507,16 @@ impl Report {
         let _ = writeln!(md, "## Methods (conference room)\n");
         let _ = writeln!(
             md,
-            "| method | users | episodes | RSSI mean ± std (dBm) | paper (dBm) | ours − paper (dB) |\n|---|---|---|---|---|---|"
+            "A learned method is trained once per training seed; each seed's run is evaluated \
+             and its RSSI pooled over evaluation seeds, ticks and users. The RSSI column gives \
+             the mean of the seeds' means ± their sample std between training seeds (n − 1; \
+             0 with one seed), over the seeds with results; `per seed` lists each seed's \
+             mean. Reference methods train nothing: their mean only (`std_rssi_dbm` in \
+             `results.json` holds the pooled std over ticks and users of every row).\n"
+        );
+        let _ = writeln!(
+            md,
+            "| method | users | episodes | training seeds | RSSI mean ± between-seed std (dBm) | per seed | paper (dBm) | ours − paper (dB) |\n|---|---|---|---|---|---|---|---|"
         );
         let mut users: Vec<usize> = self.of(Experiment::Methods).map(|e| e.row.users).collect();
         users.extend(PAPER_METHODS.iter().map(|p| p.1));
@@ -371,18 +529,23 @@ impl Report {
                 let diff = e.stats.zip(paper).map(|(s, p)| s.mean - p);
                 let _ = writeln!(
                     md,
-                    "| {} | {u} | {} | {} | {} | {} |",
+                    "| {} | {u} | {} | {} | {} | {} | {} | {} |",
                     e.row.method,
                     episodes_cell(e.episodes),
-                    stats_cell(e.stats),
+                    training_seeds_cell(e),
+                    seed_mean_cell(e),
+                    per_seed_cell(e),
                     opt_cell(paper, false),
                     opt_cell(diff, true)
                 );
             }
             for p in PAPER_METHODS.iter().filter(|p| p.1 == u) {
                 if !self.of(Experiment::Methods).any(|e| e.row.method == p.0 && e.row.users == u) {
-                    let _ =
-                        writeln!(md, "| {} | {u} | — | not in this sweep | {:.2} | — |", p.0, p.2);
+                    let _ = writeln!(
+                        md,
+                        "| {} | {u} | — | — | not in this sweep | — | {:.2} | — |",
+                        p.0, p.2
+                    );
                 }
             }
         }
@@ -434,9 +597,12 @@ impl Report {
                 diff(m("allocator", 4), m("no-allocator", 4)),
                 Some(7.94),
             ),
-            ("reward exponents n = 0…4: max − min of the means", band, Some(PAPER_REWARD_BAND_DB)),
         ];
-        for (name, ours, paper) in rows {
+        let band_row =
+            ("reward exponents n = 0…4: max − min of the means", band, Some(PAPER_REWARD_BAND_DB));
+        // (a sweep without the reward-exponent experiment has no band)
+        let reward_runs = self.of(Experiment::RewardExponent).next().is_some();
+        for (name, ours, paper) in rows.into_iter().chain(reward_runs.then_some(band_row)) {
             let _ =
                 writeln!(md, "| {name} | {} | {} |", opt_cell(ours, false), opt_cell(paper, false));
         }
@@ -618,9 +784,20 @@ impl Report {
     }
 }
 
-/// README cells: figures with the minus sign, `missing` / `—` where there is none.
-fn readme_stats(s: Option<Stats>) -> String {
-    s.map_or_else(|| "missing".into(), |s| format!("{} ± {}", number(s.mean, 2), number(s.std, 2)))
+/// A README methods cell, with the minus sign: a learned method's mean over training
+/// seeds ± the std between them and how many seeds have results (`2 of 3 seeds` when some
+/// have none), a reference method's mean, `missing` where there is none.
+fn readme_seed_cell(e: Option<&Entry>) -> String {
+    let Some((e, s)) = e.and_then(|e| Some((e, e.stats?))) else { return "missing".into() };
+    let Some(between) = e.seed_std_db else { return number(s.mean, 2) };
+    let (planned, present) = (e.training_seeds.len(), e.per_seed_mean_dbm.iter().flatten().count());
+    let noun = if planned == 1 { "seed" } else { "seeds" };
+    let count = if present == planned {
+        format!("{planned} {noun}")
+    } else {
+        format!("{present} of {planned} {noun}")
+    };
+    format!("{} ± {} ({count})", number(s.mean, 2), number(between, 2))
 }
 
 fn readme_value(v: Option<f64>) -> String {
@@ -662,7 +839,7 @@ impl Report {
             md.push_str(&format!("| {m} |"));
             for &u in &users {
                 let found = rows.iter().find(|e| e.row.method == m && e.row.users == u);
-                md.push_str(&format!(" {} |", readme_stats(found.and_then(|e| e.stats))));
+                md.push_str(&format!(" {} |", readme_seed_cell(found.copied())));
             }
             let paper: Vec<Option<f64>> = users
                 .iter()
@@ -679,9 +856,15 @@ impl Report {
         let seeds = results["eval_seeds"].as_array().map_or_else(String::new, |s| {
             s.iter().map(Value::to_string).collect::<Vec<_>>().join(", ")
         });
+        let training = joined(
+            rows.iter().filter(|e| !e.training_seeds.is_empty()).map(|e| &e.training_seeds),
+            |s| s.iter().map(u64::to_string).collect::<Vec<_>>().join(", "),
+        );
         md.push_str(&format!(
-            "\nLearned methods: {episodes} episodes, one training seed each. RSSI: mean ± std \
-             over evaluation seeds {seeds}, ticks and users.",
+            "\nLearned methods: {episodes} episodes, training seeds {training}. RSSI of a \
+             learned method: the mean over its training seeds ± the sample std between them \
+             (0 with one seed), each seed's RSSI pooled over evaluation seeds {seeds}, ticks \
+             and users; of a reference method (no training): the mean over the same.",
         ));
         let hours = |key: &str| results[key].as_f64().map(|s| number(s / 3600.0, 2));
         if let (Some(session), Some(compute)) =
@@ -698,7 +881,7 @@ impl Report {
 
     /// README's ablations table: aperture, reward exponent and localization error of the
     /// allocator next to the paper's.
-    fn readme_ablations(&self) -> String {
+    fn readme_ablations(&self, preset: &str) -> String {
         let allocator = |e: Experiment| -> Vec<&Entry> {
             self.of(e).filter(|x| x.row.method == "allocator").collect()
         };
@@ -707,6 +890,9 @@ impl Report {
                 .into_iter()
                 .flat_map(allocator)
                 .collect();
+        if ablations.is_empty() {
+            return no_ablations(preset);
+        }
         let users = joined(ablations.iter().map(|e| e.row.users), usize::to_string);
         let episodes = joined(ablations.iter().filter_map(|e| e.episodes), u64::to_string);
         let mut md = format!(
@@ -766,6 +952,15 @@ impl Report {
     }
 }
 
+/// What `RESULTS.md` and the README say in place of the ablation tables when the sweep
+/// has none (`--preset methods`).
+fn no_ablations(preset: &str) -> String {
+    format!(
+        "Ablations (aperture, reward exponent, localization error): not part of this sweep \
+         (`--preset {preset}`); `--preset paper` runs them.\n"
+    )
+}
+
 /// README.md's results blocks ([`METHODS_BLOCK`], [`ABLATIONS_BLOCK`]) from the contents
 /// of a `results.json`: the README's figures are a function of that file alone.
 pub fn readme_blocks(results: &Value) -> anyhow::Result<Vec<Block>> {
@@ -777,7 +972,7 @@ pub fn readme_blocks(results: &Value) -> anyhow::Result<Vec<Block>> {
     };
     Ok(vec![
         block(METHODS_BLOCK, rep.readme_methods(results)),
-        block(ABLATIONS_BLOCK, rep.readme_ablations()),
+        block(ABLATIONS_BLOCK, rep.readme_ablations(results["preset"].as_str().unwrap_or("?"))),
     ])
 }
 
@@ -864,6 +1059,17 @@ fn read_ticks(path: &Path) -> Option<Vec<Vec<f64>>> {
     (!rows.is_empty() && !cols.is_empty()).then_some(rows)
 }
 
+/// The sweep's seed flags as the command line spells them (`--ablation-seeds` only for a
+/// plan with ablations).
+fn seeds_flags(plan: &sweep::Plan) -> String {
+    let list = |s: &[u64]| s.iter().map(u64::to_string).collect::<Vec<_>>().join(",");
+    let mut flags = format!(" --training-seeds {}", list(&plan.training_seeds));
+    if plan.has_ablations() {
+        flags.push_str(&format!(" --ablation-seeds {}", list(&plan.ablation_seeds)));
+    }
+    flags
+}
+
 /// `report`: writes `OUT/RESULTS.md`, `OUT/results.json`, `OUT/figures/*.png` (and with
 /// `--readme` that file's results blocks); with `--from-json` only the README's blocks.
 pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
@@ -886,13 +1092,21 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
         .rows
         .iter()
         .map(|row| {
-            let o = &outputs[row.job];
-            Entry {
-                row: row.clone(),
-                job: plan.jobs[row.job].id(),
-                stats: o.evals.get(&row.method).copied(),
-                episodes: o.trained_episodes,
-            }
+            let per_job: Vec<Option<Stats>> =
+                row.jobs.iter().map(|&j| outputs[j].evals.get(&row.method).copied()).collect();
+            // The training length of the runs with results, else of any run.
+            let with_results = row.jobs.iter().zip(&per_job).filter(|(_, s)| s.is_some());
+            let episodes = with_results
+                .map(|(j, _)| j)
+                .chain(&row.jobs)
+                .find_map(|&j| outputs[j].trained_episodes);
+            Entry::aggregate(
+                row.clone(),
+                row.jobs.iter().map(|&j| plan.jobs[j].id()).collect(),
+                row.jobs.iter().filter_map(|&j| plan.jobs[j].seed()).collect(),
+                &per_job,
+                episodes,
+            )
         })
         .collect();
     let rep = Report { entries };
@@ -902,7 +1116,7 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
     let mut md = format!(
         "# Results: the paper's experiments in our simulator\n\n\
          Generated by `tessera-train report --runs {} --out {}` from the outputs of \
-         `tessera-train sweep --preset {}{}{}` — do not edit by hand. Evaluation: the \
+         `tessera-train sweep --preset {}{}{}{}` — do not edit by hand. Evaluation: the \
          protocol of DESIGN.md §5 (300 ticks, users move 0.3 m every 2 ticks, servo \
          dynamics), RSSI pooled over evaluation seeds {:?} and over ticks and users. \
          Paper values: §IV of the study.\n\n",
@@ -911,6 +1125,7 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
         plan.preset.name(),
         plan.episodes.map_or_else(String::new, |e| format!(" --episodes {e}")),
         plan.ablation_episodes.map_or_else(String::new, |e| format!(" --ablation-episodes {e}")),
+        seeds_flags(&plan),
         plan.eval_seeds
     );
     for e in Experiment::ALL {
@@ -929,6 +1144,9 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
                 rep.plot_localization_loss(&figures.join("localization_loss.png"))?;
             }
         }
+    }
+    if !plan.has_ablations() {
+        let _ = writeln!(md, "## Ablations\n\n{}", no_ablations(plan.preset.name()));
     }
 
     // Training runs.
@@ -980,7 +1198,7 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
             let rows: Vec<String> = plan
                 .rows
                 .iter()
-                .filter(|r| r.job == *j)
+                .filter(|r| r.jobs.contains(j))
                 .map(|r| format!("{}/{}", r.experiment.name(), r.method))
                 .collect();
             let _ = writeln!(md, "| {} | {state:?} | {} |", job.id(), rows.join(", "));
@@ -1010,10 +1228,22 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
     let mut figs: Vec<(String, String, Vec<&Entry>)> = Vec::new();
     for u in &users {
         let rows: Vec<&Entry> = rep.of(Experiment::Methods).filter(|e| e.row.users == *u).collect();
+        // One curve per training run, named by its seed when the row has several.
+        let (jobs, outputs) = (&plan.jobs, &outputs);
         let curves: Vec<(String, &[(f64, f64)])> = rows
             .iter()
-            .filter(|e| matches!(plan.jobs[e.row.job], Job::Train { .. }))
-            .map(|e| (e.row.method.clone(), outputs[e.row.job].curve.as_slice()))
+            .flat_map(|e| {
+                let several = e.training_seeds.len() > 1;
+                e.row.jobs.iter().filter_map(move |&j| {
+                    let seed = jobs[j].seed()?;
+                    let label = if several {
+                        format!("{} (seed {seed})", e.row.method)
+                    } else {
+                        e.row.method.clone()
+                    };
+                    Some((label, outputs[j].curve.as_slice()))
+                })
+            })
             .filter(|c| !c.1.is_empty())
             .collect();
         let name = format!("training_{u}ue.png");
@@ -1054,11 +1284,12 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
         if rows.is_empty() {
             continue;
         }
+        // A row's ticks are those of its first finished run (its first training seed's).
         let data: Vec<(String, Vec<Vec<f64>>)> = rows
             .iter()
-            .filter(|e| outputs[e.row.job].finished)
             .filter_map(|e| {
-                let dir = args.runs.join(&e.job).join("eval");
+                let job = e.row.jobs.iter().find(|&&j| outputs[j].finished)?;
+                let dir = args.runs.join(plan.jobs[*job].id()).join("eval");
                 let ticks = read_ticks(&dir.join(format!("ticks_{}_{seed}.csv", e.row.method)))?;
                 let label = match e.row.experiment {
                     Experiment::Methods => e.row.method.clone(),

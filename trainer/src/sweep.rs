@@ -7,6 +7,11 @@
 //! r7 row of the aperture experiment (r7 is the same scenario as conference-2ue), the
 //! n = 2 row of the reward experiment and the σ = 0 row of the localization experiment.
 //!
+//! Training runs are made once per training seed (`--training-seeds`, passed to `train
+//! --seed`; the job id ends in `__seed{S}`): the methods experiment at every seed of the
+//! list, the ablations at `--ablation-seeds` (default: the first training seed). A row of
+//! a learned method then points at one job per seed, and `report` aggregates over them.
+//!
 //! Every job runs as a subprocess of the same binary (`train`, then `eval`) in its own
 //! folder `OUT/{job id}`: `args.toml`, `metrics.csv`, `checkpoint/`, `policy.tsrf`,
 //! `wall_time_s.txt`, `eval/eval.json` (+ CSVs), the subprocesses' `train.log` / `eval.log`, `wall_time.csv`
@@ -58,6 +63,17 @@ pub struct SweepArgs {
     /// `__e{N}` ids); the methods experiment keeps `--episodes`. Default: the same.
     #[arg(long)]
     pub ablation_episodes: Option<u64>,
+    /// Training seeds of the methods experiment (comma separated, `train --seed`): each
+    /// learned method is trained once per seed (job ids end in `__seed{S}`) and `report`
+    /// gives the mean over seeds ± the std between them. Default: the preset's (`paper`
+    /// and `methods`: 1,2,3; `smoke`: 1).
+    #[arg(long, value_delimiter = ',', value_name = "SEEDS")]
+    pub training_seeds: Option<Vec<u64>>,
+    /// Training seeds of the ablations (aperture, reward exponent, localization; comma
+    /// separated). Default: the first training seed only, since the ablations' runs are
+    /// many.
+    #[arg(long, value_delimiter = ',', value_name = "SEEDS")]
+    pub ablation_seeds: Option<Vec<u64>>,
     /// A `train --config` TOML applied to every training run (the sweep's own settings
     /// — scenario, method, reward exponent, σ, episodes, output — override it).
     #[arg(long)]
@@ -70,11 +86,28 @@ pub struct SweepArgs {
     pub out: PathBuf,
 }
 
+impl SweepArgs {
+    /// The plan settings the command line overrides.
+    pub fn plan_options(&self) -> PlanOptions {
+        PlanOptions {
+            episodes: self.episodes,
+            ablation_episodes: self.ablation_episodes,
+            training_seeds: self.training_seeds.clone(),
+            ablation_seeds: self.ablation_seeds.clone(),
+        }
+    }
+}
+
 /// The run lists.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum SweepPreset {
-    /// The paper's §IV: methods, apertures, reward exponents, localization error.
+    /// The paper's §IV: methods (3 training seeds), apertures, reward exponents,
+    /// localization error (one training seed).
     Paper,
+    /// The paper's methods experiment alone: allocator, no-compat, no-allocator and random
+    /// on conference-2ue and conference-4ue at every training seed (default 1,2,3), and
+    /// the references (heuristic, heuristic-step, oracle, static, none) once per scenario.
+    Methods,
     /// A check of the machinery in seconds: allocator and random on conference-2ue
     /// (GO tracer, 1 environment, 2 episodes, one update epoch) + static and none.
     Smoke,
@@ -85,6 +118,7 @@ impl SweepPreset {
     pub fn name(self) -> &'static str {
         match self {
             Self::Paper => "paper",
+            Self::Methods => "methods",
             Self::Smoke => "smoke",
         }
     }
@@ -143,6 +177,8 @@ pub enum Job {
         /// run of its own (`__e{n}` in its id), so every ablation compares runs of one
         /// length; `None`: [`Plan::episodes`].
         short_run: Option<u64>,
+        /// Training seed (`train --seed`; `__seed{S}` in its id).
+        seed: u64,
     },
     /// Evaluate reference methods (no training).
     Reference {
@@ -159,8 +195,8 @@ pub enum Job {
 
 impl Job {
     /// The folder name: `{scenario}__{method}__n{n}__sigma{σ}` or
-    /// `{scenario}__references__sigma{σ}`, then `__tracked` when the device tracks fixes
-    /// and `__e{n}` for a shortened ablation run.
+    /// `{scenario}__references__sigma{σ}`, then `__tracked` when the device tracks fixes,
+    /// `__e{n}` for a shortened ablation run and, for a training run, `__seed{S}`.
     pub fn id(&self) -> String {
         let mut id = match self {
             Self::Train { scenario, method, reward_exponent, loc_sigma_m, .. } => {
@@ -173,10 +209,21 @@ impl Job {
         if self.track_fixes() {
             id.push_str("__tracked");
         }
-        if let Self::Train { short_run: Some(e), .. } = self {
-            id.push_str(&format!("__e{e}"));
+        if let Self::Train { short_run, seed, .. } = self {
+            if let Some(e) = short_run {
+                id.push_str(&format!("__e{e}"));
+            }
+            id.push_str(&format!("__seed{seed}"));
         }
         id
+    }
+
+    /// The training seed (`None`: a reference job, which trains nothing).
+    pub fn seed(&self) -> Option<u64> {
+        match self {
+            Self::Train { seed, .. } => Some(*seed),
+            Self::Reference { .. } => None,
+        }
     }
 
     /// Whether the device tracks the fixes.
@@ -223,13 +270,14 @@ pub struct Row {
     pub loc_sigma_m: f32,
     /// The device tracks the fixes.
     pub track_fixes: bool,
-    /// Index of its job in [`Plan::jobs`].
-    pub job: usize,
+    /// Indices of its jobs in [`Plan::jobs`]: one per training seed (in the plan's seed
+    /// order) for a learned method, the one reference job for a reference method.
+    pub jobs: Vec<usize>,
 }
 
 impl Row {
     /// A row of `experiment` on the preset `scenario` (its users and aperture read from the
-    /// preset) produced by job `job`.
+    /// preset) produced by the jobs `jobs`.
     pub fn new(
         experiment: Experiment,
         scenario: &str,
@@ -237,7 +285,7 @@ impl Row {
         reward_exponent: Option<f32>,
         loc_sigma_m: f32,
         track_fixes: bool,
-        job: usize,
+        jobs: Vec<usize>,
     ) -> anyhow::Result<Row> {
         let s = Scenario::preset_named(scenario).with_context(|| format!("preset `{scenario}`"))?;
         let a = s.arrays.first().context("a scenario without arrays")?;
@@ -251,7 +299,7 @@ impl Row {
             reward_exponent,
             loc_sigma_m,
             track_fixes,
-            job,
+            jobs,
         })
     }
 }
@@ -265,6 +313,10 @@ pub struct Plan {
     pub episodes: Option<u64>,
     /// Episodes of the ablations' runs (`None`: [`Plan::episodes`]).
     pub ablation_episodes: Option<u64>,
+    /// Training seeds of the methods experiment's learned methods.
+    pub training_seeds: Vec<u64>,
+    /// Training seeds of the ablations' runs.
+    pub ablation_seeds: Vec<u64>,
     /// The jobs, each once.
     pub jobs: Vec<Job>,
     /// Every experiment's rows.
@@ -277,8 +329,23 @@ pub struct Plan {
     pub train_flags: Vec<String>,
 }
 
+/// A preset's settings that the command line may override (`None`: the preset's).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlanOptions {
+    /// Episodes of every training run.
+    pub episodes: Option<u64>,
+    /// Episodes of the ablations' runs.
+    pub ablation_episodes: Option<u64>,
+    /// Training seeds of the methods experiment.
+    pub training_seeds: Option<Vec<u64>>,
+    /// Training seeds of the ablations (default: the first training seed).
+    pub ablation_seeds: Option<Vec<u64>>,
+}
+
 /// The paper's evaluation seeds (the protocol's 300 ticks on each).
 const PAPER_EVAL_SEEDS: [u64; 3] = [0, 1, 2];
+/// The training seeds of the `paper` and `methods` presets' methods experiment.
+pub const PAPER_TRAINING_SEEDS: [u64; 3] = [1, 2, 3];
 /// The paper's localization errors, metres.
 pub const PAPER_LOC_SIGMAS: [f32; 7] = [0.0, 0.1, 0.3, 0.5, 1.0, 2.0, 3.0];
 /// The paper's apertures.
@@ -298,6 +365,24 @@ pub fn canonical_scenario(name: &str) -> anyhow::Result<String> {
         .map_or_else(|| name.to_string(), |p| p.name().to_string()))
 }
 
+/// The training seed of a run made without `--seed` (`train`'s default): the seed of
+/// every run of a sweep made before training seeds were an axis.
+pub fn default_training_seed() -> u64 {
+    train_defaults().ppo.seed
+}
+
+/// `seeds`, or an error naming `flag` if it is empty or repeats a seed.
+fn checked_seeds(seeds: Vec<u64>, flag: &str) -> anyhow::Result<Vec<u64>> {
+    if seeds.is_empty() {
+        bail!("{flag}: no seed given");
+    }
+    if let Some(s) = seeds.iter().enumerate().find_map(|(i, s)| seeds[..i].contains(s).then_some(s))
+    {
+        bail!("{flag}: seed {s} is listed twice");
+    }
+    Ok(seeds)
+}
+
 /// `train`'s defaults.
 fn train_defaults() -> TrainArgs {
     match parse(vec!["tessera-train".into(), "train".into()]).map(|c| c.command) {
@@ -307,17 +392,26 @@ fn train_defaults() -> TrainArgs {
 }
 
 impl Plan {
-    /// The run list of `preset`; `episodes` overrides the preset's, `ablation_episodes`
-    /// that of the runs only the ablations use.
-    pub fn new(
-        preset: SweepPreset,
-        episodes: Option<u64>,
-        ablation_episodes: Option<u64>,
-    ) -> anyhow::Result<Plan> {
+    /// The run list of `preset` with `options` overriding the preset's settings.
+    pub fn new(preset: SweepPreset, options: &PlanOptions) -> anyhow::Result<Plan> {
+        let default_seeds = match preset {
+            SweepPreset::Paper | SweepPreset::Methods => PAPER_TRAINING_SEEDS.to_vec(),
+            SweepPreset::Smoke => vec![default_training_seed()],
+        };
+        let training_seeds = checked_seeds(
+            options.training_seeds.clone().unwrap_or(default_seeds),
+            "--training-seeds",
+        )?;
+        let ablation_seeds = checked_seeds(
+            options.ablation_seeds.clone().unwrap_or_else(|| training_seeds[..1].to_vec()),
+            "--ablation-seeds",
+        )?;
         let mut plan = Plan {
             preset,
-            episodes,
-            ablation_episodes,
+            episodes: options.episodes,
+            ablation_episodes: options.ablation_episodes,
+            training_seeds,
+            ablation_seeds,
             jobs: Vec::new(),
             rows: Vec::new(),
             eval_seeds: PAPER_EVAL_SEEDS.to_vec(),
@@ -327,41 +421,21 @@ impl Plan {
         let n = train_defaults().reward_exponent;
         let references = [Method::Heuristic, Method::Oracle, Method::Static, Method::None];
         match preset {
-            SweepPreset::Paper => {
+            SweepPreset::Paper | SweepPreset::Methods => {
+                // heuristic-step: the heuristic at the learned policies' focal step.
+                let method_refs: Vec<Method> = Method::ALL
+                    .into_iter()
+                    .filter(|m| references.contains(m) || *m == Method::HeuristicStep)
+                    .collect();
                 for s in [Preset::Conference2Ue, Preset::Conference4Ue] {
                     for &m in TrainMethod::value_variants() {
                         plan.add_train(Experiment::Methods, s.name(), m, n, 0.0, false)?;
                     }
-                    plan.add_references(Experiment::Methods, s.name(), 0.0, false, &references)?;
-                }
-                for s in PAPER_APERTURES {
-                    let (aperture, allocator) = (Experiment::Aperture, TrainMethod::Allocator);
-                    plan.add_train(aperture, s.name(), allocator, n, 0.0, false)?;
-                    plan.add_references(aperture, s.name(), 0.0, false, &references)?;
-                }
-                for e in 0..=4 {
-                    let r7 = Preset::R7.name();
-                    plan.add_train(
-                        Experiment::RewardExponent,
-                        r7,
-                        TrainMethod::Allocator,
-                        e as f32,
-                        0.0,
-                        false,
-                    )?;
-                }
-                // The paper's protocol (the device holds the last fix), then beyond it: the
-                // device tracks the fixes (σ > 0 only; at σ = 0 tracking is the identity).
-                for track in [false, true] {
-                    for sigma in PAPER_LOC_SIGMAS.into_iter().filter(|&s| !track || s > 0.0) {
-                        let (loc, s) = (Experiment::Localization, Preset::Conference2Ue.name());
-                        plan.add_train(loc, s, TrainMethod::Allocator, n, sigma, track)?;
-                        plan.add_references(loc, s, sigma, track, &[Method::Heuristic])?;
-                    }
+                    plan.add_references(Experiment::Methods, s.name(), 0.0, false, &method_refs)?;
                 }
             }
             SweepPreset::Smoke => {
-                plan.episodes = Some(episodes.unwrap_or(2));
+                plan.episodes = Some(options.episodes.unwrap_or(2));
                 plan.eval_seeds = vec![0];
                 plan.tile_model = TileModelArg::Go;
                 plan.train_flags = ["--num-envs=1", "--num-steps=100", "--update-epochs=1"]
@@ -375,7 +449,39 @@ impl Plan {
                 plan.add_references(Experiment::Methods, s, 0.0, false, &rest)?;
             }
         }
+        if preset == SweepPreset::Paper {
+            for s in PAPER_APERTURES {
+                let (aperture, allocator) = (Experiment::Aperture, TrainMethod::Allocator);
+                plan.add_train(aperture, s.name(), allocator, n, 0.0, false)?;
+                plan.add_references(aperture, s.name(), 0.0, false, &references)?;
+            }
+            for e in 0..=4 {
+                let r7 = Preset::R7.name();
+                plan.add_train(
+                    Experiment::RewardExponent,
+                    r7,
+                    TrainMethod::Allocator,
+                    e as f32,
+                    0.0,
+                    false,
+                )?;
+            }
+            // The paper's protocol (the device holds the last fix), then beyond it: the
+            // device tracks the fixes (σ > 0 only; at σ = 0 tracking is the identity).
+            for track in [false, true] {
+                for sigma in PAPER_LOC_SIGMAS.into_iter().filter(|&s| !track || s > 0.0) {
+                    let (loc, s) = (Experiment::Localization, Preset::Conference2Ue.name());
+                    plan.add_train(loc, s, TrainMethod::Allocator, n, sigma, track)?;
+                    plan.add_references(loc, s, sigma, track, &[Method::Heuristic])?;
+                }
+            }
+        }
         Ok(plan)
+    }
+
+    /// Whether the plan has any ablation experiment (`paper`; not `methods` or `smoke`).
+    pub fn has_ablations(&self) -> bool {
+        self.rows.iter().any(|r| r.experiment != Experiment::Methods)
     }
 
     fn row(
@@ -384,12 +490,15 @@ impl Plan {
         scenario: &str,
         method: &str,
         reward_exponent: Option<f32>,
-        job: usize,
+        jobs: Vec<usize>,
     ) -> anyhow::Result<Row> {
-        let (sigma, track) = (self.jobs[job].loc_sigma_m(), self.jobs[job].track_fixes());
-        Row::new(experiment, scenario, method, reward_exponent, sigma, track, job)
+        let first = &self.jobs[jobs[0]];
+        let (sigma, track) = (first.loc_sigma_m(), first.track_fixes());
+        Row::new(experiment, scenario, method, reward_exponent, sigma, track, jobs)
     }
 
+    /// Adds one training job per seed of `experiment` (those already planned are shared)
+    /// and the row that aggregates them.
     fn add_train(
         &mut self,
         experiment: Experiment,
@@ -399,26 +508,33 @@ impl Plan {
         loc_sigma_m: f32,
         track_fixes: bool,
     ) -> anyhow::Result<()> {
-        let short_run = match experiment {
-            Experiment::Methods => None,
-            _ => self.ablation_episodes.filter(|&e| Some(e) != self.episodes),
+        let (short_run, seeds) = match experiment {
+            Experiment::Methods => (None, self.training_seeds.clone()),
+            _ => (
+                self.ablation_episodes.filter(|&e| Some(e) != self.episodes),
+                self.ablation_seeds.clone(),
+            ),
         };
-        let job = Job::Train {
-            scenario: canonical_scenario(scenario)?,
-            method,
-            reward_exponent,
-            loc_sigma_m,
-            track_fixes,
-            short_run,
-        };
-        let index = match self.jobs.iter().position(|j| *j == job) {
-            Some(i) => i,
-            None => {
-                self.jobs.push(job);
-                self.jobs.len() - 1
-            }
-        };
-        let row = self.row(experiment, scenario, method.name(), Some(reward_exponent), index)?;
+        let mut jobs = Vec::new();
+        for seed in seeds {
+            let job = Job::Train {
+                scenario: canonical_scenario(scenario)?,
+                method,
+                reward_exponent,
+                loc_sigma_m,
+                track_fixes,
+                short_run,
+                seed,
+            };
+            jobs.push(match self.jobs.iter().position(|j| *j == job) {
+                Some(i) => i,
+                None => {
+                    self.jobs.push(job);
+                    self.jobs.len() - 1
+                }
+            });
+        }
+        let row = self.row(experiment, scenario, method.name(), Some(reward_exponent), jobs)?;
         self.rows.push(row);
         Ok(())
     }
@@ -453,7 +569,7 @@ impl Plan {
             have.sort_by_key(|m| Method::ALL.iter().position(|x| x == m));
         }
         for m in methods {
-            let row = self.row(experiment, scenario, m.name(), None, index)?;
+            let row = self.row(experiment, scenario, m.name(), None, vec![index])?;
             self.rows.push(row);
         }
         Ok(())
@@ -461,11 +577,10 @@ impl Plan {
 
     /// The `train` arguments of a fresh training job (without the program name).
     pub fn train_argv(&self, job: &Job, dir: &Path, base_config: Option<&Path>) -> Vec<String> {
-        let Job::Train { scenario, method, reward_exponent, loc_sigma_m, track_fixes, short_run } =
-            job
-        else {
+        let Job::Train { scenario, method, reward_exponent, short_run, seed, .. } = job else {
             return Vec::new();
         };
+        let (loc_sigma_m, track_fixes) = (job.loc_sigma_m(), job.track_fixes());
         let mut argv = vec!["train".to_string()];
         if let Some(c) = base_config {
             argv.extend(["--config".into(), c.display().to_string()]);
@@ -477,13 +592,14 @@ impl Plan {
             format!("--method={}", method.name()),
             format!("--reward-exponent={reward_exponent}"),
             format!("--loc-sigma={loc_sigma_m}"),
+            format!("--seed={seed}"),
             format!("--out={}", dir.display()),
             "--quiet".into(),
         ]);
         if let Some(e) = short_run.or(self.episodes) {
             argv.push(format!("--episodes={e}"));
         }
-        if *track_fixes {
+        if track_fixes {
             argv.push("--track-fixes=true".into());
         }
         argv
@@ -610,7 +726,18 @@ pub fn session_wall_times(out: &Path) -> Vec<f64> {
         .collect()
 }
 
-/// Reads `OUT/sweep.json` back into its plan.
+/// The seeds listed under `key` in a `sweep.json` (`None`: not recorded).
+fn seeds_in(v: &serde_json::Value, key: &str) -> anyhow::Result<Option<Vec<u64>>> {
+    let Some(list) = v.get(key).filter(|l| !l.is_null()) else { return Ok(None) };
+    let list = list.as_array().with_context(|| format!("sweep.json: `{key}` is not a list"))?;
+    list.iter()
+        .map(|s| s.as_u64().with_context(|| format!("sweep.json: `{key}` holds {s}")))
+        .collect::<anyhow::Result<Vec<u64>>>()
+        .map(Some)
+}
+
+/// Reads `OUT/sweep.json` back into its plan (a file without training seeds, from before
+/// they were recorded, gets the preset's).
 pub fn load_plan(out: &Path) -> anyhow::Result<Plan> {
     let path = out.join(SWEEP_JSON);
     let text =
@@ -618,7 +745,13 @@ pub fn load_plan(out: &Path) -> anyhow::Result<Plan> {
     let v: serde_json::Value = serde_json::from_str(&text)?;
     let name = v["preset"].as_str().context("sweep.json: no preset")?;
     let preset = SweepPreset::from_str(name, false).map_err(|e| anyhow::anyhow!(e))?;
-    Plan::new(preset, v["episodes"].as_u64(), v["ablation_episodes"].as_u64())
+    let options = PlanOptions {
+        episodes: v["episodes"].as_u64(),
+        ablation_episodes: v["ablation_episodes"].as_u64(),
+        training_seeds: seeds_in(&v, "training_seeds")?,
+        ablation_seeds: seeds_in(&v, "ablation_seeds")?,
+    };
+    Plan::new(preset, &options)
 }
 
 /// This invocation's file in [`SESSIONS_DIR`], rewritten after every job so that a killed
@@ -680,7 +813,7 @@ fn check_settings(expected: &TrainArgs, dir: &Path) -> anyhow::Result<()> {
     let have = load_run_args(dir)?;
     let key = |a: &TrainArgs| {
         let settings = (a.scenario.clone(), a.method, a.episodes, a.reward_exponent, a.loc_sigma);
-        (settings, a.tile_model, a.track_fixes)
+        (settings, a.tile_model, a.track_fixes, a.ppo.seed)
     };
     if key(&have) != key(expected) {
         bail!(
@@ -764,15 +897,18 @@ fn run_job(
 
 /// `sweep`: runs this shard's unfinished jobs with `exe` (this binary); returns a summary.
 pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
-    let plan = Plan::new(args.preset, args.episodes, args.ablation_episodes)?;
+    let plan = Plan::new(args.preset, &args.plan_options())?;
     let shard = args.shard.unwrap_or(Shard { index: 0, count: 1 });
     let mine = shard.select(plan.jobs.len());
     let base = args.base_config.as_deref();
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "preset {}: {} jobs ({} training runs), {} table rows; shard {}/{}: {} jobs",
+        "preset {} (training seeds {:?}, ablation seeds {:?}): {} jobs ({} training runs), {} \
+         table rows; shard {}/{}: {} jobs",
         plan.preset.name(),
+        plan.training_seeds,
+        plan.ablation_seeds,
         plan.jobs.len(),
         plan.jobs.iter().filter(|j| matches!(j, Job::Train { .. })).count(),
         plan.rows.len(),
@@ -798,6 +934,8 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
         "preset": plan.preset.name(),
         "episodes": plan.episodes,
         "ablation_episodes": plan.ablation_episodes,
+        "training_seeds": plan.training_seeds,
+        "ablation_seeds": plan.ablation_seeds,
         "base_config": base.map(|p| p.display().to_string()),
         "jobs": plan.jobs.iter().map(Job::id).collect::<Vec<_>>(),
     });

@@ -8,8 +8,10 @@ use clap::ValueEnum;
 use serde_json::{Value, json};
 use tessera_firmware_sim::report::readme::check_blocks;
 use tessera_trainer::cli::TrainMethod;
-use tessera_trainer::report::{Flatness, ReportArgs, flatness, pooled, readme_blocks, report};
-use tessera_trainer::sweep::{FINISHED, Plan, SweepPreset};
+use tessera_trainer::report::{
+    Flatness, ReportArgs, entries_from_results, flatness, pooled, readme_blocks, report, sample_std,
+};
+use tessera_trainer::sweep::{FINISHED, Plan, PlanOptions, SweepPreset};
 
 fn temp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("tessera-report-{name}-{}", std::process::id()));
@@ -59,6 +61,13 @@ fn finished(dir: &Path, evals: &[(&str, f64, f64)], training: Option<(&str, u64,
     fs::write(dir.join(FINISHED), "").unwrap();
 }
 
+/// Panics unless every one of `rows` is a whole line of `text`.
+fn assert_lines(text: &str, rows: &[&str]) {
+    for row in rows {
+        assert!(text.lines().any(|l| l == *row), "no row\n{row}\nin\n{text}");
+    }
+}
+
 #[test]
 fn pooling_and_flatness() {
     let s = pooled(&[(-64.0, 1.0), (-66.0, 1.0)]).unwrap();
@@ -84,7 +93,11 @@ fn report_tables_json_and_missing_runs() {
     let root = temp("synthetic");
     let runs = root.join("runs");
     fs::create_dir_all(&runs).unwrap();
-    fs::write(runs.join("sweep.json"), r#"{"preset": "paper", "episodes": null}"#).unwrap();
+    fs::write(
+        runs.join("sweep.json"),
+        r#"{"preset": "paper", "episodes": null, "training_seeds": [1]}"#,
+    )
+    .unwrap();
     fs::create_dir_all(runs.join("sessions")).unwrap();
     fs::write(
         runs.join("sessions/0.000000000-shard0of1-1.csv"),
@@ -94,12 +107,12 @@ fn report_tables_json_and_missing_runs() {
     let flat: Vec<f64> = (0..200).map(|i| f64::from(i.min(100)) + f64::from(i % 2)).collect();
     let rising: Vec<f64> = (0..50).map(f64::from).collect();
     finished(
-        &runs.join("conference-2ue__allocator__n2__sigma0"),
+        &runs.join("conference-2ue__allocator__n2__sigma0__seed1"),
         &[("allocator", -64.0, 1.0), ("allocator", -66.0, 1.0)],
         Some(("allocator", 3200, &flat)),
     );
     finished(
-        &runs.join("conference-4ue__allocator__n2__sigma0"),
+        &runs.join("conference-4ue__allocator__n2__sigma0__seed1"),
         &[("allocator", -67.0, 2.0)],
         Some(("allocator", 800, &rising)),
     );
@@ -114,7 +127,7 @@ fn report_tables_json_and_missing_runs() {
         None,
     );
     finished(
-        &runs.join("conference-2ue__allocator__n2__sigma0.5__tracked"),
+        &runs.join("conference-2ue__allocator__n2__sigma0.5__tracked__seed1"),
         &[("allocator", -69.0, 0.0)],
         Some(("allocator", 1000, &flat)),
     );
@@ -138,41 +151,48 @@ fn report_tables_json_and_missing_runs() {
         from_json: None,
     };
     let summary = report(&args).unwrap();
-    let plan = Plan::new(SweepPreset::Paper, None, None).unwrap();
+    let one_seed = PlanOptions { training_seeds: Some(vec![1]), ..PlanOptions::default() };
+    let plan = Plan::new(SweepPreset::Paper, &one_seed).unwrap();
     let md = fs::read_to_string(docs.join("RESULTS.md")).unwrap();
     let has_no_allocator = TrainMethod::value_variants().iter().any(|m| m.name() == "no-allocator");
     let no_allocator = if has_no_allocator {
-        "| no-allocator | 2 | — | missing | -68.04 | — |"
+        "| no-allocator | 2 | — | 1 (all missing) | missing | missing | -68.04 | — |"
     } else {
-        "| no-allocator | 2 | — | not in this sweep | -68.04 | — |"
+        "| no-allocator | 2 | — | — | not in this sweep | — | -68.04 | — |"
     };
-    for row in [
-        "| allocator | 2 | 3200 | -65.00 ± 1.41 | -65.23 | +0.23 |",
-        "| no-compat | 2 | — | missing | -66.63 | — |",
-        "| heuristic | 2 | — | -70.00 ± 3.00 | — | — |",
-        "| none | 2 | — | -100.00 ± 0.50 | — | — |",
-        no_allocator,
-        "| allocator | 4 | 800 | -67.00 ± 2.00 | -66.62 | -0.38 |",
-        "| oracle | 4 | — | missing | — | — |",
-        "| per-user loss from 2 to 4 users (allocator) | 2.00 | 1.39 |",
-        "| allocator − no-compat, 2 users | — | 1.40 |",
-        "| reward exponents n = 0…4: max − min of the means | — | 0.81 |",
-        "| r5 | 45 | — | missing | -66.43 | missing | missing | missing | missing |",
-        "| r7 | 63 | 3200 | -65.00 ± 1.41 | -65.22 | -70.00 ± 3.00 | -60.00 ± 1.00 | -80.00 ± 2.00 | -100.00 ± 0.50 |",
-        "| 0 | — | missing |",
-        "| 2 | 3200 | -65.00 ± 1.41 |",
-        "| 0 | 3200 | -65.00 ± 1.41 | 0.00 | 0.00 | -65.00 ± 1.41 | 0.00 | -70.00 ± 3.00 | 0.00 | -70.00 ± 3.00 | 0.00 |",
-        "| 0.5 | — | missing | — | 12.74 | -69.00 ± 0.00 | 4.00 | missing | — | -73.00 ± 0.00 | 3.00 |",
-        "| conference-4ue__allocator__n2__sigma0 | 800 | **no: below 3200** | still moving (trend +9.00 of range 49.00) | 100 | 10 |",
-        "| conference-2ue__no-compat__n2__sigma0 | Fresh | methods/no-compat |",
-        "| r11__references__sigma0 | Fresh | aperture/heuristic, aperture/oracle, aperture/static, aperture/none |",
-    ] {
-        assert!(md.lines().any(|l| l == row), "no row\n{row}\nin\n{md}");
-    }
-    let flat_row =
-        md.lines().find(|l| l.starts_with("| conference-2ue__allocator__n2__sigma0 |")).unwrap();
+    assert_lines(
+        &md,
+        &[
+            "| allocator | 2 | 3200 | 1 | -65.00 ± 0.00 | -65.00 | -65.23 | +0.23 |",
+            "| no-compat | 2 | — | 1 (all missing) | missing | missing | -66.63 | — |",
+            "| heuristic | 2 | — | — | -70.00 | — | — | — |",
+            "| heuristic-step | 2 | — | — | missing | — | — | — |",
+            "| none | 2 | — | — | -100.00 | — | — | — |",
+            no_allocator,
+            "| allocator | 4 | 800 | 1 | -67.00 ± 0.00 | -67.00 | -66.62 | -0.38 |",
+            "| oracle | 4 | — | — | missing | — | — | — |",
+            "| per-user loss from 2 to 4 users (allocator) | 2.00 | 1.39 |",
+            "| allocator − no-compat, 2 users | — | 1.40 |",
+            "| reward exponents n = 0…4: max − min of the means | — | 0.81 |",
+            "| r5 | 45 | — | missing | -66.43 | missing | missing | missing | missing |",
+            "| r7 | 63 | 3200 | -65.00 ± 1.41 | -65.22 | -70.00 ± 3.00 | -60.00 ± 1.00 | -80.00 ± 2.00 | -100.00 ± 0.50 |",
+            "| 0 | — | missing |",
+            "| 2 | 3200 | -65.00 ± 1.41 |",
+            "| 0 | 3200 | -65.00 ± 1.41 | 0.00 | 0.00 | -65.00 ± 1.41 | 0.00 | -70.00 ± 3.00 | 0.00 | -70.00 ± 3.00 | 0.00 |",
+            "| 0.5 | — | missing | — | 12.74 | -69.00 ± 0.00 | 4.00 | missing | — | -73.00 ± 0.00 | 3.00 |",
+            "| conference-4ue__allocator__n2__sigma0__seed1 | 800 | **no: below 3200** | still moving (trend +9.00 of range 49.00) | 100 | 10 |",
+            "| conference-2ue__no-compat__n2__sigma0__seed1 | Fresh | methods/no-compat |",
+            "| r11__references__sigma0 | Fresh | aperture/heuristic, aperture/oracle, aperture/static, aperture/none |",
+        ],
+    );
+    let flat_row = md
+        .lines()
+        .find(|l| l.starts_with("| conference-2ue__allocator__n2__sigma0__seed1 |"))
+        .unwrap();
     assert!(
-        flat_row.starts_with("| conference-2ue__allocator__n2__sigma0 | 3200 | yes | flat (trend"),
+        flat_row.starts_with(
+            "| conference-2ue__allocator__n2__sigma0__seed1 | 3200 | yes | flat (trend"
+        ),
         "{flat_row}"
     );
     assert!(md.trim_end().ends_with("## Discussion\n\nWhy the numbers differ."), "notes appended");
@@ -229,6 +249,13 @@ fn report_tables_json_and_missing_runs() {
     assert_eq!(first["mean_rssi_dbm"], -65.0);
     assert!((first["std_rssi_dbm"].as_f64().unwrap() - 2f64.sqrt()).abs() < 1e-12);
     assert_eq!(first["status"], "ok");
+    assert_eq!(
+        (&first["training_seeds"], &first["per_seed_mean_rssi_dbm"], &first["seed_std_db"]),
+        (&json!([1]), &json!([-65.0]), &json!(0.0))
+    );
+    assert_eq!(first["jobs"], json!(["conference-2ue__allocator__n2__sigma0__seed1"]));
+    assert!(md.contains("--training-seeds 1 --ablation-seeds 1`"), "{md}");
+    assert!(!md.contains("not part of this sweep"), "{md}");
     let loc = entries
         .iter()
         .find(|e| {
@@ -250,21 +277,25 @@ fn report_tables_json_and_missing_runs() {
 
     // The README's blocks, in README typography, and the same from `results.json` alone.
     let written = fs::read_to_string(&readme).unwrap();
-    for row in [
-        "| method | 2 users (dBm) | 4 users (dBm) | paper, 2 / 4 users (dBm) |",
-        "| allocator | −65.00 ± 1.41 | −67.00 ± 2.00 | −65.23 / −66.62 |",
-        "| no-compat | missing | missing | −66.63 / −70.16 |",
-        "| random | missing | missing | — |",
-        "| heuristic | −70.00 ± 3.00 | missing | — |",
-        "| ablation (allocator, 2 users, 3200 episodes) | ours | paper |",
-        "| aperture r5 / r7 / r9 / r11 (dBm) | — / −65.00 / — / — | −66.43 / −65.22 / −64.85 / −64.76 |",
-        "| heuristic on the same apertures (dBm) | — / −70.00 / — / — | — |",
-        "| reward exponents: band of the means (dB) | — | 0.81 |",
-        "| localization loss, tracked (dB) | — / — / 4.00 / — / — / — | — |",
-    ] {
-        assert!(written.lines().any(|l| l == row), "no row\n{row}\nin\n{written}");
-    }
-    assert!(written.contains("Learned methods: 3200 / 800 episodes"), "{written}");
+    assert_lines(
+        &written,
+        &[
+            "| method | 2 users (dBm) | 4 users (dBm) | paper, 2 / 4 users (dBm) |",
+            "| allocator | −65.00 ± 0.00 (1 seed) | −67.00 ± 0.00 (1 seed) | −65.23 / −66.62 |",
+            "| no-compat | missing | missing | −66.63 / −70.16 |",
+            "| random | missing | missing | — |",
+            "| heuristic | −70.00 | missing | — |",
+            "| ablation (allocator, 2 users, 3200 episodes) | ours | paper |",
+            "| aperture r5 / r7 / r9 / r11 (dBm) | — / −65.00 / — / — | −66.43 / −65.22 / −64.85 / −64.76 |",
+            "| heuristic on the same apertures (dBm) | — / −70.00 / — / — | — |",
+            "| reward exponents: band of the means (dB) | — | 0.81 |",
+            "| localization loss, tracked (dB) | — / — / 4.00 / — / — / — | — |",
+        ],
+    );
+    assert!(
+        written.contains("Learned methods: 3200 / 800 episodes, training seeds 1."),
+        "{written}"
+    );
     assert!(
         written.contains(
             "sweep's invocations: 0.03 h; by the jobs' train and eval subprocesses, summed: 0.09 h."
@@ -299,4 +330,169 @@ fn the_readme_results_tables_match_docs_results_json() {
     if let Err(stale) = check_blocks(&readme, &blocks) {
         panic!("README.md against docs/results.json: {stale}");
     }
+}
+
+#[test]
+fn sample_std_is_the_n_minus_one_std() {
+    assert_eq!(sample_std(&[-62.0, -63.0, -64.0]), Some(1.0));
+    assert_eq!(sample_std(&[-66.0]), Some(0.0));
+    assert_eq!(sample_std(&[]), None);
+    assert!((sample_std(&[-66.0, -68.0]).unwrap() - 2f64.sqrt()).abs() < 1e-12);
+}
+
+/// A `methods` sweep at training seeds 1, 2, 3: each row aggregates its seeds' runs, a
+/// missing seed is listed, and there are no ablations.
+#[test]
+fn report_aggregates_over_training_seeds() {
+    let root = temp("seeds");
+    let runs = root.join("runs");
+    fs::create_dir_all(&runs).unwrap();
+    fs::write(runs.join("sweep.json"), r#"{"preset": "methods", "training_seeds": [1, 2, 3]}"#)
+        .unwrap();
+    let curve: Vec<f64> = (0..200).map(f64::from).collect();
+    let training = Some(("allocator", 3200, curve.as_slice()));
+    // 2 users: every seed, each pooled over two evaluation seeds (−61/−63 → −62, …).
+    for (seed, mean) in [(1, -62.0), (2, -63.0), (3, -64.0)] {
+        let evals = [("allocator", mean + 1.0, 1.0), ("allocator", mean - 1.0, 1.0)];
+        let dir = runs.join(format!("conference-2ue__allocator__n2__sigma0__seed{seed}"));
+        finished(&dir, &evals, training);
+    }
+    // 4 users: seed 3 has not run.
+    for (seed, mean) in [(1, -66.0), (2, -68.0)] {
+        let dir = runs.join(format!("conference-4ue__allocator__n2__sigma0__seed{seed}"));
+        finished(&dir, &[("allocator", mean, 0.5)], training);
+    }
+    finished(
+        &runs.join("conference-2ue__references__sigma0"),
+        &[
+            ("heuristic", -70.0, 3.0),
+            ("heuristic-step", -71.0, 2.0),
+            ("oracle", -60.0, 1.0),
+            ("static", -80.0, 2.0),
+            ("none", -100.0, 0.5),
+        ],
+        None,
+    );
+    let docs = root.join("docs");
+    let readme = root.join("README.md");
+    let empty_readme = "<!-- results-methods:begin -->\n<!-- results-methods:end -->\n\
+                        <!-- results-ablations:begin -->\n<!-- results-ablations:end -->\n";
+    fs::write(&readme, empty_readme).unwrap();
+    let args = ReportArgs {
+        runs: runs.clone(),
+        out: docs.clone(),
+        notes: None,
+        readme: Some(readme.clone()),
+        from_json: None,
+    };
+    report(&args).unwrap();
+    let md = fs::read_to_string(docs.join("RESULTS.md")).unwrap();
+    assert_lines(
+        &md,
+        &[
+            "| method | users | episodes | training seeds | RSSI mean ± between-seed std (dBm) | per seed | paper (dBm) | ours − paper (dB) |",
+            "| allocator | 2 | 3200 | 1, 2, 3 | -63.00 ± 1.00 | -62.00 / -63.00 / -64.00 | -65.23 | +2.23 |",
+            "| allocator | 4 | 3200 | 1, 2, 3 (3 missing) | -67.00 ± 1.41 | -66.00 / -68.00 / missing | -66.62 | -0.38 |",
+            "| no-compat | 2 | — | 1, 2, 3 (all missing) | missing | missing / missing / missing | -66.63 | — |",
+            "| heuristic-step | 2 | — | — | -71.00 | — | — | — |",
+            "| per-user loss from 2 to 4 users (allocator) | 4.00 | 1.39 |",
+            "| conference-4ue__allocator__n2__sigma0__seed3 | Fresh | methods/allocator |",
+        ],
+    );
+    assert!(md.contains("`tessera-train sweep --preset methods --training-seeds 1,2,3`"), "{md}");
+    assert!(md.contains("not part of this sweep (`--preset methods`)"), "{md}");
+    assert!(!md.contains("## Aperture") && !md.contains("reward exponents n = 0…4"), "{md}");
+
+    let text = fs::read_to_string(docs.join("results.json")).unwrap();
+    let json: Value = serde_json::from_str(&text).unwrap();
+    let entries = json["entries"].as_array().unwrap();
+    let find = |method: &str, users: usize| {
+        entries.iter().find(|e| e["method"] == method && e["users"] == users).unwrap()
+    };
+    let two = find("allocator", 2);
+    assert_eq!(two["mean_rssi_dbm"], -63.0);
+    assert_eq!(two["seed_std_db"], 1.0);
+    assert_eq!(two["per_seed_mean_rssi_dbm"], json!([-62.0, -63.0, -64.0]));
+    assert_eq!(two["training_seeds"], json!([1, 2, 3]));
+    assert_eq!((&two["status"], &two["missing_training_seeds"]), (&json!("ok"), &json!([])));
+    // Pooled over every sample: per-seed variance 2 (±1 around each evaluation seed's
+    // mean 1 dB off), plus the spread of the seed means (2/3).
+    let pooled_std = two["std_rssi_dbm"].as_f64().unwrap();
+    assert!((pooled_std - (2.0f64 + 2.0 / 3.0).sqrt()).abs() < 1e-12, "{pooled_std}");
+    let four = find("allocator", 4);
+    assert_eq!(
+        (&four["status"], &four["missing_training_seeds"]),
+        (&json!("partial"), &json!([3]))
+    );
+    assert_eq!(four["per_seed_mean_rssi_dbm"], json!([-66.0, -68.0, null]));
+    assert_eq!(four["mean_rssi_dbm"], -67.0);
+    assert!((four["seed_std_db"].as_f64().unwrap() - 2f64.sqrt()).abs() < 1e-12);
+    let ids: Vec<String> =
+        (1..=3).map(|s| format!("conference-4ue__allocator__n2__sigma0__seed{s}")).collect();
+    assert_eq!(four["jobs"], json!(ids));
+    let none = find("no-compat", 2);
+    assert_eq!(
+        (&none["status"], &none["missing_training_seeds"]),
+        (&json!("missing"), &json!([1, 2, 3]))
+    );
+    let reference = find("heuristic-step", 2);
+    assert_eq!(
+        (&reference["training_seeds"], &reference["seed_std_db"], &reference["status"]),
+        (&json!([]), &Value::Null, &json!("ok"))
+    );
+
+    // Read back, every entry writes the same JSON again.
+    let back = entries_from_results(&json).unwrap();
+    assert_eq!(back.len(), entries.len());
+    for (e, v) in back.iter().zip(entries) {
+        assert_eq!(&e.json(), v);
+    }
+
+    let written = fs::read_to_string(&readme).unwrap();
+    assert_lines(
+        &written,
+        &[
+            "| allocator | −63.00 ± 1.00 (3 seeds) | −67.00 ± 1.41 (2 of 3 seeds) | −65.23 / −66.62 |",
+            "| heuristic-step | −71.00 | missing | — |",
+            "| no-compat | missing | missing | −66.63 / −70.16 |",
+        ],
+    );
+    assert!(written.contains("training seeds 1, 2, 3."), "{written}");
+    assert!(written.contains("not part of this sweep (`--preset methods`)"), "{written}");
+    let blocks = readme_blocks(&json).unwrap();
+    assert!(check_blocks(&written, &blocks).is_ok(), "the README is a function of results.json");
+    let _ = fs::remove_dir_all(&root);
+}
+
+/// A `results.json` entry from before training seeds were an axis reads as one run.
+#[test]
+fn an_old_results_entry_reads_as_one_training_seed() {
+    let old = json!({"preset": "paper", "eval_seeds": [0, 1, 2], "entries": [
+        {"experiment": "methods", "method": "allocator", "scenario": "conference-2ue",
+         "users": 2, "aperture": "r7", "reward_exponent": 2.0, "loc_sigma_m": 0.0,
+         "fix_tracking": false, "episodes": 3200, "mean_rssi_dbm": -65.5,
+         "std_rssi_dbm": 2.5, "eval_seeds": 3, "status": "ok",
+         "job": "conference-2ue__allocator__n2__sigma0"},
+        {"experiment": "methods", "method": "heuristic", "scenario": "conference-2ue",
+         "users": 2, "aperture": "r7", "reward_exponent": null, "loc_sigma_m": 0.0,
+         "fix_tracking": false, "episodes": null, "mean_rssi_dbm": -70.0,
+         "std_rssi_dbm": 3.0, "eval_seeds": 3, "status": "ok",
+         "job": "conference-2ue__references__sigma0"},
+    ]});
+    let entries = entries_from_results(&old).unwrap();
+    let (learned, reference) = (&entries[0], &entries[1]);
+    assert_eq!(learned.training_seeds, [1]);
+    assert_eq!(learned.per_seed_mean_dbm, [Some(-65.5)]);
+    assert_eq!(learned.seed_std_db, Some(0.0));
+    assert_eq!(learned.jobs, ["conference-2ue__allocator__n2__sigma0"]);
+    assert_eq!((learned.status(), learned.stats.map(|s| s.std)), ("ok", Some(2.5)));
+    assert!(reference.training_seeds.is_empty() && reference.seed_std_db.is_none());
+    assert_eq!((learned.row.jobs.as_slice(), reference.row.jobs.as_slice()), (&[0][..], &[1][..]));
+    let blocks = readme_blocks(&old).unwrap();
+    assert!(
+        blocks[0].body.contains("| allocator | −65.50 ± 0.00 (1 seed) | −65.23 |"),
+        "{}",
+        blocks[0].body
+    );
+    assert!(blocks[0].body.contains("| heuristic | −70.00 | — |"), "{}", blocks[0].body);
 }
