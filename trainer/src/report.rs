@@ -3,6 +3,11 @@
 //! value comes from the run folders (`sweep` module docs), rows without outputs are
 //! listed as missing.
 //!
+//! A learned method's row has one run per training seed (`sweep --training-seeds`): its
+//! RSSI is the mean of the seeds' means (each pooled over evaluation seeds, ticks and
+//! users) ± the sample std between training seeds; a row whose seeds have not all run is
+//! `partial` (the numbers are over the seeds that have) and lists the missing ones.
+//!
 //! The README's results tables are generated too: [`readme_blocks`] computes them from a
 //! `results.json` alone (so `report --from-json docs/results.json --readme README.md`
 //! regenerates them without the run folders, and a test checks README.md against the

@@ -75,7 +75,8 @@ pub struct SweepArgs {
     #[arg(long, value_delimiter = ',', value_name = "SEEDS")]
     pub ablation_seeds: Option<Vec<u64>>,
     /// A `train --config` TOML applied to every training run (the sweep's own settings
-    /// — scenario, method, reward exponent, σ, episodes, output — override it).
+    /// — scenario, method, reward exponent, σ, training seed, episodes, output — override
+    /// it).
     #[arg(long)]
     pub base_config: Option<PathBuf>,
     /// Print the jobs, their state and their commands; run nothing.
@@ -904,11 +905,15 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "preset {} (training seeds {:?}, ablation seeds {:?}): {} jobs ({} training runs), {} \
-         table rows; shard {}/{}: {} jobs",
+        "preset {} (training seeds {:?}{}): {} jobs ({} training runs), {} table rows; shard \
+         {}/{}: {} jobs",
         plan.preset.name(),
         plan.training_seeds,
-        plan.ablation_seeds,
+        if plan.has_ablations() {
+            format!(", ablation seeds {:?}", plan.ablation_seeds)
+        } else {
+            String::new()
+        },
         plan.jobs.len(),
         plan.jobs.iter().filter(|j| matches!(j, Job::Train { .. })).count(),
         plan.rows.len(),
