@@ -318,6 +318,12 @@ impl Entry {
         seeds.filter(|(_, m)| m.is_none()).map(|(s, _)| *s).collect()
     }
 
+    /// [`Entry::seed_std_db`] where it says something: with two or more training seeds
+    /// that have results (`None` with one, for a reference method, or without results).
+    fn shown_seed_std(&self) -> Option<f64> {
+        self.seed_std_db.filter(|_| self.per_seed_mean_dbm.iter().flatten().count() > 1)
+    }
+
     /// `ok`, `partial` (some training seeds have no results yet: the numbers are over the
     /// others) or `missing`.
     pub fn status(&self) -> &'static str {
@@ -449,9 +455,9 @@ fn stats_cell(s: Option<Stats>) -> String {
 }
 
 /// A methods-table cell: a learned method's mean over training seeds ± the std between
-/// them, a reference method's mean.
+/// them (the mean alone with one seed), a reference method's mean.
 fn seed_mean_cell(e: &Entry) -> String {
-    match (e.stats, e.seed_std_db) {
+    match (e.stats, e.shown_seed_std()) {
         (None, _) => "missing".to_string(),
         (Some(s), Some(between)) => format!("{:.2} ± {between:.2}", s.mean),
         (Some(s), None) => format!("{:.2}", s.mean),
@@ -515,7 +521,7 @@ impl Report {
             "A learned method is trained once per training seed; each seed's run is evaluated \
              and its RSSI pooled over evaluation seeds, ticks and users. The RSSI column gives \
              the mean of the seeds' means ± their sample std between training seeds (n − 1; \
-             0 with one seed), over the seeds with results; `per seed` lists each seed's \
+             the mean alone with one seed), over the seeds with results; `per seed` lists each seed's \
              mean. Reference methods train nothing: their mean only (`std_rssi_dbm` in \
              `results.json` holds the pooled std over ticks and users of every row).\n"
         );
@@ -790,11 +796,17 @@ impl Report {
 }
 
 /// A README methods cell, with the minus sign: a learned method's mean over training
-/// seeds ± the std between them and how many seeds have results (`2 of 3 seeds` when some
+/// seeds ± the std between them (no ± with one seed) and how many seeds have results (`2 of 3 seeds` when some
 /// have none), a reference method's mean, `missing` where there is none.
 fn readme_seed_cell(e: Option<&Entry>) -> String {
     let Some((e, s)) = e.and_then(|e| Some((e, e.stats?))) else { return "missing".into() };
-    let Some(between) = e.seed_std_db else { return number(s.mean, 2) };
+    if e.training_seeds.is_empty() {
+        return number(s.mean, 2);
+    }
+    let mean = match e.shown_seed_std() {
+        Some(between) => format!("{} ± {}", number(s.mean, 2), number(between, 2)),
+        None => number(s.mean, 2),
+    };
     let (planned, present) = (e.training_seeds.len(), e.per_seed_mean_dbm.iter().flatten().count());
     let noun = if planned == 1 { "seed" } else { "seeds" };
     let count = if present == planned {
@@ -802,7 +814,7 @@ fn readme_seed_cell(e: Option<&Entry>) -> String {
     } else {
         format!("{present} of {planned} {noun}")
     };
-    format!("{} ± {} ({count})", number(s.mean, 2), number(between, 2))
+    format!("{mean} ({count})")
 }
 
 fn readme_value(v: Option<f64>) -> String {
@@ -868,7 +880,7 @@ impl Report {
         md.push_str(&format!(
             "\nLearned methods: {episodes} episodes, training seeds {training}. RSSI of a \
              learned method: the mean over its training seeds ± the sample std between them \
-             (0 with one seed), each seed's RSSI pooled over evaluation seeds {seeds}, ticks \
+             (the mean alone with one seed), each seed's RSSI pooled over evaluation seeds {seeds}, ticks \
              and users; of a reference method (no training): the mean over the same.",
         ));
         let hours = |key: &str| results[key].as_f64().map(|s| number(s / 3600.0, 2));

@@ -163,13 +163,13 @@ fn report_tables_json_and_missing_runs() {
     assert_lines(
         &md,
         &[
-            "| allocator | 2 | 3200 | 1 | -65.00 ± 0.00 | -65.00 | -65.23 | +0.23 |",
+            "| allocator | 2 | 3200 | 1 | -65.00 | -65.00 | -65.23 | +0.23 |",
             "| no-compat | 2 | — | 1 (all missing) | missing | missing | -66.63 | — |",
             "| heuristic | 2 | — | — | -70.00 | — | — | — |",
             "| heuristic-step | 2 | — | — | missing | — | — | — |",
             "| none | 2 | — | — | -100.00 | — | — | — |",
             no_allocator,
-            "| allocator | 4 | 800 | 1 | -67.00 ± 0.00 | -67.00 | -66.62 | -0.38 |",
+            "| allocator | 4 | 800 | 1 | -67.00 | -67.00 | -66.62 | -0.38 |",
             "| oracle | 4 | — | — | missing | — | — | — |",
             "| per-user loss from 2 to 4 users (allocator) | 2.00 | 1.39 |",
             "| allocator − no-compat, 2 users | — | 1.40 |",
@@ -281,7 +281,7 @@ fn report_tables_json_and_missing_runs() {
         &written,
         &[
             "| method | 2 users (dBm) | 4 users (dBm) | paper, 2 / 4 users (dBm) |",
-            "| allocator | −65.00 ± 0.00 (1 seed) | −67.00 ± 0.00 (1 seed) | −65.23 / −66.62 |",
+            "| allocator | −65.00 (1 seed) | −67.00 (1 seed) | −65.23 / −66.62 |",
             "| no-compat | missing | missing | −66.63 / −70.16 |",
             "| random | missing | missing | — |",
             "| heuristic | −70.00 | missing | — |",
@@ -362,6 +362,9 @@ fn report_aggregates_over_training_seeds() {
         let dir = runs.join(format!("conference-4ue__allocator__n2__sigma0__seed{seed}"));
         finished(&dir, &[("allocator", mean, 0.5)], training);
     }
+    // 4 users, no-compat: seed 2 alone, so no spread between seeds to show.
+    let dir = runs.join("conference-4ue__no-compat__n2__sigma0__seed2");
+    finished(&dir, &[("no-compat", -70.0, 1.0)], Some(("no-compat", 3200, curve.as_slice())));
     finished(
         &runs.join("conference-2ue__references__sigma0"),
         &[
@@ -395,6 +398,7 @@ fn report_aggregates_over_training_seeds() {
             "| allocator | 4 | 3200 | 1, 2, 3 (3 missing) | -67.00 ± 1.41 | -66.00 / -68.00 / missing | -66.62 | -0.38 |",
             "| no-compat | 2 | — | 1, 2, 3 (all missing) | missing | missing / missing / missing | -66.63 | — |",
             "| heuristic-step | 2 | — | — | -71.00 | — | — | — |",
+            "| no-compat | 4 | 3200 | 1, 2, 3 (1, 3 missing) | -70.00 | missing / -70.00 / missing | -70.16 | +0.16 |",
             "| per-user loss from 2 to 4 users (allocator) | 4.00 | 1.39 |",
             "| conference-4ue__allocator__n2__sigma0__seed3 | Fresh | methods/allocator |",
         ],
@@ -435,6 +439,8 @@ fn report_aggregates_over_training_seeds() {
         (&none["status"], &none["missing_training_seeds"]),
         (&json!("missing"), &json!([1, 2, 3]))
     );
+    let one = find("no-compat", 4);
+    assert_eq!((&one["status"], &one["seed_std_db"]), (&json!("partial"), &json!(0.0)));
     let reference = find("heuristic-step", 2);
     assert_eq!(
         (&reference["training_seeds"], &reference["seed_std_db"], &reference["status"]),
@@ -454,7 +460,7 @@ fn report_aggregates_over_training_seeds() {
         &[
             "| allocator | −63.00 ± 1.00 (3 seeds) | −67.00 ± 1.41 (2 of 3 seeds) | −65.23 / −66.62 |",
             "| heuristic-step | −71.00 | missing | — |",
-            "| no-compat | missing | missing | −66.63 / −70.16 |",
+            "| no-compat | missing | −70.00 (1 of 3 seeds) | −66.63 / −70.16 |",
         ],
     );
     assert!(written.contains("training seeds 1, 2, 3."), "{written}");
@@ -490,7 +496,7 @@ fn an_old_results_entry_reads_as_one_training_seed() {
     assert_eq!((learned.row.jobs.as_slice(), reference.row.jobs.as_slice()), (&[0][..], &[1][..]));
     let blocks = readme_blocks(&old).unwrap();
     assert!(
-        blocks[0].body.contains("| allocator | −65.50 ± 0.00 (1 seed) | −65.23 |"),
+        blocks[0].body.contains("| allocator | −65.50 (1 seed) | −65.23 |"),
         "{}",
         blocks[0].body
     );
