@@ -30,6 +30,8 @@ use tessera_shared::Scenario;
 use tessera_shared::image::{ImageOptions, NetworkWeights, Quantization, write_image};
 
 use crate::algos::allocator_q::{AllocatorArgs, QAllocator};
+#[cfg(test)]
+use crate::algos::central_ppo::CentralFrame;
 use crate::algos::central_ppo::{self, CentralArgs, CentralEnv, SystemRewardTap};
 use crate::algos::mappo;
 use crate::algos::ppo::{Learner, PpoArgs};
@@ -147,7 +149,8 @@ pub struct TrainArgs {
     /// Output folder (default `runs/{scenario}__{method}__{seed}`).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// TOML file with any of these flags (`episodes = 800`); flags override it.
+    /// TOML file with any of these flags (`episodes = 800`); flags override it. A table
+    /// named after a method (`[no-allocator]`) holds settings for that method only.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Checkpoint every this many iterations.
@@ -271,7 +274,8 @@ pub struct BenchArgs {
 }
 
 /// Parses `argv`, expanding `train --config FILE` into flags placed before the command
-/// line's own (so those override the file).
+/// line's own (so those override the file; see [`config_flags`] for the file's method
+/// tables).
 pub fn parse(argv: Vec<String>) -> anyhow::Result<Cli> {
     let mut argv = argv;
     if argv.get(1).map(String::as_str) == Some("train")
@@ -282,7 +286,8 @@ pub fn parse(argv: Vec<String>) -> anyhow::Result<Cli> {
             None => argv.get(i + 1).cloned().context("--config needs a file")?,
         };
         let text = fs::read_to_string(&path).with_context(|| format!("cannot read {path}"))?;
-        let flags = config_flags(&text).with_context(|| format!("in {path}"))?;
+        let method = command_line_method(&argv[2..]);
+        let flags = config_flags(&text, method.as_deref()).with_context(|| format!("in {path}"))?;
         argv.splice(2..2, flags);
     }
     use clap::{CommandFactory, FromArgMatches};
@@ -290,25 +295,64 @@ pub fn parse(argv: Vec<String>) -> anyhow::Result<Cli> {
     Ok(Cli::from_arg_matches(&matches)?)
 }
 
-/// `key = value` lines of a TOML table as `--key=value` flags (`_` read as `-`).
-fn config_flags(text: &str) -> anyhow::Result<Vec<String>> {
+/// The last `--method M` / `--method=M` of `args`.
+fn command_line_method(args: &[String]) -> Option<String> {
+    let mut method = None;
+    for (i, a) in args.iter().enumerate() {
+        if a == "--method" {
+            method = args.get(i + 1).cloned();
+        } else if let Some(m) = a.strip_prefix("--method=") {
+            method = Some(m.to_string());
+        }
+    }
+    method
+}
+
+/// A `train` config as `--key=value` flags (`_` read as `-`): the top-level `key = value`
+/// lines, then the keys of the table named after the run's method (e.g. `[no-allocator]`),
+/// which override them for that method only. The method is `method` (the command line's),
+/// else the file's `method`, else `allocator`; a table naming no method is an error.
+fn config_flags(text: &str, method: Option<&str>) -> anyhow::Result<Vec<String>> {
     let table: toml::Table = text.parse()?;
+    let file_method = table.get("method").and_then(toml::Value::as_str);
+    let method = method.or(file_method).unwrap_or(TrainMethod::Allocator.name());
     let mut out = Vec::new();
-    for (k, v) in table {
-        let key = k.replace('_', "-");
-        if key == "config" || key == "resume" {
+    let mut method_table = None;
+    for (k, v) in &table {
+        if let toml::Value::Table(t) = v {
+            if TrainMethod::from_str(k, false).is_err() {
+                let names: Vec<&str> =
+                    TrainMethod::value_variants().iter().map(|m| m.name()).collect();
+                bail!("`[{k}]`: tables name the method they apply to ({})", names.join(", "));
+            }
+            if k == method {
+                method_table = Some(t);
+            }
             continue;
         }
-        let value = match v {
-            toml::Value::String(s) => s,
-            toml::Value::Integer(i) => i.to_string(),
-            toml::Value::Float(f) => f.to_string(),
-            toml::Value::Boolean(b) => b.to_string(),
-            other => bail!("`{k}`: unsupported value {other}"),
-        };
-        out.push(format!("--{key}={value}"));
+        push_flag(&mut out, k, v)?;
+    }
+    for (k, v) in method_table.into_iter().flatten() {
+        push_flag(&mut out, k, v).with_context(|| format!("in [{method}]"))?;
     }
     Ok(out)
+}
+
+/// Appends `--key=value` for one scalar config line (`config` and `resume` are skipped).
+fn push_flag(out: &mut Vec<String>, k: &str, v: &toml::Value) -> anyhow::Result<()> {
+    let key = k.replace('_', "-");
+    if key == "config" || key == "resume" {
+        return Ok(());
+    }
+    let value = match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Integer(i) => i.to_string(),
+        toml::Value::Float(f) => f.to_string(),
+        toml::Value::Boolean(b) => b.to_string(),
+        other => bail!("`{k}`: unsupported value {other}"),
+    };
+    out.push(format!("--{key}={value}"));
+    Ok(())
 }
 
 /// Every effective setting of `train` as TOML (what `--config` reads back).
@@ -400,7 +444,7 @@ pub fn load_run_args(run: &Path) -> anyhow::Result<TrainArgs> {
     let text =
         fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut argv = vec!["tessera-train".to_string(), "train".to_string()];
-    argv.extend(config_flags(&text)?);
+    argv.extend(config_flags(&text, None)?);
     match parse(argv)?.command {
         Command::Train(a) => Ok(*a),
         _ => unreachable!("parsed as train"),
@@ -1124,6 +1168,37 @@ mod tests {
             ])
             .is_err()
         );
+    }
+
+    #[test]
+    fn a_method_table_applies_to_its_method_only() {
+        let dir = std::env::temp_dir().join(format!("tessera-cli-tables-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("run.toml");
+        let text = "learning_rate = 0.0006\nupdate_epochs = 10\n\n[no-allocator]\n\
+                    learning_rate = 0.0002\ncentral_frame = \"relative-compat\"\n";
+        fs::write(&file, text).unwrap();
+        let f = file.display().to_string();
+        let hierarchical = train_args(&["--config", &f]);
+        assert_eq!(hierarchical.ppo.learning_rate, 6e-4);
+        assert_eq!(hierarchical.central, CentralArgs::default());
+        for method in [&["--method", "no-allocator"][..], &["--method=no-allocator"]] {
+            let central = train_args(&[&["--config", f.as_str()][..], method].concat());
+            assert_eq!((central.ppo.learning_rate, central.ppo.update_epochs), (2e-4, 10));
+            assert_eq!(central.central.central_frame, CentralFrame::RelativeCompat);
+        }
+        // The command line still overrides the table.
+        let a =
+            train_args(&["--config", &f, "--method", "no-allocator", "--learning-rate", "1e-3"]);
+        assert_eq!(a.ppo.learning_rate, 1e-3);
+        // The file's own method selects the table too; a table naming no method is refused.
+        fs::write(&file, format!("method = \"no-allocator\"\n{text}")).unwrap();
+        assert_eq!(train_args(&["--config", &f]).ppo.learning_rate, 2e-4);
+        fs::write(&file, "[no-alocator]\nlearning_rate = 0.0002\n").unwrap();
+        let argv = ["tessera-train", "train", "--config", &f].map(String::from).to_vec();
+        let err = format!("{:#}", parse(argv).unwrap_err());
+        assert!(err.contains("`[no-alocator]`: tables name the method"), "{err}");
+        let _ = fs::remove_dir_all(&dir);
     }
 
     #[test]
