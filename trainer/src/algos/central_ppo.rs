@@ -19,6 +19,8 @@
 //! into a flash image (the image holds one 9-input policy per segment); `eval` runs it with
 //! [`CentralCommander`](crate::commander::CentralCommander).
 
+use core::cmp::Ordering::Equal;
+
 use burn::prelude::*;
 
 use super::ppo::{self, Learner, PpoArgs};
@@ -46,6 +48,11 @@ pub enum CentralFrame {
     /// after each user's offset (the prior the allocator reads, refreshed every T ticks
     /// like the allocator's): `L · (4K + 6) + 3K` values.
     RelativeCompat,
+    /// Beyond the paper: [`Relative`](Self::Relative) with the users listed in order of
+    /// their x coordinate (then y), not in the order they were placed: the same slot
+    /// then holds a user in the same part of the room, so "segment l follows slot j" is
+    /// one linear map. `L · (3K + 6) + 3K` values.
+    RelativeSorted,
 }
 
 impl CentralFrame {
@@ -55,6 +62,7 @@ impl CentralFrame {
             Self::Global => "global",
             Self::Relative => "relative",
             Self::RelativeCompat => "relative-compat",
+            Self::RelativeSorted => "relative-sorted",
         }
     }
 }
@@ -88,7 +96,7 @@ impl CentralArgs {
         let (k, l) = (scenario.user_count(), scenario.segment_count());
         match self.central_frame {
             CentralFrame::Global => (k + l) * ENTITY_FEATURES,
-            CentralFrame::Relative => l * (3 * k + 6) + 3 * k,
+            CentralFrame::Relative | CentralFrame::RelativeSorted => l * (3 * k + 6) + 3 * k,
             CentralFrame::RelativeCompat => l * (4 * k + 6) + 3 * k,
         }
     }
@@ -114,9 +122,14 @@ impl CentralArgs {
         let with_compat = self.central_frame == CentralFrame::RelativeCompat;
         let rows: Vec<&[f32]> = global.chunks_exact(ENTITY_FEATURES).collect();
         let (users, segments) = rows.split_at(k);
+        let mut order: Vec<usize> = (0..users.len()).collect();
+        if self.central_frame == CentralFrame::RelativeSorted {
+            order.sort_by(|&a, &b| users[a][2..4].partial_cmp(&users[b][2..4]).unwrap_or(Equal));
+        }
+        let users: Vec<(usize, &[f32])> = order.into_iter().map(|i| (i, users[i])).collect();
         let mut o = out.iter_mut();
         for (l, seg) in segments.iter().enumerate() {
-            for (ki, u) in users.iter().enumerate() {
+            for &(ki, u) in &users {
                 for a in 0..3 {
                     let metres = (u[2 + a] - seg[5 + a]) * scale[a];
                     *o.next().expect("input_dim values") =
@@ -132,7 +145,7 @@ impl CentralArgs {
                 *o.next().expect("input_dim values") = *v;
             }
         }
-        for u in users {
+        for (_, u) in users {
             for v in &u[2..5] {
                 *o.next().expect("input_dim values") = *v;
             }
@@ -370,6 +383,16 @@ mod tests {
         assert_eq!([input[3], input[7]], [compat.values[0][0], compat.values[1][0]]);
         assert_eq!(input[14 + 3], compat.values[0][1], "segment 1's first user");
         assert!(compat.values[0][0] != compat.values[1][0], "the check tells users apart");
+        // Sorted: user 1 (x = −2 m) comes before user 0 (x = 1 m), in the offsets and in
+        // the user rows; the input is otherwise the relative one.
+        let sorted = CentralArgs { central_frame: CentralFrame::RelativeSorted, ..central };
+        let mut by_x = vec![f32::NAN; sorted.input_dim(&s)];
+        sorted.write_input(&s, &global, &compat, &mut by_x);
+        let mut plain = vec![f32::NAN; central.input_dim(&s)];
+        central.write_input(&s, &global, &compat, &mut plain);
+        assert_eq!((&by_x[0..3], &by_x[3..6]), (&plain[3..6], &plain[0..3]));
+        assert_eq!(&by_x[6..12], &plain[6..12]);
+        assert_eq!((&by_x[48..51], &by_x[51..54]), (&plain[51..54], &plain[48..51]));
     }
 
     #[test]
