@@ -812,8 +812,13 @@ fn check_settings(expected: &TrainArgs, dir: &Path) -> anyhow::Result<()> {
         return Ok(());
     }
     let have = load_run_args(dir)?;
+    // σ as training used it: no `--loc-sigma` trains at the scenario's own σ.
+    let sigma = |a: &TrainArgs| {
+        let preset = Scenario::preset_named(&a.scenario).map(|s| s.localization.sigma_m);
+        a.loc_sigma.or(preset)
+    };
     let key = |a: &TrainArgs| {
-        let settings = (a.scenario.clone(), a.method, a.episodes, a.reward_exponent, a.loc_sigma);
+        let settings = (a.scenario.clone(), a.method, a.episodes, a.reward_exponent, sigma(a));
         (settings, a.tile_model, a.track_fixes, a.ppo.seed)
     };
     if key(&have) != key(expected) {

@@ -344,7 +344,17 @@ fn resume_skips_finished_jobs_and_continues_the_others() {
     sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
     fs::remove_file(random.join(FINISHED)).unwrap();
     let toml = fs::read_to_string(random.join("args.toml")).unwrap();
-    fs::write(random.join("args.toml"), toml + "seed = 2\n").unwrap();
+    fs::write(random.join("args.toml"), toml.clone() + "seed = 2\n").unwrap();
+    let err = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap_err();
+    assert!(format!("{err:#}").contains("other settings"), "{err:#}");
+    // A run trained without `--loc-sigma` trained at the scenario's σ (0 here): the same
+    // run as the sweep's `--loc-sigma=0`; another σ is not.
+    let unset = toml.replace("loc_sigma = 0\n", "");
+    assert_ne!(unset, toml);
+    fs::write(random.join("args.toml"), &unset).unwrap();
+    sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
+    fs::remove_file(random.join(FINISHED)).unwrap();
+    fs::write(random.join("args.toml"), unset + "loc_sigma = 0.5\n").unwrap();
     let err = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap_err();
     assert!(format!("{err:#}").contains("other settings"), "{err:#}");
     let _ = fs::remove_dir_all(&root);
