@@ -28,8 +28,10 @@ pub fn mean_and_std_per_tick(rssi_dbm: &[Vec<f64>]) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The `i`-th series' colour (matplotlib's tab10: ten distinct colours, so a figure of
+/// every method, references included, never repeats one).
 fn palette(i: usize) -> RGBColor {
-    const COLOURS: [RGBColor; 8] = [
+    const COLOURS: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
         RGBColor(44, 160, 44),
@@ -38,6 +40,8 @@ fn palette(i: usize) -> RGBColor {
         RGBColor(140, 86, 75),
         RGBColor(227, 119, 194),
         RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
     ];
     COLOURS[i % COLOURS.len()]
 }
@@ -174,6 +178,15 @@ mod tests {
     fn mean_and_std_over_users() {
         let s = mean_and_std_per_tick(&[vec![-60.0, -70.0], vec![-65.0, -65.0]]);
         assert_eq!(s, vec![(-65.0, 5.0), (-65.0, 0.0)]);
+    }
+
+    #[test]
+    fn the_nine_methods_of_a_comparison_get_nine_colours() {
+        // policy/allocator, the learned baselines and every reference fit in one figure.
+        let colours: Vec<RGBColor> = (0..10).map(palette).collect();
+        for (i, a) in colours.iter().enumerate() {
+            assert!(colours[..i].iter().all(|b| b != a), "series {i} repeats a colour");
+        }
     }
 
     #[test]
