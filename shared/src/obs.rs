@@ -32,13 +32,20 @@ pub fn low_level_observation(
     max_focal_step_m: f32,
 ) -> [f32; LOW_LEVEL_OBS_LEN] {
     let mut out = [0.0; LOW_LEVEL_OBS_LEN];
-    for (a, o) in out[0..3].iter_mut().enumerate() {
-        let v = (user[a] - focal_point[a]) / max_focal_step_m;
-        *o = if v.is_nan() { 0.0 } else { v.clamp(-OFFSET_BOUND, OFFSET_BOUND) };
-    }
+    out[0..3].copy_from_slice(&offset_in_steps(user, focal_point, max_focal_step_m));
     out[3..6].copy_from_slice(&norm.apply(centroid));
     out[6..9].copy_from_slice(&norm.apply(focal_point));
     out
+}
+
+/// `clip((user − focal_point)/step, ±OFFSET_BOUND)` per axis: how far the user is from
+/// the focal point in units of a move bound `step` (metres). NaN reads as 0; every value
+/// is finite and bounded.
+pub fn offset_in_steps(user: &Vec3, focal_point: &Vec3, step: f32) -> [f32; 3] {
+    core::array::from_fn(|a| {
+        let v = (user[a] - focal_point[a]) / step;
+        if v.is_nan() { 0.0 } else { v.clamp(-OFFSET_BOUND, OFFSET_BOUND) }
+    })
 }
 
 /// The high-level global state: users first, then segments, one row of

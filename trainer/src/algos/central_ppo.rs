@@ -31,7 +31,9 @@ use crate::nets::actor::ActorConfig;
 use crate::nets::critic::{MlpCritic, MlpCriticConfig};
 use tessera_shared::Scenario;
 use tessera_shared::compat::CompatMatrix;
-use tessera_shared::obs::{ENTITY_FEATURES, OFFSET_BOUND};
+use tessera_shared::geometry::Vec3;
+use tessera_shared::limits::MAX_USERS;
+use tessera_shared::obs::{ENTITY_FEATURES, offset_in_steps};
 
 /// What the central agent reads.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -41,7 +43,7 @@ pub enum CentralFrame {
     Global,
     /// Beyond the paper: the same positions in the frame the agent acts in. Per segment,
     /// every user's offset from its focal point in units of the step s (clipped to
-    /// ±[`OFFSET_BOUND`]), then its normalized centroid and focal point; then every user
+    /// ±[`OFFSET_BOUND`](tessera_shared::obs::OFFSET_BOUND)), then its normalized centroid and focal point; then every user
     /// normalized: `L · (3K + 6) + 3K` values.
     Relative,
     /// Beyond the paper: [`Relative`](Self::Relative) with the compatibility C[k, l]
@@ -71,8 +73,9 @@ impl CentralFrame {
 #[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq)]
 pub struct CentralArgs {
     /// What the `no-allocator` agent reads: the normalized global state (`global`, the
-    /// paper's), every user's offset from every focal point (`relative`), or those offsets
-    /// with the compatibility of each user and segment (`relative-compat`).
+    /// paper's), every user's offset from every focal point (`relative`), those offsets
+    /// with the compatibility of each user and segment (`relative-compat`), or with the
+    /// users listed by position (`relative-sorted`).
     #[arg(long, value_enum, default_value_t)]
     pub central_frame: CentralFrame,
     /// Bound s of the `no-allocator` agent's focal move per tick and axis, metres; 0 is
@@ -117,23 +120,28 @@ impl CentralArgs {
             out.copy_from_slice(global);
             return;
         }
-        let k = scenario.user_count();
+        let k = scenario.user_count().min(MAX_USERS);
         let (step, scale) = (self.step_m(scenario), scenario.normalization.scale);
         let with_compat = self.central_frame == CentralFrame::RelativeCompat;
-        let rows: Vec<&[f32]> = global.chunks_exact(ENTITY_FEATURES).collect();
-        let (users, segments) = rows.split_at(k);
-        let mut order: Vec<usize> = (0..users.len()).collect();
-        if self.central_frame == CentralFrame::RelativeSorted {
-            order.sort_by(|&a, &b| users[a][2..4].partial_cmp(&users[b][2..4]).unwrap_or(Equal));
+        let row = |i: usize| &global[i * ENTITY_FEATURES..(i + 1) * ENTITY_FEATURES];
+        // A user's offset from a focal point in metres, from their normalized rows.
+        let offset = |u: &[f32], f: &[f32]| Vec3::from_fn(|a, _| (u[2 + a] - f[5 + a]) * scale[a]);
+        let mut order = [0usize; MAX_USERS];
+        for (i, o) in order.iter_mut().enumerate() {
+            *o = i;
         }
-        let users: Vec<(usize, &[f32])> = order.into_iter().map(|i| (i, users[i])).collect();
+        let order = &mut order[..k];
+        if self.central_frame == CentralFrame::RelativeSorted {
+            order.sort_by(|&a, &b| row(a)[2..4].partial_cmp(&row(b)[2..4]).unwrap_or(Equal));
+        }
+        let segments = global.len() / ENTITY_FEATURES - k;
         let mut o = out.iter_mut();
-        for (l, seg) in segments.iter().enumerate() {
-            for &(ki, u) in &users {
-                for a in 0..3 {
-                    let metres = (u[2 + a] - seg[5 + a]) * scale[a];
-                    *o.next().expect("input_dim values") =
-                        (metres / step).clamp(-OFFSET_BOUND, OFFSET_BOUND);
+        for l in 0..segments {
+            let seg = row(k + l);
+            for &ki in order.iter() {
+                let user_from_focal = offset(row(ki), seg);
+                for v in offset_in_steps(&user_from_focal, &Vec3::zeros(), step) {
+                    *o.next().expect("input_dim values") = v;
                 }
                 if with_compat {
                     let c = compat.values.get(ki).and_then(|row| row.get(l)).copied();
@@ -145,8 +153,8 @@ impl CentralArgs {
                 *o.next().expect("input_dim values") = *v;
             }
         }
-        for (_, u) in users {
-            for v in &u[2..5] {
+        for &ki in order.iter() {
+            for v in &row(ki)[2..5] {
                 *o.next().expect("input_dim values") = *v;
             }
         }
@@ -321,7 +329,7 @@ mod tests {
     use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
     use tessera_shared::compat::VisibilityMask;
     use tessera_shared::geometry::Vec3;
-    use tessera_shared::obs::GlobalState;
+    use tessera_shared::obs::{GlobalState, OFFSET_BOUND};
     use tessera_shared::scenario::Preset;
 
     fn env(num_envs: usize) -> CentralEnv {
