@@ -3,7 +3,9 @@
 
 pub mod control_loop;
 pub mod deploy;
+pub mod flags;
 pub mod flash;
+pub mod keys;
 pub mod report;
 pub mod rt;
 pub mod scene_export;

@@ -10,10 +10,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::Value;
 use tessera_controller::BootOutcome;
 use tessera_shared::Scenario;
+use tessera_shared::scenario::MAX_LENGTH_M;
 
 use crate::control_loop::{Method, RunConfig, RunResult, commander_for, run};
+use crate::flags;
 use crate::flash::{
-    BootChoice, FlashLayout, Slots, load_flash_file, policy_image_check, save_flash_file,
+    BootChoice, FlashLayout, MAX_FLASH_SIZE, Slots, device_boot, device_image_check,
+    load_flash_file, read_file_bounded, save_flash_file,
 };
 use crate::report::radio_map::plot_radio_map;
 use crate::report::readme::Block;
@@ -26,6 +29,9 @@ use crate::rt::radio_map::compute_radio_map;
 /// preset that has one (`conference-2ue`, `conference-4ue`; regenerate them with the
 /// commands in trainer/README.md, "Shipped policies").
 pub const SHIPPED_POLICIES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/policies");
+
+/// Most ticks one `run` may ask for (`--steps`); the per-tick record is held in memory.
+pub const MAX_RUN_TICKS: u32 = 100_000;
 
 /// The scenario the main job runs when none is named.
 pub const MAIN_JOB_SCENARIO: &str = "conference-2ue";
@@ -54,37 +60,51 @@ pub struct Boot {
     pub slot: Option<usize>,
     /// What happened, one line per fact.
     pub description: String,
+    /// The public key the device is provisioned with (`--public-key`): the controller
+    /// verifies the booted image's signature with it too.
+    pub key: Option<tessera_shared::image::VerifyingKey>,
 }
 
-/// Boots from `source` for `scenario`: a flash file is read as is; an image file is
-/// first deployed into `out_dir/flash.bin` (created fresh). A missing, unreadable or
-/// wrongly sized file is an error, and so is a flash with no valid image in either
-/// slot (the message lists why each slot was refused).
+/// Boots from `source` for `scenario`, as a device provisioned with `key` (if any)
+/// would: a flash file is read as is, in the layout recorded in it; an image file is
+/// first deployed into `out_dir/flash.bin` (created fresh, default layout). With a key,
+/// unsigned, wrongly signed or tampered images and images below the flash's
+/// anti-rollback floor are refused (`--image`) or skipped with the reason (`--flash`).
+/// A missing, unreadable or wrongly sized file is an error, and so is a flash with no
+/// valid image in either slot (the message lists why each slot was refused).
 pub fn boot_policy(
     source: &PolicySource,
     scenario: &Scenario,
+    key: Option<&tessera_shared::image::VerifyingKey>,
     out_dir: &Path,
 ) -> anyhow::Result<Boot> {
-    let layout = FlashLayout::default();
-    let check = policy_image_check(scenario, None);
     let slots = match source {
-        PolicySource::Flash(path) => load_flash_file(path, layout)?,
+        PolicySource::Flash(path) => load_flash_file(path, None)?,
         PolicySource::Image(path) => {
-            let image = std::fs::read(path)
-                .with_context(|| format!("cannot read image {}", path.display()))?;
+            let image = read_file_bounded(path, MAX_FLASH_SIZE, "image")?;
+            let check = device_image_check(scenario, key, 0);
             check(&image).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            let counter = tessera_shared::image::Image::new_checked(&image[..], scenario)
+                .map_or(0, |i| i.header().security_counter);
+            let floor = if key.is_some() { counter } else { 0 };
+            let layout = FlashLayout::default();
             let mut slots = Slots::new(layout.erased_flash(), layout);
-            slots.deploy(&image, &check).context("deploy into the simulated flash")?;
+            slots
+                .deploy_with_floor(&image, &check, floor)
+                .context("deploy into the simulated flash")?;
             save_flash_file(&out_dir.join("flash.bin"), &slots)?;
             slots
         }
     };
-    let report = slots.boot(&check);
+    let report = device_boot(&slots, scenario, key);
     let description = crate::deploy::describe_boot(&report);
     Ok(match report.choice {
-        BootChoice::Slot { slot, image, .. } => {
-            Boot { image: Some(Box::leak(image.into_boxed_slice())), slot: Some(slot), description }
-        }
+        BootChoice::Slot { slot, image, .. } => Boot {
+            image: Some(Box::leak(image.into_boxed_slice())),
+            slot: Some(slot),
+            description,
+            key: key.copied(),
+        },
         BootChoice::NoValidImage => {
             let reasons: Vec<String> =
                 report.rejected.iter().map(|r| format!("slot {}: {}", r.slot, r.reason)).collect();
@@ -167,7 +187,8 @@ pub fn run_methods(
         }
         bar.set_prefix(method.name());
         let image = boot.and_then(|b| b.image);
-        let (mut commander, outcome) = commander_for(method, world.scenario(), image, None);
+        let key = boot.and_then(|b| b.key.as_ref());
+        let (mut commander, outcome) = commander_for(method, world.scenario(), image, key);
         let mut stepped = ProgressCommander { inner: commander.as_mut(), bar: &bar };
         let result = run(world, &mut stepped, config)?;
         let boot_text = match (method, boot) {
@@ -263,32 +284,48 @@ pub struct RunArgs {
     /// Default: the shipped conference-2ue policy.
     #[arg(long)]
     pub image: Option<PathBuf>,
+    /// Provision the device with this Ed25519 public key (`tessera-sim keygen`): boot
+    /// only images signed by its key whose security counter is at least the flash's
+    /// anti-rollback floor; refused slots are skipped with the reason.
+    #[arg(long, value_name = "FILE")]
+    pub public_key: Option<PathBuf>,
     /// Preset name (conference-2ue, conference-4ue, r5, r7, r9, r11) or a scenario TOML file.
     #[arg(long, default_value = "conference-2ue")]
     pub scenario: String,
-    /// Ticks to run (default: the scenario's evaluation length, 300).
-    #[arg(long)]
+    /// Ticks to run, 1–100,000 (default: the scenario's evaluation length, 300).
+    #[arg(long, allow_hyphen_values = true, value_parser = flags::u32_within(1..=MAX_RUN_TICKS))]
     pub steps: Option<u32>,
-    /// Localization error σ per horizontal axis, metres (default: the scenario's).
-    #[arg(long)]
+    /// Localization error σ per horizontal axis, metres, 0–1000 (default: the scenario's).
+    #[arg(long, allow_hyphen_values = true, value_parser = flags::f32_within(0.0..=MAX_LENGTH_M, " m"))]
     pub loc_sigma: Option<f32>,
-    /// Probability that a user's fix is missing on a tick.
-    #[arg(long, default_value_t = 0.0)]
+    /// Probability that a user's fix is missing on a tick, 0–1.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_hyphen_values = true,
+        value_parser = flags::f32_within(0.0..=1.0, "")
+    )]
     pub dropout: f32,
     /// Seed of the users' placement, motion and localization error.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     pub seed: u64,
     /// Tile model of the tracer: po (physical optics) or go (geometric optics).
     #[arg(long, default_value = "po")]
     pub tile_model: String,
-    /// Servo slew limit, degrees per second.
-    #[arg(long, default_value_t = 600.0)]
+    /// Servo slew limit, degrees per second, 0.001–1,000,000.
+    #[arg(
+        long,
+        default_value_t = 600.0,
+        allow_hyphen_values = true,
+        value_parser = flags::f32_within(1e-3..=1e6, " °/s")
+    )]
     pub slew_deg_per_s: f32,
-    /// A tile (global index) whose servos are stuck; repeatable.
-    #[arg(long)]
+    /// A tile (global index, 0 to the scenario's tile count − 1) whose servos are stuck;
+    /// repeatable.
+    #[arg(long, allow_hyphen_values = true)]
     pub stuck_tile: Vec<usize>,
-    /// A tile (global index) that is gone; repeatable.
-    #[arg(long)]
+    /// A tile (global index, 0 to the scenario's tile count − 1) that is gone; repeatable.
+    #[arg(long, allow_hyphen_values = true)]
     pub dead_tile: Vec<usize>,
     /// Output folder.
     #[arg(long, default_value = "out")]
@@ -315,6 +352,12 @@ pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
     use crate::world::{ServoFault, ServoModel};
 
     let scenario = Scenario::from_name_or_path(&args.scenario)?;
+    let tiles = scenario.tile_count();
+    for (flag, list) in [("--stuck-tile", &args.stuck_tile), ("--dead-tile", &args.dead_tile)] {
+        if let Some(t) = list.iter().find(|&&t| t >= tiles) {
+            bail!("{flag} {t}: {} has tiles 0–{}", scenario.name, tiles - 1);
+        }
+    }
     let tile_model = TileModel::from_name(&args.tile_model).ok_or_else(|| {
         anyhow::anyhow!("unknown tile model `{}` (expected po or go)", args.tile_model)
     })?;
@@ -333,7 +376,10 @@ pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let boot = match (&source, needs_policy) {
-        (Some(s), true) => Some(boot_policy(s, &scenario, &args.out)?),
+        (Some(s), true) => {
+            let key = args.public_key.as_deref().map(crate::keys::read_public_key).transpose()?;
+            Some(boot_policy(s, &scenario, key.as_ref(), &args.out)?)
+        }
         _ => None,
     };
     let mut config = RunConfig::evaluation(&world, args.seed);
@@ -395,6 +441,7 @@ pub fn main_job_args(scenario: &str) -> RunArgs {
         compare,
         flash: None,
         image: shipped.then_some(image),
+        public_key: None,
         scenario: scenario.into(),
         steps: None,
         loc_sigma: None,

@@ -1,21 +1,14 @@
 //! The simulator's main commands through the `tessera-sim` binary: deploy, boot and
 //! run, reproducible summaries, and one-line errors with a non-zero exit.
 
+mod common;
+
+use common::{ok, tessera_sim};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use tessera_shared::image::{ImageOptions, NetworkWeights, write_image};
 use tessera_shared::{Preset, Scenario};
-
-fn tessera_sim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tessera-sim")).args(args).output().unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = tessera_sim(args);
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8(out.stdout).unwrap()
-}
 
 /// The error line of a command that must fail.
 fn fails(args: &[&str]) -> String {
@@ -27,10 +20,7 @@ fn fails(args: &[&str]) -> String {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tessera-sim-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("sim-cli", name)
 }
 
 fn write_policy(dir: &Path, preset: Preset, seed: u64) -> PathBuf {

@@ -23,10 +23,13 @@ pub fn vec3(p: [f32; 3]) -> Vec3 {
 /// An axis-aligned box in the world frame, metres. `min ≤ max` on every axis once the
 /// scenario has been validated.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Aabb {
     /// Lower corner (x, y, z), metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub min: [f32; 3],
     /// Upper corner (x, y, z), metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub max: [f32; 3],
 }
 

@@ -9,6 +9,7 @@ extern crate std;
 pub mod allocation;
 pub mod angles;
 pub mod compat;
+mod exact_len;
 pub mod fingerprint;
 pub mod focus;
 pub mod geometry;

@@ -174,6 +174,10 @@ pub struct TrainArgs {
     /// `no-allocator`: the central agent's input and step.
     #[command(flatten)]
     pub central: CentralArgs,
+    /// Signing of the `policy.tsrf` written at the end (as `export`'s; not written to
+    /// `args.toml`: the key is not a training setting).
+    #[command(flatten)]
+    pub signing: ImageSigningArgs,
 }
 
 impl TrainArgs {
@@ -251,6 +255,23 @@ pub struct ExportArgs {
     /// int8 weight matrices.
     #[arg(long, default_value_t = false)]
     pub int8: bool,
+    /// Signing and anti-rollback settings of the image.
+    #[command(flatten)]
+    pub signing: ImageSigningArgs,
+}
+
+/// How an exported image is signed (`export`, and `train` for its `policy.tsrf`).
+#[derive(Args, Clone, Debug, Default)]
+pub struct ImageSigningArgs {
+    /// Sign the image with this Ed25519 key file (`tessera-sim keygen` writes one:
+    /// `DIR/signing.key`, 64 hex digits); a device provisioned with the public half
+    /// (`tessera-sim deploy|run --public-key`) boots only images it signed.
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
+    /// The image's anti-rollback security counter (signed with it): a provisioned device
+    /// refuses an image whose counter is below that of the image it activated last.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub security_counter: u32,
 }
 
 /// `bench`'s settings.
@@ -286,8 +307,10 @@ pub fn parse(argv: Vec<String>) -> anyhow::Result<Cli> {
             None => argv.get(i + 1).cloned().context("--config needs a file")?,
         };
         let text = fs::read_to_string(&path).with_context(|| format!("cannot read {path}"))?;
-        let method = command_line_method(&argv[2..]);
-        let flags = config_flags(&text, method.as_deref()).with_context(|| format!("in {path}"))?;
+        let method = command_line_value(&argv[2..], "--method");
+        let scenario = command_line_value(&argv[2..], "--scenario");
+        let flags = config_flags(&text, method.as_deref(), scenario.as_deref())
+            .with_context(|| format!("in {path}"))?;
         argv.splice(2..2, flags);
     }
     use clap::{CommandFactory, FromArgMatches};
@@ -295,27 +318,35 @@ pub fn parse(argv: Vec<String>) -> anyhow::Result<Cli> {
     Ok(Cli::from_arg_matches(&matches)?)
 }
 
-/// The last `--method M` / `--method=M` of `args`.
-fn command_line_method(args: &[String]) -> Option<String> {
-    let mut method = None;
+/// The last `FLAG V` / `FLAG=V` of `args`.
+fn command_line_value(args: &[String], flag: &str) -> Option<String> {
+    let mut value = None;
     for (i, a) in args.iter().enumerate() {
-        if a == "--method" {
-            method = args.get(i + 1).cloned();
-        } else if let Some(m) = a.strip_prefix("--method=") {
-            method = Some(m.to_string());
+        if a == flag {
+            value = args.get(i + 1).cloned();
+        } else if let Some(v) = a.strip_prefix(flag).and_then(|v| v.strip_prefix('=')) {
+            value = Some(v.to_string());
         }
     }
-    method
+    value
 }
 
 /// A `train` config as `--key=value` flags (`_` read as `-`): the top-level `key = value`
 /// lines, then the keys of the table named after the run's method (e.g. `[no-allocator]`),
-/// which override them for that method only. The method is `method` (the command line's),
-/// else the file's `method`, else `allocator`; a table naming no method is an error.
-fn config_flags(text: &str, method: Option<&str>) -> anyhow::Result<Vec<String>> {
+/// which override them for that method only, then the keys of that table's sub-table
+/// named after the run's scenario (e.g. `[no-allocator.conference-2ue]`), for that method
+/// on that scenario only. The method is `method` (the command line's), else the file's
+/// `method`, else `allocator`; the scenario is `scenario`, else the file's. A table naming
+/// no method is an error.
+fn config_flags(
+    text: &str,
+    method: Option<&str>,
+    scenario: Option<&str>,
+) -> anyhow::Result<Vec<String>> {
     let table: toml::Table = text.parse()?;
-    let file_method = table.get("method").and_then(toml::Value::as_str);
-    let method = method.or(file_method).unwrap_or(TrainMethod::Allocator.name());
+    let file_value = |key: &str| table.get(key).and_then(toml::Value::as_str);
+    let method = method.or(file_value("method")).unwrap_or(TrainMethod::Allocator.name());
+    let scenario = scenario.or(file_value("scenario"));
     let mut out = Vec::new();
     let mut method_table = None;
     for (k, v) in &table {
@@ -332,8 +363,19 @@ fn config_flags(text: &str, method: Option<&str>) -> anyhow::Result<Vec<String>>
         }
         push_flag(&mut out, k, v)?;
     }
+    let mut scenario_table = None;
     for (k, v) in method_table.into_iter().flatten() {
+        if let toml::Value::Table(t) = v {
+            if scenario == Some(k.as_str()) {
+                scenario_table = Some(t);
+            }
+            continue;
+        }
         push_flag(&mut out, k, v).with_context(|| format!("in [{method}]"))?;
+    }
+    for (k, v) in scenario_table.into_iter().flatten() {
+        let at = || format!("in [{method}.{}]", scenario.unwrap_or_default());
+        push_flag(&mut out, k, v).with_context(at)?;
     }
     Ok(out)
 }
@@ -411,6 +453,10 @@ fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
         out.push_str(&format!("target_kl = {kl}\n"));
     }
     out.push_str(&format!(
+        "imitation_iterations = {}\nimitation_coef = {}\n",
+        p.imitation_iterations, p.imitation_coef
+    ));
+    out.push_str(&format!(
         "allocator_lr = {}\nallocator_epochs = {}\nproposal_coef = {}\nepsilon_start = {}\n\
          epsilon_end = {}\nepsilon_decay_episodes = {}\ncompat_threshold_episodes = {}\n\
          compat_schedule = {:?}\nproposal_samples = {}\n",
@@ -444,7 +490,7 @@ pub fn load_run_args(run: &Path) -> anyhow::Result<TrainArgs> {
     let text =
         fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut argv = vec!["tessera-train".to_string(), "train".to_string()];
-    argv.extend(config_flags(&text, None)?);
+    argv.extend(config_flags(&text, None, None)?);
     match parse(argv)?.command {
         Command::Train(a) => Ok(*a),
         _ => unreachable!("parsed as train"),
@@ -554,6 +600,19 @@ impl TrainedRun {
     /// `random`, which learned no allocator (an image would carry an untrained one, so the
     /// device would not run what was trained).
     pub fn image(&self, quantization: Quantization) -> anyhow::Result<Vec<u8>> {
+        self.signed_image(quantization, &ImageSigningArgs::default())
+    }
+
+    /// [`TrainedRun::image`], signed with `signing.signing_key` (read from its file) and
+    /// carrying `signing.security_counter`.
+    ///
+    /// # Errors
+    /// As [`TrainedRun::image`], and when the key file cannot be read.
+    pub fn signed_image(
+        &self,
+        quantization: Quantization,
+        signing: &ImageSigningArgs,
+    ) -> anyhow::Result<Vec<u8>> {
         let TrainedPolicy::Hierarchical { learner, allocator } = &self.policy else {
             bail!(
                 "`no-allocator` has no flash image: the device runs one 9-input policy per \
@@ -572,12 +631,18 @@ impl TrainedRun {
             policies: learner.actors.iter().map(|a| a.valid().export()).collect(),
         };
         let alpha = allocator.alpha();
+        let key = signing
+            .signing_key
+            .as_deref()
+            .map(tessera_firmware_sim::keys::read_signing_key)
+            .transpose()?;
         let options = ImageOptions {
             quantization,
             compat_prior: self.args.method == TrainMethod::Allocator,
             compat_alpha: alpha,
             tracking_step_m: self.args.low_level.tracking_step_m,
-            signing_key: None,
+            security_counter: signing.security_counter,
+            signing_key: key.as_ref(),
         };
         write_image(&self.scenario, &weights, &options).map_err(|e| anyhow::anyhow!("image: {e:?}"))
     }
@@ -674,9 +739,14 @@ pub const TRAINED_MARKER: &str = "wall_time_s.txt";
 
 /// `train`: returns the run folder.
 pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
+    crate::validate::check_train_args(args)?;
     let scenario = tracked_scenario(&args.scenario, args.loc_sigma, args.track_fixes)?;
     let out = args.out_dir(&scenario);
     let episode_ticks = u64::from(scenario.control.episode_ticks.max(1));
+    if let Some(key) = &args.signing.signing_key {
+        // Before training, not after it: the image is signed at the end.
+        tessera_firmware_sim::keys::read_signing_key(key)?;
+    }
     let mut ppo = args.ppo.clone();
     ppo.total_timesteps = args.episodes * episode_ticks;
     if ppo.num_iterations() == 0 {
@@ -684,6 +754,13 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
             "--episodes {} is less than one iteration ({} episodes)",
             args.episodes,
             ppo.batch_size() as u64 / episode_ticks
+        );
+    }
+    if ppo.imitation_iterations > 0 && args.method != TrainMethod::NoAllocator {
+        bail!(
+            "--imitation-iterations needs an expert to imitate; only `no-allocator` has one \
+             (the heuristic's move), `{}` does not",
+            args.method.name()
         );
     }
     let ckpt = out.join("checkpoint");
@@ -753,7 +830,8 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
     };
     let trained = load_run(&out, &Device::flex().autodiff())?;
     if matches!(args.method, TrainMethod::Allocator | TrainMethod::NoCompat) {
-        fs::write(out.join("policy.tsrf"), trained.image(Quantization::F32)?)?;
+        let image = trained.signed_image(Quantization::F32, &args.signing)?;
+        fs::write(out.join("policy.tsrf"), image)?;
     }
     training_curve(&out.join("metrics.csv"), &out.join("curve.png"), episode_ticks)?;
     write_seconds(&out.join(TRAINED_MARKER), wall)?;
@@ -936,6 +1014,7 @@ pub fn eval_trained(
 
 /// `eval`: writes `eval.json` and one ticks CSV per (method, seed); returns the JSON.
 pub fn eval(args: &EvalArgs) -> anyhow::Result<Value> {
+    crate::validate::check_eval_args(args)?;
     let device = Device::flex().autodiff();
     let trained = args.run.as_deref().map(|r| load_run(r, &device)).transpose()?;
     let scenario = match &trained {
@@ -1023,13 +1102,14 @@ pub fn export(args: &ExportArgs) -> anyhow::Result<PathBuf> {
     let path = args.out.clone().unwrap_or_else(|| {
         args.run.join(if args.int8 { "policy-int8.tsrf" } else { "policy.tsrf" })
     });
-    fs::write(&path, trained.image(q)?)?;
+    fs::write(&path, trained.signed_image(q, &args.signing)?)?;
     Ok(path)
 }
 
 /// `bench`: returns the report lines.
 pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
     use crate::envs::{VecEnv, VecStep};
+    crate::validate::check_ppo_args(&args.ppo)?;
     let scenario = load_scenario(&args.scenario)?;
     let world = world_for(&scenario, args.tile_model)?;
     let n = args.ppo.num_envs;
@@ -1198,6 +1278,25 @@ mod tests {
         let argv = ["tessera-train", "train", "--config", &f].map(String::from).to_vec();
         let err = format!("{:#}", parse(argv).unwrap_err());
         assert!(err.contains("`[no-alocator]`: tables name the method"), "{err}");
+        // A scenario's sub-table applies to that method on that scenario only, over the
+        // method's table; the scenario is the command line's, else the file's.
+        let text = "scenario = \"conference-4ue\"\n[no-allocator]\nimitation_iterations = 5\n\
+                    learning_rate = 0.0002\n[no-allocator.conference-2ue]\n\
+                    imitation_iterations = 100\n";
+        fs::write(&file, text).unwrap();
+        let run = |extra: &[&str]| {
+            let a = train_args(
+                &[&["--config", f.as_str(), "--method", "no-allocator"][..], extra].concat(),
+            );
+            (a.ppo.imitation_iterations, a.ppo.learning_rate)
+        };
+        assert_eq!(run(&[]), (5, 2e-4), "the file's scenario has no sub-table");
+        assert_eq!(run(&["--scenario", "conference-2ue"]), (100, 2e-4));
+        assert_eq!(run(&["--scenario=conference-2ue"]), (100, 2e-4));
+        assert_eq!(
+            train_args(&["--config", &f, "--scenario", "conference-2ue"]).ppo.imitation_iterations,
+            0
+        );
         let _ = fs::remove_dir_all(&dir);
     }
 

@@ -11,3 +11,4 @@ pub mod metrics;
 pub mod nets;
 pub mod report;
 pub mod sweep;
+pub mod validate;

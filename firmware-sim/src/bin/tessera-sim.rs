@@ -34,12 +34,24 @@ enum Command {
         /// Preset name (conference-2ue, conference-4ue, r5, r7, r9, r11) or a scenario TOML file.
         #[arg(long, default_value = "conference-2ue")]
         scenario: String,
+        /// Print the scenario as a TOML file instead, to edit and load back with
+        /// `--scenario FILE` (e.g. `tessera-sim summary --toml > room.toml`).
+        #[arg(long)]
+        toml: bool,
     },
     /// Run the control loop: boot the controller (or a reference method), drive the
     /// servos tick by tick against the ray tracer, write CSV, JSON and figures.
     Run(tessera_firmware_sim::session::RunArgs),
     /// Deploy a policy image into a simulated NOR-flash file (power-cut safe).
     Deploy(tessera_firmware_sim::deploy::DeployArgs),
+    /// Write an Ed25519 key pair for signed deploys: DIR/signing.key (secret, for
+    /// `tessera-train export --signing-key`) and DIR/public.key (for `deploy` / `run
+    /// --public-key`), each one line of 64 hex digits. Never overwrites a key.
+    Keygen {
+        /// Folder to write the two key files into (created when missing).
+        #[arg(long)]
+        out: std::path::PathBuf,
+    },
     /// Draw a coverage heat map at user height (walls, AP, arrays, users, dBm colour bar).
     Radiomap {
         /// Preset name or a scenario TOML file.
@@ -124,12 +136,25 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         return Ok(());
     };
     match command {
-        Command::Summary { scenario } => {
+        Command::Summary { scenario, toml } => {
             let scenario = Scenario::from_name_or_path(&scenario)?;
-            print!("{}", tessera_firmware_sim::summary::scenario_summary(&scenario));
+            if toml {
+                print!("{}", scenario.to_toml());
+            } else {
+                print!("{}", tessera_firmware_sim::summary::scenario_summary(&scenario));
+            }
         }
         Command::Run(args) => print!("{}", tessera_firmware_sim::session::execute_run(&args)?),
         Command::Deploy(args) => print!("{}", tessera_firmware_sim::deploy::execute_deploy(&args)?),
+        Command::Keygen { out } => {
+            let files = tessera_firmware_sim::keys::generate_key_pair(&out)?;
+            println!(
+                "wrote {} (secret: signs images, keep it off the device) and {} (provision \
+                 the device with it: --public-key)",
+                files.signing.display(),
+                files.public.display()
+            );
+        }
         Command::Radiomap { scenario, focus, tile_model, out } => {
             let scenario = Scenario::from_name_or_path(&scenario)?;
             let focus = focus.join(";");
@@ -158,7 +183,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let model =
                 tessera_firmware_sim::rt::TileModel::from_name(&tile_model).unwrap_or_default();
-            let probe = probe_power(&scenario, &parse_points(&users, h)?, &reflectors, model)?;
+            let users = parse_points(&users, h)?;
+            if users.is_empty() {
+                anyhow::bail!("--users: give at least one position X,Y[,Z]");
+            }
+            let probe = probe_power(&scenario, &users, &reflectors, model)?;
             if json {
                 println!("{}", probe.to_json());
             } else {

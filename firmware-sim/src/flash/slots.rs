@@ -3,9 +3,18 @@
 //!
 //! Layout (offsets in sectors): `0` and `1` hold the boot record, written alternately;
 //! then slot 0 and slot 1, `slot_sectors` each. A slot starts with a 16-byte header
-//! (`"TSLT"`, image length u32 LE, 8 zero bytes) followed by the image. A boot record is
-//! `"TSBR"`, version 1, slot u8, 2 zero bytes, sequence u32 LE, then the first 8 bytes
-//! of the SHA-256 of those 12 bytes.
+//! (`"TSLT"`, image length u32 LE, sector size u32 LE, slot sectors u32 LE) followed by
+//! the image. A boot record (version 2) is `"TSBR"`, version u8 = 2, slot u8, 2 zero
+//! bytes, sequence u32 LE, sector size u32 LE, slot sectors u32 LE, anti-rollback floor
+//! u32 LE, then the first 8 bytes of the SHA-256 of those 24 bytes (32 bytes in all).
+//! Version-1 records (20 bytes: no layout, no floor) are still read.
+//!
+//! The layout is recorded in every boot record and slot header, so a flash file says
+//! which layout wrote it ([`recorded_layout`]): a deploy with another layout is refused
+//! instead of overwriting the images at the wrong offsets, and a boot needs no layout
+//! flags. Sequence numbers compare as serial numbers modulo 2³² (RFC 1982,
+//! [`serial_newer`]), so the record after sequence `0xFFFF_FFFF` (sequence 0) is the
+//! newer one.
 //!
 //! Deploy, one verb per transition: [`Slots::write_inactive`] erases and programs the
 //! slot that is not booting, [`Slots::verify`] reads it back through the caller's image
@@ -13,6 +22,13 @@
 //! into the boot-record sector that does not hold the newest one. Boot
 //! ([`Slots::boot`]) tries slots newest record first and takes the first one whose
 //! image passes the check.
+//!
+//! Anti-rollback: each record carries the device's floor, the security counter of the
+//! newest image a provisioned deploy activated ([`Slots::security_floor`], the largest
+//! floor of the valid records). A deploy stands for update plus reboot: once the record
+//! naming the new image is written the device has moved on to its counter, and an image
+//! below it (including the older slot, as MCUboot does once it updates its counter) no
+//! longer passes the device's check.
 
 use core::fmt;
 
@@ -20,13 +36,69 @@ use sha2::{Digest, Sha256};
 
 use super::nor::{FlashError, NorFlash};
 
-/// Sector layout of the flash.
+/// Sector layout of the flash. Build one from untrusted numbers with
+/// [`FlashLayout::new`], which enforces the bounds below.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FlashLayout {
-    /// Erase-sector size, bytes.
+    /// Erase-sector size, bytes: a power of two in
+    /// [`MIN_SECTOR_SIZE`]`..=`[`MAX_SECTOR_SIZE`].
     pub sector_size: usize,
-    /// Sectors per image slot.
+    /// Sectors per image slot: `1..=`[`FlashLayout::max_slot_sectors`].
     pub slot_sectors: usize,
+}
+
+/// Smallest erase sector, bytes.
+pub const MIN_SECTOR_SIZE: usize = 256;
+/// Largest erase sector, bytes (64 KiB).
+pub const MAX_SECTOR_SIZE: usize = 64 * 1024;
+/// Largest whole device (boot-record sectors and both slots), bytes (64 MiB).
+pub const MAX_FLASH_SIZE: usize = 64 * 1024 * 1024;
+
+/// Why [`FlashLayout::new`] refused its numbers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LayoutError {
+    /// The sector size is not a power of two in `MIN_SECTOR_SIZE..=MAX_SECTOR_SIZE`.
+    SectorSize {
+        /// The size given, bytes.
+        value: usize,
+    },
+    /// The slot size is 0 or makes the device larger than [`MAX_FLASH_SIZE`].
+    SlotSectors {
+        /// The sectors per slot given.
+        value: usize,
+        /// The largest allowed with this sector size.
+        max: usize,
+        /// The (valid) sector size, bytes.
+        sector_size: usize,
+    },
+}
+
+impl fmt::Display for LayoutError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            LayoutError::SectorSize { value } => write!(
+                f,
+                "sector size {value} is not a power of two in \
+                 {MIN_SECTOR_SIZE}..={MAX_SECTOR_SIZE} bytes"
+            ),
+            LayoutError::SlotSectors { value, max, sector_size } => write!(
+                f,
+                "{value} sectors per slot is outside 1..={max} for {sector_size} B sectors \
+                 (the whole flash, {RECORD_SECTORS} boot-record sectors and {SLOT_COUNT} slots, \
+                 is at most {} MiB)",
+                MAX_FLASH_SIZE >> 20
+            ),
+        }
+    }
+}
+
+impl core::error::Error for LayoutError {}
+
+impl fmt::Display for FlashLayout {
+    /// `4096 B sectors, 512 sectors per slot`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} B sectors, {} sectors per slot", self.sector_size, self.slot_sectors)
+    }
 }
 
 impl Default for FlashLayout {
@@ -40,22 +112,73 @@ impl Default for FlashLayout {
 pub const SLOT_HEADER_LEN: usize = 16;
 const SLOT_MAGIC: &[u8; 4] = b"TSLT";
 const RECORD_MAGIC: &[u8; 4] = b"TSBR";
-const RECORD_VERSION: u8 = 1;
-const RECORD_BODY_LEN: usize = 12;
-const RECORD_LEN: usize = RECORD_BODY_LEN + 8;
+/// The boot-record version written (version 1 is still read).
+const RECORD_VERSION: u8 = 2;
+const RECORD_V1_BODY_LEN: usize = 12;
+const RECORD_BODY_LEN: usize = 24;
+const RECORD_CHECK_LEN: usize = 8;
+/// Bytes of a (version-2) boot record.
+pub const RECORD_LEN: usize = RECORD_BODY_LEN + RECORD_CHECK_LEN;
 /// Number of slots.
 pub const SLOT_COUNT: usize = 2;
-const RECORD_SECTORS: usize = 2;
+/// Number of boot-record sectors (the record is written to them alternately).
+pub const RECORD_SECTORS: usize = 2;
+
+/// The sector sizes [`FlashLayout::new`] accepts, smallest first.
+fn sector_sizes() -> impl Iterator<Item = usize> {
+    (MIN_SECTOR_SIZE.trailing_zeros()..=MAX_SECTOR_SIZE.trailing_zeros()).map(|b| 1usize << b)
+}
 
 impl FlashLayout {
-    /// Total device size, bytes.
+    /// A layout, if `sector_size` is a power of two in
+    /// `MIN_SECTOR_SIZE..=MAX_SECTOR_SIZE` and `slot_sectors` is in
+    /// `1..=max_slot_sectors(sector_size)` (the device at most [`MAX_FLASH_SIZE`]).
+    /// Checked before anything is allocated, so absurd flags are an error, not an abort.
+    pub fn new(sector_size: usize, slot_sectors: usize) -> Result<Self, LayoutError> {
+        let valid_sector = sector_size.is_power_of_two()
+            && (MIN_SECTOR_SIZE..=MAX_SECTOR_SIZE).contains(&sector_size);
+        if !valid_sector {
+            return Err(LayoutError::SectorSize { value: sector_size });
+        }
+        let max = Self::max_slot_sectors(sector_size);
+        if !(1..=max).contains(&slot_sectors) {
+            return Err(LayoutError::SlotSectors { value: slot_sectors, max, sector_size });
+        }
+        Ok(Self { sector_size, slot_sectors })
+    }
+
+    /// The most sectors per slot that keep a device of `sector_size` sectors within
+    /// [`MAX_FLASH_SIZE`] (0 for a zero sector size).
+    pub fn max_slot_sectors(sector_size: usize) -> usize {
+        (MAX_FLASH_SIZE.checked_div(sector_size).unwrap_or(0).saturating_sub(RECORD_SECTORS))
+            / SLOT_COUNT
+    }
+
+    /// The valid layout of `sector_size` sectors whose device is exactly `flash_size`
+    /// bytes, if any.
+    fn of_size(flash_size: usize, sector_size: usize) -> Option<Self> {
+        if !flash_size.is_multiple_of(sector_size) {
+            return None;
+        }
+        let slot_total = (flash_size / sector_size).checked_sub(RECORD_SECTORS)?;
+        if !slot_total.is_multiple_of(SLOT_COUNT) {
+            return None;
+        }
+        Self::new(sector_size, slot_total / SLOT_COUNT).ok()
+    }
+
+    /// Total device size, bytes (saturating: only a layout that [`FlashLayout::new`]
+    /// refuses can get near `usize::MAX`).
     pub fn flash_size(&self) -> usize {
-        (RECORD_SECTORS + SLOT_COUNT * self.slot_sectors) * self.sector_size
+        self.slot_sectors
+            .saturating_mul(SLOT_COUNT)
+            .saturating_add(RECORD_SECTORS)
+            .saturating_mul(self.sector_size)
     }
 
     /// Largest image a slot holds, bytes.
     pub fn slot_capacity(&self) -> usize {
-        self.slot_sectors * self.sector_size - SLOT_HEADER_LEN
+        self.slot_sectors.saturating_mul(self.sector_size).saturating_sub(SLOT_HEADER_LEN)
     }
 
     fn slot_offset(&self, slot: usize) -> usize {
@@ -72,37 +195,108 @@ impl FlashLayout {
     }
 }
 
+/// Whether sequence number `a` is newer than `b` in serial-number arithmetic modulo
+/// 2³² (RFC 1982): `a` follows `b` by 1..2³¹ steps. So 0 is newer than `0xFFFF_FFFF`,
+/// and a wrap of the 32-bit sequence never makes the newest record look oldest. (Two
+/// records exactly 2³¹ apart are unordered; a deploy only ever writes `newest + 1`.)
+pub fn serial_newer(a: u32, b: u32) -> bool {
+    a != b && a.wrapping_sub(b) < 1 << 31
+}
+
+/// `Some` sequence numbers in serial order, `None` (no record) oldest of all.
+fn serial_order(a: Option<u32>, b: Option<u32>) -> core::cmp::Ordering {
+    use core::cmp::Ordering;
+    match (a, b) {
+        (Some(a), Some(b)) if serial_newer(a, b) => Ordering::Greater,
+        (Some(a), Some(b)) if serial_newer(b, a) => Ordering::Less,
+        (Some(_), Some(_)) | (None, None) => Ordering::Equal,
+        (Some(_), None) => Ordering::Greater,
+        (None, Some(_)) => Ordering::Less,
+    }
+}
+
+fn le_u32(bytes: &[u8], at: usize) -> u32 {
+    let mut b = [0; 4];
+    b.copy_from_slice(&bytes[at..at + 4]);
+    u32::from_le_bytes(b)
+}
+
 /// A valid boot record.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct BootRecord {
     slot: usize,
     sequence: u32,
+    /// The layout that wrote it (`None` for a version-1 record).
+    layout: Option<FlashLayout>,
+    /// The device's anti-rollback floor (0 in a version-1 record).
+    floor: u32,
 }
 
 impl BootRecord {
-    fn encode(&self) -> [u8; RECORD_LEN] {
+    /// Encodes a version-2 record of `layout`.
+    fn encode(&self, layout: FlashLayout) -> [u8; RECORD_LEN] {
         let mut out = [0u8; RECORD_LEN];
         out[0..4].copy_from_slice(RECORD_MAGIC);
         out[4] = RECORD_VERSION;
         out[5] = self.slot as u8;
         out[8..12].copy_from_slice(&self.sequence.to_le_bytes());
+        out[12..16].copy_from_slice(&(layout.sector_size as u32).to_le_bytes());
+        out[16..20].copy_from_slice(&(layout.slot_sectors as u32).to_le_bytes());
+        out[20..24].copy_from_slice(&self.floor.to_le_bytes());
         let check = Sha256::digest(&out[..RECORD_BODY_LEN]);
-        out[RECORD_BODY_LEN..].copy_from_slice(&check[..8]);
+        out[RECORD_BODY_LEN..].copy_from_slice(&check[..RECORD_CHECK_LEN]);
         out
     }
 
+    /// Decodes a version-2 or version-1 record from the front of `bytes`.
     fn decode(bytes: &[u8]) -> Option<BootRecord> {
-        let bytes = bytes.get(..RECORD_LEN)?;
-        let check = Sha256::digest(&bytes[..RECORD_BODY_LEN]);
+        let body_len = match bytes.get(4)? {
+            1 => RECORD_V1_BODY_LEN,
+            2 => RECORD_BODY_LEN,
+            _ => return None,
+        };
+        let bytes = bytes.get(..body_len + RECORD_CHECK_LEN)?;
+        let check = Sha256::digest(&bytes[..body_len]);
         let valid = &bytes[0..4] == RECORD_MAGIC
-            && bytes[4] == RECORD_VERSION
             && (bytes[5] as usize) < SLOT_COUNT
-            && bytes[RECORD_BODY_LEN..] == check[..8];
-        valid.then(|| BootRecord {
-            slot: bytes[5] as usize,
-            sequence: u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]),
-        })
+            && bytes[body_len..] == check[..RECORD_CHECK_LEN];
+        if !valid {
+            return None;
+        }
+        let (layout, floor) = if body_len == RECORD_BODY_LEN {
+            let (sector, slot) = (le_u32(bytes, 12) as usize, le_u32(bytes, 16) as usize);
+            (Some(FlashLayout::new(sector, slot).ok()?), le_u32(bytes, 20))
+        } else {
+            (None, 0)
+        };
+        Some(BootRecord { slot: bytes[5] as usize, sequence: le_u32(bytes, 8), layout, floor })
     }
+}
+
+/// The layout a flash image records, found from its bytes alone: among the valid
+/// layouts of exactly `bytes.len()` bytes (one per sector size), the one that a boot
+/// record (checked by its SHA-256 prefix) names, else the one a slot header names.
+/// `None` for a flash no deploy has written (erased, foreign bytes, or written only by
+/// version-1 records and headers, which record no layout).
+pub fn recorded_layout(bytes: &[u8]) -> Option<FlashLayout> {
+    let candidates = || sector_sizes().filter_map(|s| FlashLayout::of_size(bytes.len(), s));
+    let in_record = |l: &FlashLayout| {
+        (0..RECORD_SECTORS).any(|copy| {
+            let record = bytes.get(l.record_offset(copy)..).and_then(BootRecord::decode);
+            record.and_then(|r| r.layout) == Some(*l)
+        })
+    };
+    let in_slot_header = |l: &FlashLayout| {
+        (0..SLOT_COUNT).any(|slot| {
+            let at = l.slot_offset(slot);
+            bytes.get(at..at + SLOT_HEADER_LEN).is_some_and(|h| {
+                &h[0..4] == SLOT_MAGIC
+                    && le_u32(h, 8) as usize == l.sector_size
+                    && le_u32(h, 12) as usize == l.slot_sectors
+            })
+        })
+    };
+    candidates().find(in_record).or_else(|| candidates().find(in_slot_header))
 }
 
 /// Why a deploy did not complete.
@@ -200,16 +394,27 @@ impl Slots {
         })
     }
 
-    /// The newest valid boot record per slot, as (slot, sequence), newest first; slots
-    /// no record names follow in slot order.
+    /// The newest valid boot record per slot, as (slot, sequence), newest first in
+    /// serial-number order ([`serial_newer`]); slots no record names follow in slot
+    /// order.
     fn boot_order(&self) -> Vec<(usize, Option<u32>)> {
         let mut best: [Option<u32>; SLOT_COUNT] = [None; SLOT_COUNT];
         for r in self.records().into_iter().flatten() {
-            best[r.slot] = best[r.slot].max(Some(r.sequence));
+            if serial_order(Some(r.sequence), best[r.slot]).is_gt() {
+                best[r.slot] = Some(r.sequence);
+            }
         }
         let mut order: Vec<(usize, Option<u32>)> = (0..SLOT_COUNT).map(|s| (s, best[s])).collect();
-        order.sort_by_key(|&(slot, seq)| (core::cmp::Reverse(seq), slot));
+        // Stable: equal sequences (none) keep slot order.
+        order.sort_by(|a, b| serial_order(b.1, a.1));
         order
+    }
+
+    /// The device's anti-rollback floor: the largest floor of the valid boot records (0
+    /// when there is none). A provisioned device refuses images whose security counter
+    /// is below it.
+    pub fn security_floor(&self) -> u32 {
+        self.records().into_iter().flatten().map(|r| r.floor).max().unwrap_or(0)
     }
 
     /// The image bytes a slot's header announces, or why there are none.
@@ -266,6 +471,8 @@ impl Slots {
         let mut header = [0u8; SLOT_HEADER_LEN];
         header[0..4].copy_from_slice(SLOT_MAGIC);
         header[4..8].copy_from_slice(&(image.len() as u32).to_le_bytes());
+        header[8..12].copy_from_slice(&(self.layout.sector_size as u32).to_le_bytes());
+        header[12..16].copy_from_slice(&(self.layout.slot_sectors as u32).to_le_bytes());
         self.flash.program(at, &header)?;
         self.flash.program(at + SLOT_HEADER_LEN, image)?;
         Ok(())
@@ -286,31 +493,53 @@ impl Slots {
     }
 
     /// Makes `slot` the one to boot: writes a boot record with the next sequence number
-    /// into the record sector that does not hold the newest record.
-    pub fn mark_active(&mut self, slot: usize) -> Result<(), DeployError> {
+    /// (modulo 2³², compared as a serial number) into the record sector that does not
+    /// hold the newest record. The record's anti-rollback floor is
+    /// `max(floor, security_floor())`: it never goes down.
+    pub fn mark_active(&mut self, slot: usize, floor: u32) -> Result<(), DeployError> {
         let records = self.records();
-        let newest = (0..RECORD_SECTORS).max_by_key(|&c| records[c].map(|r| r.sequence));
-        let (copy, sequence) = match newest.and_then(|c| records[c].map(|r| (c, r.sequence))) {
+        let mut newest: Option<(usize, u32)> = None;
+        for (copy, r) in records.iter().enumerate() {
+            if let Some(r) = r
+                && serial_order(Some(r.sequence), newest.map(|n| n.1)).is_gt()
+            {
+                newest = Some((copy, r.sequence));
+            }
+        }
+        let (copy, sequence) = match newest {
             Some((c, seq)) => ((c + 1) % RECORD_SECTORS, seq.wrapping_add(1)),
             None => (0, 1),
         };
+        let floor = floor.max(self.security_floor());
+        let record = BootRecord { slot, sequence, layout: Some(self.layout), floor };
         let at = self.layout.record_offset(copy);
         self.flash.erase(at, self.layout.sector_size)?;
-        self.flash.program(at, &BootRecord { slot, sequence }.encode())?;
+        self.flash.program(at, &record.encode(self.layout))?;
         Ok(())
     }
 
-    /// The whole deploy: write the inactive slot, verify it, flip the boot record.
-    /// Returns the slot written.
+    /// The whole deploy: write the inactive slot, verify it, flip the boot record
+    /// (keeping the anti-rollback floor). Returns the slot written.
     pub fn deploy<E: fmt::Display>(
         &mut self,
         image: &[u8],
         check: impl Fn(&[u8]) -> Result<(), E>,
     ) -> Result<usize, DeployError> {
+        self.deploy_with_floor(image, check, 0)
+    }
+
+    /// [`Slots::deploy`], with the new boot record raising the anti-rollback floor to
+    /// `floor` (the new image's security counter, on a provisioned device).
+    pub fn deploy_with_floor<E: fmt::Display>(
+        &mut self,
+        image: &[u8],
+        check: impl Fn(&[u8]) -> Result<(), E>,
+        floor: u32,
+    ) -> Result<usize, DeployError> {
         let slot = self.inactive_slot(&check);
         self.write_inactive(slot, image)?;
         self.verify(slot, image, &check)?;
-        self.mark_active(slot)?;
+        self.mark_active(slot, floor)?;
         Ok(slot)
     }
 }
@@ -390,6 +619,122 @@ mod tests {
         assert_eq!(booted_tag(&s), Some(1));
         let too_big = image(3, layout.slot_capacity() + 1);
         assert!(matches!(s.deploy(&too_big, check), Err(DeployError::TooLarge { .. })));
+    }
+
+    /// Overwrites boot-record copy `copy` with a record naming `slot` at `sequence`.
+    fn force_record(s: &mut Slots, copy: usize, slot: usize, sequence: u32) {
+        let at = s.layout.record_offset(copy);
+        s.flash.erase(at, s.layout.sector_size).unwrap();
+        let record = BootRecord { slot, sequence, layout: Some(s.layout), floor: 0 };
+        s.flash.program(at, &record.encode(s.layout)).unwrap();
+    }
+
+    #[test]
+    fn serial_numbers_compare_modulo_two_to_the_32() {
+        assert!(serial_newer(1, 0) && !serial_newer(0, 1));
+        assert!(serial_newer(0, u32::MAX) && !serial_newer(u32::MAX, 0));
+        assert!(serial_newer(5, u32::MAX - 5));
+        assert!(serial_newer(0x8000_0000, 0x7FFF_FFFF));
+        assert!(!serial_newer(7, 7));
+        // Exactly 2³¹ apart: neither is newer (a deploy never gets there).
+        assert!(!serial_newer(0x8000_0000, 0) && !serial_newer(0, 0x8000_0000));
+    }
+
+    #[test]
+    fn a_deploy_after_sequence_0xffffffff_boots_the_new_slot() {
+        let layout = small();
+        let mut s = Slots::new(layout.erased_flash(), layout);
+        s.deploy(&image(1, 500), check).unwrap();
+        force_record(&mut s, 0, 0, u32::MAX);
+        assert!(matches!(
+            s.boot(check).choice,
+            BootChoice::Slot { slot: 0, sequence: Some(u32::MAX), .. }
+        ));
+        // The next record wraps to sequence 0 and is the newer one.
+        assert_eq!(s.deploy(&image(2, 600), check).unwrap(), 1);
+        let r = s.boot(check);
+        assert!(
+            matches!(
+                r.choice,
+                BootChoice::Slot { slot: 1, sequence: Some(0), fell_back: false, .. }
+            ),
+            "{r:?}"
+        );
+        assert_eq!(booted_tag(&s), Some(2));
+        // And the one after that (sequence 1, record copy 0 again) too.
+        assert_eq!(s.deploy(&image(3, 700), check).unwrap(), 0);
+        assert!(matches!(
+            s.boot(check).choice,
+            BootChoice::Slot { slot: 0, sequence: Some(1), .. }
+        ));
+        assert_eq!(booted_tag(&s), Some(3));
+    }
+
+    #[test]
+    fn the_flash_records_the_layout_that_wrote_it() {
+        // Four valid layouts of exactly 8192 bytes.
+        let layouts = [(256, 15), (512, 7), (1024, 3), (2048, 1)]
+            .map(|(sector, slot)| FlashLayout::new(sector, slot).unwrap());
+        for layout in layouts {
+            assert_eq!(layout.flash_size(), 8192);
+            let mut s = Slots::new(layout.erased_flash(), layout);
+            assert_eq!(recorded_layout(s.flash.bytes()), None, "erased");
+            // A slot header alone (a power cut before the first record) records it...
+            s.write_inactive(0, &image(1, 100)).unwrap();
+            assert_eq!(recorded_layout(s.flash.bytes()), Some(layout));
+            // ...and so does every boot record.
+            let mut s = Slots::new(layout.erased_flash(), layout);
+            s.deploy(&image(1, 100), check).unwrap();
+            s.deploy(&image(2, 100), check).unwrap();
+            assert_eq!(recorded_layout(s.flash.bytes()), Some(layout));
+        }
+        assert_eq!(recorded_layout(&[0x5A; 8192]), None);
+        assert_eq!(recorded_layout(&[]), None);
+    }
+
+    #[test]
+    fn layouts_are_bounded_before_anything_is_allocated() {
+        assert_eq!(FlashLayout::new(4096, 512), Ok(FlashLayout::default()));
+        for bad in [0, 1, 255, 3000, 128 * 1024, usize::MAX] {
+            assert_eq!(FlashLayout::new(bad, 1), Err(LayoutError::SectorSize { value: bad }));
+        }
+        let max = FlashLayout::max_slot_sectors(4096);
+        assert_eq!(max, 8191);
+        assert_eq!(FlashLayout::new(4096, max).unwrap().flash_size(), MAX_FLASH_SIZE);
+        for bad in [0, max + 1, 100_000_000, usize::MAX] {
+            assert_eq!(
+                FlashLayout::new(4096, bad),
+                Err(LayoutError::SlotSectors { value: bad, max, sector_size: 4096 })
+            );
+        }
+        let e = FlashLayout::new(4096, 100_000_000).unwrap_err().to_string();
+        assert!(e.contains("100000000") && e.contains("1..=8191") && e.contains("64 MiB"), "{e}");
+        let huge = FlashLayout { sector_size: usize::MAX, slot_sectors: usize::MAX };
+        assert_eq!(huge.flash_size(), usize::MAX, "saturates instead of overflowing");
+    }
+
+    #[test]
+    fn the_anti_rollback_floor_only_rises_with_a_complete_record() {
+        let layout = small();
+        let mut s = Slots::new(layout.erased_flash(), layout);
+        assert_eq!(s.security_floor(), 0);
+        s.deploy_with_floor(&image(1, 300), check, 5).unwrap();
+        assert_eq!(s.security_floor(), 5);
+        // A lower floor never lowers it; a plain deploy keeps it.
+        s.deploy_with_floor(&image(2, 300), check, 2).unwrap();
+        assert_eq!(s.security_floor(), 5);
+        s.deploy(&image(3, 300), check).unwrap();
+        assert_eq!(s.security_floor(), 5);
+        // A power cut inside the record write leaves the old floor.
+        let mut cut = s.clone();
+        let start = cut.flash.work_done();
+        let mut full = s.clone();
+        full.deploy_with_floor(&image(4, 300), check, 9).unwrap();
+        assert_eq!(full.security_floor(), 9);
+        let total = full.flash.work_done() - start;
+        cut.flash.cut_after_bytes(Some(start + total - 1));
+        assert!(cut.deploy_with_floor(&image(4, 300), check, 9).is_err());
+        assert_eq!(cut.security_floor(), 5);
     }
 
     #[test]

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, anyhow};
+use anyhow::{Context, anyhow, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use tessera_shared::geometry::Vec3;
@@ -29,6 +29,15 @@ pub fn radio_map_command(
 ) -> anyhow::Result<()> {
     let model = TileModel::from_name(tile_model)
         .ok_or_else(|| anyhow!("unknown tile model `{tile_model}` (po or go)"))?;
+    let writable = out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png") || e.eq_ignore_ascii_case("svg"));
+    if !writable {
+        bail!("--out {}: the radio map is written as .png or .svg", out.display());
+    }
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty() && !d.is_dir()) {
+        bail!("--out {}: the folder {} does not exist", out.display(), dir.display());
+    }
     let world = World::new(scenario, TracerOptions::with_tile_model(model))?;
     let height = scenario.users.height_m;
     let points = parse_points(focus, height)?;

@@ -56,7 +56,8 @@ fn format_point(p: &Vec3) -> String {
     format!("({:.2}, {:.2}, {:.2})", p.x, p.y, p.z)
 }
 
-/// Parses `X,Y[,Z][;X,Y[,Z]…]` (metres); a missing Z is `default_z_m`.
+/// Parses `X,Y[,Z][;X,Y[,Z]…]` (metres); a missing Z is `default_z_m`. Every coordinate
+/// must be finite and within ±[`MAX_LENGTH_M`](tessera_shared::scenario::MAX_LENGTH_M).
 pub fn parse_points(text: &str, default_z_m: f32) -> anyhow::Result<Vec<Vec3>> {
     text.split(';')
         .filter(|s| !s.trim().is_empty())
@@ -69,6 +70,10 @@ pub fn parse_points(text: &str, default_z_m: f32) -> anyhow::Result<Vec<Vec3>> {
                         .with_context(|| format!("`{c}` in `{item}` is not a number"))
                 })
                 .collect::<Result<_, _>>()?;
+            let bound = tessera_shared::scenario::MAX_LENGTH_M;
+            if let Some(c) = v.iter().find(|c| !c.is_finite() || c.abs() > bound) {
+                return Err(anyhow!("`{c}` in `{item}`: coordinates must be within ±{bound} m"));
+            }
             match v[..] {
                 [x, y] => Ok(Vec3::new(x, y, default_z_m)),
                 [x, y, z] => Ok(Vec3::new(x, y, z)),

@@ -1,6 +1,7 @@
-//! The flash image of a trained policy (format v1): the allocator and the L low-level
-//! policies with their scenario fingerprint, an integrity digest and an optional
-//! Ed25519 signature. The byte table and the versioning rule are in the crate README.
+//! The flash image of a trained policy (format v3): the allocator and the L low-level
+//! policies with their scenario fingerprint, an anti-rollback security counter, an
+//! integrity digest and an optional Ed25519 signature. The byte table and the
+//! versioning rule are in the crate README.
 //!
 //! Parse untrusted bytes (a flash slot) with [`Image::new_checked`]: it runs every
 //! check in a fixed order (magic → version → lengths → digest → header → fingerprint →
@@ -36,16 +37,19 @@ use crate::scenario::Scenario;
 
 /// The first four bytes of every image.
 pub const MAGIC: [u8; 4] = *b"TSRF";
-/// The format version this parser reads (and the writer writes). Version 2: the
-/// low-level observation's user is relative to the focal point in units of δmax
-/// (`tessera_shared::obs`) and the header carries the tracking step
-/// ([`ImageHeader::tracking_step_m`]); version-1 images are refused.
-pub const VERSION: u16 = 2;
+/// The format version this parser reads (and the writer writes). Version 3: the header
+/// ends with the anti-rollback [`ImageHeader::security_counter`]. Version 2 (same
+/// networks and observations, no counter) and version 1 (absolute low-level
+/// observations) are refused with [`ImageError::UnsupportedVersion`].
+pub const VERSION: u16 = 3;
+/// The first version whose networks read the current observation layout: older images
+/// need a retraining, newer ones below [`VERSION`] only a re-export.
+const FIRST_RELATIVE_OBS_VERSION: u16 = 2;
 /// Bytes of the SHA-256 digest.
 pub const DIGEST_LEN: usize = 32;
 /// Bytes of an Ed25519 signature.
 pub const SIGNATURE_LEN: usize = 64;
-/// Most bytes the postcard header may take (its v2 encoding needs at most 39).
+/// Most bytes the postcard header may take (its v3 encoding needs at most 44).
 pub const MAX_HEADER_LEN: usize = 64;
 
 /// Named byte ranges of the fixed prefix (little-endian integers), and the variable
@@ -115,6 +119,11 @@ pub struct ImageHeader {
     pub pair_hidden: u16,
     /// Hidden width of the low-level policies ([`nets::POLICY_HIDDEN`]).
     pub policy_hidden: u16,
+    /// Anti-rollback security counter (MCUboot's "security counter"): a device that
+    /// verifies signatures refuses an image whose counter is below that of the image it
+    /// booted last ([`Image::check_security_counter`]). Covered by the digest, so by the
+    /// signature.
+    pub security_counter: u32,
 }
 
 impl ImageHeader {
@@ -143,6 +152,19 @@ pub enum Shape {
     WeightsLength,
 }
 
+/// A control setting the image header repeats from its scenario.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControlSetting {
+    /// K, the number of users.
+    Users,
+    /// L, the number of segments.
+    Segments,
+    /// T, ticks between two allocations.
+    AllocationPeriod,
+    /// δmax, the largest focal move per tick, metres.
+    MaxFocalStep,
+}
+
 /// Why an image was refused: one variant per check of [`Image::new_checked`] (in
 /// check order), then the signature checks of [`Image::verify_signature`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -167,12 +189,22 @@ pub enum ImageError {
     DigestMismatch,
     /// The postcard header does not decode, or does not fill its section exactly.
     BadHeader,
-    /// The image was trained for another scenario (fingerprint, K, L, T or δmax differ).
+    /// The image was trained for another scenario (the fingerprints differ).
     FingerprintMismatch {
         /// The image's fingerprint.
         image: u64,
         /// The running scenario's fingerprint.
         scenario: u64,
+    },
+    /// The fingerprints agree but one of the control settings the image was trained
+    /// with (K, L, T or δmax) differs from the scenario's.
+    ControlMismatch {
+        /// Which setting.
+        setting: ControlSetting,
+        /// The image's value (δmax as its f32 bits).
+        image: u32,
+        /// The scenario's value (δmax as its f32 bits).
+        scenario: u32,
     },
     /// A network shape differs from the scenario or from [`nets`].
     ShapeMismatch(Shape),
@@ -190,16 +222,31 @@ pub enum ImageError {
     Unsigned,
     /// The signature does not verify under the given key.
     BadSignature,
+    /// The image's security counter is below the device's anti-rollback floor (the
+    /// counter of the image it booted last), from [`Image::check_security_counter`].
+    RolledBack {
+        /// The image's [`ImageHeader::security_counter`].
+        counter: u32,
+        /// The device's floor.
+        floor: u32,
+    },
 }
 
 impl fmt::Display for ImageError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             ImageError::BadMagic => write!(f, "not a Tessera policy image (bad magic)"),
+            ImageError::UnsupportedVersion { found } if found < FIRST_RELATIVE_OBS_VERSION => {
+                write!(
+                    f,
+                    "image format version {found} is older than this build's {VERSION}: its \
+                     policies read another observation layout; retrain the policy"
+                )
+            }
             ImageError::UnsupportedVersion { found } if found < VERSION => write!(
                 f,
-                "image format version {found} is older than this build's {VERSION}: its \
-                 policies read another observation layout; retrain (or re-export) the policy"
+                "image format version {found} is older than this build's {VERSION} (it has \
+                 no security counter): re-export the policy with `tessera-train export`"
             ),
             ImageError::UnsupportedVersion { found } => {
                 write!(
@@ -218,6 +265,24 @@ impl fmt::Display for ImageError {
                 f,
                 "image was trained for scenario {image:016x}, this one is {scenario:016x}"
             ),
+            ImageError::ControlMismatch { setting, image, scenario } => {
+                let (what, unit) = match setting {
+                    ControlSetting::Users => ("K (users)", ""),
+                    ControlSetting::Segments => ("L (segments)", ""),
+                    ControlSetting::AllocationPeriod => ("T (allocation period)", " ticks"),
+                    ControlSetting::MaxFocalStep => {
+                        let (i, s) = (f32::from_bits(image), f32::from_bits(scenario));
+                        return write!(
+                            f,
+                            "image was trained with δmax (max focal step) {i} m, this scenario has {s} m"
+                        );
+                    }
+                };
+                write!(
+                    f,
+                    "image was trained with {what} {image}{unit}, this scenario has {scenario}{unit}"
+                )
+            }
             ImageError::ShapeMismatch(shape) => {
                 write!(f, "image network shape mismatch: {shape:?}")
             }
@@ -229,6 +294,11 @@ impl fmt::Display for ImageError {
             }
             ImageError::Unsigned => write!(f, "a signature is required but the image is unsigned"),
             ImageError::BadSignature => write!(f, "image signature does not verify"),
+            ImageError::RolledBack { counter, floor } => write!(
+                f,
+                "image security counter {counter} is below the device's anti-rollback floor \
+                 {floor} (the counter of the image it booted last): refusing a rollback"
+            ),
         }
     }
 }
@@ -391,6 +461,15 @@ impl<T: AsRef<[u8]>> Image<T> {
             .map_err(|_| ImageError::BadSignature)
     }
 
+    /// Anti-rollback: `Ok` when the image's [`ImageHeader::security_counter`] is at
+    /// least `floor` (the counter of the image the device booted last), else
+    /// [`ImageError::RolledBack`]. Only meaningful after [`Image::verify_signature`]: an
+    /// unsigned counter is anyone's to raise.
+    pub fn check_security_counter(&self, floor: u32) -> Result<(), ImageError> {
+        let counter = self.header.security_counter;
+        if counter < floor { Err(ImageError::RolledBack { counter, floor }) } else { Ok(()) }
+    }
+
     fn weights_bytes(&self) -> &[u8] {
         self.buffer
             .as_ref()
@@ -430,15 +509,29 @@ impl<T: AsRef<[u8]>> Image<T> {
 
 fn check_scenario(h: &ImageHeader, s: &Scenario) -> Result<(), ImageError> {
     let fingerprint = s.fingerprint().0;
-    let agrees = h.fingerprint == fingerprint
-        && usize::from(h.users) == s.user_count()
-        && usize::from(h.segments) == s.segment_count()
-        && h.allocation_period_ticks == s.control.allocation_period_ticks
-        && h.max_focal_step_m.to_bits() == s.control.max_focal_step_m.to_bits();
-    if agrees {
-        Ok(())
-    } else {
-        Err(ImageError::FingerprintMismatch { image: h.fingerprint, scenario: fingerprint })
+    if h.fingerprint != fingerprint {
+        return Err(ImageError::FingerprintMismatch {
+            image: h.fingerprint,
+            scenario: fingerprint,
+        });
+    }
+    let c = &s.control;
+    let count = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+    let settings = [
+        (ControlSetting::Users, u32::from(h.users), count(s.user_count())),
+        (ControlSetting::Segments, u32::from(h.segments), count(s.segment_count())),
+        (
+            ControlSetting::AllocationPeriod,
+            u32::from(h.allocation_period_ticks),
+            u32::from(c.allocation_period_ticks),
+        ),
+        (ControlSetting::MaxFocalStep, h.max_focal_step_m.to_bits(), c.max_focal_step_m.to_bits()),
+    ];
+    match settings.into_iter().find(|(_, image, scenario)| image != scenario) {
+        Some((setting, image, scenario)) => {
+            Err(ImageError::ControlMismatch { setting, image, scenario })
+        }
+        None => Ok(()),
     }
 }
 

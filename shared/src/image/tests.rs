@@ -1,3 +1,4 @@
+use std::format;
 use std::vec::Vec;
 
 use ed25519_dalek::SigningKey;
@@ -57,15 +58,17 @@ fn with_header(bytes: &[u8], header: &ImageHeader) -> Vec<u8> {
 }
 
 const WEIGHTS_LEN_2UE_F32: u32 = 170_028 + 4 * 276_492;
+/// Bytes of the conference-2ue postcard header with security counter 0.
+const HEADER_LEN_2UE: usize = 33;
 
 /// Prefix and postcard header of the conference-2ue f32 image, unsigned: the byte
 /// layout of shared/README.md written out by hand (a format pin, not copied from output).
-const GOLDEN_HEAD: [u8; PREFIX_LEN + 32] = {
+const GOLDEN_HEAD: [u8; PREFIX_LEN + HEADER_LEN_2UE] = {
     let w = WEIGHTS_LEN_2UE_F32.to_le_bytes();
     [
         b'T', b'S', b'R', b'F', // magic
-        0x02, 0x00, // version 2
-        32, 0x00, // header length
+        0x03, 0x00, // version 3
+        33, 0x00, // header length
         w[0], w[1], w[2], w[3], // weights length
         0x00, 0x00, // signature length
         // postcard header:
@@ -76,6 +79,7 @@ const GOLDEN_HEAD: [u8; PREFIX_LEN + 32] = {
         0x01, 0x00, 0x00, 0x80, 0x3f, // compat_prior, α = 1.0
         0x00, // quantization F32
         0x40, 0x04, 0x80, 0x01, 0x80, 0x02, // D = 64, H = 4, P = 128, hidden 256
+        0x00, // security counter 0 (varint)
     ]
 };
 
@@ -106,7 +110,7 @@ fn test_deconstruct() {
 #[test]
 fn test_construct_prefix_into_a5_buffer() {
     let mut buf = [0xa5u8; PREFIX_LEN + 2];
-    emit_prefix(&mut buf, 32, WEIGHTS_LEN_2UE_F32 as usize, 0).unwrap();
+    emit_prefix(&mut buf, HEADER_LEN_2UE, WEIGHTS_LEN_2UE_F32 as usize, 0).unwrap();
     assert_eq!(&buf[..PREFIX_LEN], &GOLDEN_HEAD[..PREFIX_LEN]);
     assert_eq!(&buf[PREFIX_LEN..], &[0xa5, 0xa5], "wrote past the prefix");
     let header = header_for(&scenario(), &ImageOptions::default()).unwrap();
@@ -180,6 +184,55 @@ fn test_parse_bad_version() {
 }
 
 #[test]
+fn test_parse_v2_image_refused_naming_the_version() {
+    // A version-2 image (same networks, no security counter) is refused before its
+    // digest is read, and the reason names both versions and the fix.
+    let mut b = f32_image().to_vec();
+    b[field::VERSION].copy_from_slice(&2u16.to_le_bytes());
+    redigest(&mut b);
+    let e = Image::new_checked(&b[..], &scenario()).unwrap_err();
+    assert_eq!(e, ImageError::UnsupportedVersion { found: 2 });
+    let why = std::format!("{e}");
+    assert!(why.contains("version 2") && why.contains("this build's 3"), "{why}");
+    assert!(why.contains("re-export") && !why.contains("retrain"), "{why}");
+}
+
+#[test]
+fn test_security_counter_is_in_the_signed_header_and_checked() {
+    let s = scenario();
+    let key = SigningKey::from_bytes(&[42; 32]);
+    let w = NetworkWeights::random(4, 3);
+    let opts = ImageOptions {
+        security_counter: 300,
+        signing_key: Some(&key),
+        ..options(Quantization::Int8)
+    };
+    let signed = write_image(&s, &w, &opts).unwrap();
+    // The counter is the header's last field: varint 300 = ac 02, one byte longer.
+    let h = usize::from(le_u16(&signed, field::HEADER_LEN));
+    assert_eq!(h, HEADER_LEN_2UE + 1);
+    assert_eq!(&signed[field::header(h)][h - 2..], &[0xac, 0x02]);
+    let img = Image::new_checked(&signed[..], &s).unwrap();
+    assert_eq!(img.header().security_counter, 300);
+    assert_eq!(img.check_security_counter(0), Ok(()));
+    assert_eq!(img.check_security_counter(300), Ok(()));
+    assert_eq!(
+        img.check_security_counter(301),
+        Err(ImageError::RolledBack { counter: 300, floor: 301 })
+    );
+    let why = std::format!("{}", ImageError::RolledBack { counter: 300, floor: 301 });
+    assert!(why.contains("300") && why.contains("301") && why.contains("rollback"), "{why}");
+    // Raising the counter (digest recomputed) breaks the signature: it is signed.
+    let raised = ImageHeader { security_counter: 301, ..*img.header() };
+    // (The copied prefix still declares the 64 signature bytes; append the old ones.)
+    let mut forged = with_header(&signed, &raised);
+    forged.extend_from_slice(&signed[signed.len() - SIGNATURE_LEN..]);
+    let img = Image::new_checked(&forged[..], &s).unwrap();
+    assert_eq!(img.header().security_counter, 301);
+    assert_eq!(img.verify_signature(&key.verifying_key()), Err(ImageError::BadSignature));
+}
+
+#[test]
 fn test_parse_refuses_non_finite_or_negative_header_numbers() {
     let img = Image::new_checked(f32_image(), &scenario()).unwrap();
     for bad in [f32::NAN, f32::INFINITY, -1.0] {
@@ -247,14 +300,24 @@ fn test_parse_fingerprint_mismatch() {
             scenario: other.fingerprint().0
         }
     );
-    // A header whose K disagrees with a matching fingerprint is refused the same way.
+    // A header whose T or δmax disagrees with a matching fingerprint names the setting and
+    // both values (not two equal fingerprints).
     let img = Image::new_checked(f32_image(), &scenario()).unwrap();
-    let h = ImageHeader { allocation_period_ticks: 5, ..*img.header() };
-    let b = with_header(f32_image(), &h);
-    assert!(matches!(
-        Image::new_checked(&b[..], &scenario()),
-        Err(ImageError::FingerprintMismatch { .. })
-    ));
+    let t = scenario().control.allocation_period_ticks;
+    let h = ImageHeader { allocation_period_ticks: t + 5, ..*img.header() };
+    let err = Image::new_checked(&with_header(f32_image(), &h)[..], &scenario()).unwrap_err();
+    let want = ImageError::ControlMismatch {
+        setting: ControlSetting::AllocationPeriod,
+        image: u32::from(t + 5),
+        scenario: u32::from(t),
+    };
+    assert_eq!(err, want);
+    let text = format!("{err}");
+    assert!(text.contains(&format!("T (allocation period) {} ticks", t + 5)), "{text}");
+    let h = ImageHeader { max_focal_step_m: 0.5, ..*img.header() };
+    let err = Image::new_checked(&with_header(f32_image(), &h)[..], &scenario()).unwrap_err();
+    let text = format!("{err}");
+    assert!(text.contains("δmax (max focal step) 0.5 m") && text.contains("0.3 m"), "{text}");
 }
 
 #[test]
@@ -277,7 +340,7 @@ fn test_parse_shape_mismatch() {
 #[test]
 fn test_parse_non_finite_weight() {
     let mut b = f32_image().to_vec();
-    let at = PREFIX_LEN + 32 + 4 * 1000;
+    let at = PREFIX_LEN + HEADER_LEN_2UE + 4 * 1000;
     b[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
     redigest(&mut b);
     assert_eq!(
@@ -290,7 +353,7 @@ fn test_parse_non_finite_weight() {
 fn test_parse_int8_out_of_range() {
     let mut b = int8_image().to_vec();
     // embed: scales 64·4 bytes, then the int8 values.
-    let at = PREFIX_LEN + 32 + 64 * 4 + 3;
+    let at = PREFIX_LEN + HEADER_LEN_2UE + 64 * 4 + 3;
     b[at] = 0x80;
     redigest(&mut b);
     assert_eq!(
@@ -362,7 +425,7 @@ fn test_writer_refuses_bad_input() {
 #[test]
 fn test_errors_display_their_cause() {
     let e = ImageError::UnsupportedVersion { found: 9 };
-    assert_eq!(std::format!("{e}"), "image format version 9 is not supported (this build reads 2)");
+    assert_eq!(std::format!("{e}"), "image format version 9 is not supported (this build reads 3)");
     let e: &dyn core::error::Error = &ImageError::DigestMismatch;
     assert!(std::format!("{e}").contains("digest"));
 }
@@ -433,18 +496,18 @@ fn test_checks_run_in_the_documented_order() {
     other.users.height_m = 1.2;
     // Version before digest: a bumped version with corrupt weights reports the version.
     let mut b = f32_image().to_vec();
-    b[field::VERSION].copy_from_slice(&3u16.to_le_bytes());
+    b[field::VERSION].copy_from_slice(&4u16.to_le_bytes());
     b[9000] ^= 0xff;
     assert_eq!(
         Image::new_checked(&b[..], &other),
-        Err(ImageError::UnsupportedVersion { found: 3 })
+        Err(ImageError::UnsupportedVersion { found: 4 })
     );
     // Digest before fingerprint: corruption on the wrong scenario reports the digest.
     let mut b = f32_image().to_vec();
     b[9000] ^= 0xff;
     assert_eq!(Image::new_checked(&b[..], &other), Err(ImageError::DigestMismatch));
     // Fingerprint before weights: a NaN weight on the wrong scenario reports the scenario.
-    let at = PREFIX_LEN + 32 + 4 * 77;
+    let at = PREFIX_LEN + HEADER_LEN_2UE + 4 * 77;
     let mut b = f32_image().to_vec();
     b[at..at + 4].copy_from_slice(&f32::INFINITY.to_le_bytes());
     redigest(&mut b);

@@ -178,18 +178,23 @@ pub struct ImageOptions<'k> {
     /// g, the geometric move toward the user per tick and axis, metres (0: the paper's
     /// action; see `tessera_shared::steering`).
     pub tracking_step_m: f32,
+    /// The anti-rollback security counter written into the header
+    /// ([`ImageHeader::security_counter`](super::ImageHeader::security_counter)).
+    pub security_counter: u32,
     /// Signs the digest when set.
     pub signing_key: Option<&'k SigningKey>,
 }
 
 impl Default for ImageOptions<'_> {
-    /// f32, compatibility prior on with α = 1, the paper's action (g = 0), unsigned.
+    /// f32, compatibility prior on with α = 1, the paper's action (g = 0), security
+    /// counter 0, unsigned.
     fn default() -> Self {
         Self {
             quantization: Quantization::F32,
             compat_prior: true,
             compat_alpha: 1.0,
             tracking_step_m: 0.0,
+            security_counter: 0,
             signing_key: None,
         }
     }
@@ -302,7 +307,7 @@ fn quantize(w: f32, scale: f32) -> u8 {
     (q as i8) as u8
 }
 
-/// Writes the image of `weights` trained for `scenario` (format v1, README byte
+/// Writes the image of `weights` trained for `scenario` (format v3, README byte
 /// table): prefix, postcard header, weights, SHA-256 digest, optional signature.
 pub fn write_image(
     scenario: &Scenario,
@@ -366,6 +371,7 @@ pub(crate) fn header_for(
         heads: nets::HEADS as u8,
         pair_hidden: nets::PAIR_HIDDEN as u16,
         policy_hidden: nets::POLICY_HIDDEN as u16,
+        security_counter: options.security_counter,
     })
 }
 

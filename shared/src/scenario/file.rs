@@ -1,7 +1,8 @@
 //! The scenario's TOML file form (feature `std`).
 
+use std::format;
 use std::path::Path;
-use std::string::{String, ToString};
+use std::string::String;
 
 use super::{Scenario, ScenarioError};
 
@@ -38,10 +39,20 @@ impl core::fmt::Display for LoadError {
 
 impl core::error::Error for LoadError {}
 
+/// A TOML error in one line: where, the line's text (which names the key) and why.
+fn one_line(text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim().replace('\n', " ");
+    let Some(before) = e.span().and_then(|span| text.get(..span.start)) else { return message };
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = text[line_start..].lines().next().unwrap_or("").trim();
+    let number = before.matches('\n').count() + 1;
+    format!("line {number} (`{line}`): {message}")
+}
+
 impl Scenario {
     /// Parses and validates a scenario from TOML text.
     pub fn from_toml(text: &str) -> Result<Scenario, LoadError> {
-        let s: Scenario = toml::from_str(text).map_err(|e| LoadError::Parse(e.to_string()))?;
+        let s: Scenario = toml::from_str(text).map_err(|e| LoadError::Parse(one_line(text, &e)))?;
         s.validate().map_err(LoadError::Invalid)?;
         Ok(s)
     }
@@ -77,6 +88,7 @@ impl Scenario {
 mod tests {
     use super::*;
     use crate::scenario::{Preset, Reason};
+    use std::string::ToString;
 
     #[test]
     fn every_preset_round_trips_through_toml() {
@@ -114,5 +126,30 @@ mod tests {
         }
         let e = Scenario::load(Path::new("/nonexistent/room.toml")).unwrap_err();
         assert!(e.to_string().contains("/nonexistent/room.toml"));
+    }
+
+    #[test]
+    fn fixed_size_lists_of_another_length_and_unknown_focal_box_keys_are_refused() {
+        let base: toml::Table = toml::from_str(&Scenario::preset(Preset::Conference2Ue).to_toml())
+            .expect("the preset's TOML");
+        let edited = |edit: &dyn Fn(&mut toml::Table)| {
+            let mut t = base.clone();
+            edit(&mut t);
+            Scenario::from_toml(&toml::to_string(&t).expect("TOML")).unwrap_err().to_string()
+        };
+        fn position(t: &mut toml::Table) -> &mut toml::value::Array {
+            t["access_point"]["position"].as_array_mut().expect("the AP's position")
+        }
+        let e = edited(&|t| position(t).push(1.0.into()));
+        assert!(e.contains("exactly 3 numbers") && e.contains("length 4"), "{e}");
+        let e = edited(&|t| {
+            position(t).pop();
+        });
+        assert!(e.contains("exactly 3 numbers") && e.contains("length 2"), "{e}");
+        let e = edited(&|t| {
+            let focal = t["arrays"][0]["focal_box"].as_table_mut().expect("a focal box");
+            focal.insert("mid".into(), toml::Value::Array(toml::value::Array::new()));
+        });
+        assert!(e.contains("unknown field") && e.contains("mid"), "{e}");
     }
 }

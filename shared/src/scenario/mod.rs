@@ -25,7 +25,7 @@ use crate::material::Material;
 #[cfg(feature = "std")]
 pub use file::LoadError;
 pub use presets::Preset;
-pub use validate::{Reason, ScenarioError};
+pub use validate::{MAX_LENGTH_M, MAX_POWER_RANGE_DBM, MAX_TILE_SIZE_M, Reason, ScenarioError};
 
 /// One deployment: room, access point, reflector arrays, users and control timing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -62,6 +62,7 @@ pub struct Scenario {
 #[serde(deny_unknown_fields)]
 pub struct AccessPoint {
     /// Position (x, y, z), metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub position: [f32; 3],
     /// Sectors; each radiates its own power towards its own look-at point.
     pub sectors: Vec<Sector, MAX_SECTORS>,
@@ -76,6 +77,7 @@ pub struct Sector {
     /// Element pattern.
     pub pattern: AntennaPattern,
     /// The point the boresight aims at, metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub look_at: [f32; 3],
 }
 
@@ -94,8 +96,10 @@ pub enum AntennaPattern {
 #[serde(deny_unknown_fields)]
 pub struct Wall {
     /// Lower corner, metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub min: [f32; 3],
     /// Upper corner, metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub max: [f32; 3],
     /// ITU-R P.2040 material.
     pub material: Material,
@@ -113,6 +117,7 @@ impl Wall {
 #[serde(deny_unknown_fields)]
 pub struct ArrayConfig {
     /// Centre of the array, metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub centre: [f32; 3],
     /// Rest azimuth φ0 of the tile normals, degrees; the array plane is perpendicular
     /// to (cos φ0, sin φ0, 0) and the rest elevation is θ = 90°.
@@ -158,8 +163,10 @@ pub struct ServoConfig {
 #[serde(deny_unknown_fields)]
 pub struct Region {
     /// [x_min, x_max], metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub x: [f32; 2],
     /// [y_min, y_max], metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub y: [f32; 2],
 }
 
@@ -215,6 +222,7 @@ pub struct ControlConfig {
     /// δmax: largest focal-point move per tick and axis, metres.
     pub max_focal_step_m: f32,
     /// Mean of the initial focal point, metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub focal_init_mean: [f32; 3],
     /// Variance of the initial focal point per axis, m².
     pub focal_init_variance_m2: f32,
@@ -227,8 +235,10 @@ pub struct ControlConfig {
 #[serde(deny_unknown_fields)]
 pub struct Normalization {
     /// Subtracted per axis, metres.
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub centre: [f32; 3],
     /// Divided by per axis, metres (positive).
+    #[serde(deserialize_with = "crate::exact_len::array")]
     pub scale: [f32; 3],
 }
 

@@ -4,7 +4,7 @@
 use core::fmt;
 
 use super::{Scenario, ServoConfig};
-use crate::geometry::Aabb;
+use crate::geometry::{Aabb, Vec3};
 use crate::limits::{MAX_SEGMENTS, MAX_TILES, MAX_USERS};
 use crate::material::Material;
 
@@ -46,6 +46,20 @@ pub enum Reason {
     MoreSegmentsThanColumns,
     /// A sector looks at its own position.
     LooksAtItself,
+    /// A number outside the range the product supports.
+    OutOfRange {
+        /// Lowest allowed value (in the field's unit).
+        min: f32,
+        /// Highest allowed value.
+        max: f32,
+    },
+    /// A position outside the building (the box around every wall).
+    OutsideBuilding,
+    /// A position inside the solid of a wall.
+    InsideWall {
+        /// The wall's index.
+        wall: usize,
+    },
 }
 
 impl fmt::Display for Reason {
@@ -69,6 +83,11 @@ impl fmt::Display for Reason {
             Reason::TilesOverlap => f.write_str("too small: neighbouring hexagons overlap"),
             Reason::MoreSegmentsThanColumns => f.write_str("more segments than columns"),
             Reason::LooksAtItself => f.write_str("look-at point equals the AP position"),
+            Reason::OutOfRange { min, max } => write!(f, "must be within {min} to {max}"),
+            Reason::OutsideBuilding => {
+                f.write_str("lies outside the building (the box around every wall)")
+            }
+            Reason::InsideWall { wall } => write!(f, "lies inside wall {wall}"),
         }
     }
 }
@@ -96,6 +115,15 @@ impl fmt::Display for ScenarioError {
 impl core::error::Error for ScenarioError {}
 
 type Check = Result<(), ScenarioError>;
+
+/// Largest length, coordinate or spread a scenario may hold, metres: a room, not a city.
+pub const MAX_LENGTH_M: f32 = 1000.0;
+
+/// Largest tile radius or pitch, metres.
+pub const MAX_TILE_SIZE_M: f32 = 1.0;
+
+/// Sector transmit power range, dBm (a 60 GHz AP radiates ≈ 10–40 dBm).
+pub const MAX_POWER_RANGE_DBM: (f32, f32) = (-50.0, 60.0);
 
 fn fail(field: &'static str, index: Option<usize>, reason: Reason) -> Check {
     Err(ScenarioError { field, index, reason })
@@ -128,6 +156,15 @@ fn ordered(field: &'static str, index: Option<usize>, lo: f32, hi: f32) -> Check
     if lo <= hi { Ok(()) } else { fail(field, index, Reason::Inverted) }
 }
 
+fn within(field: &'static str, index: Option<usize>, v: f32, min: f32, max: f32) -> Check {
+    finite(field, index, &[v])?;
+    if (min..=max).contains(&v) {
+        Ok(())
+    } else {
+        fail(field, index, Reason::OutOfRange { min, max })
+    }
+}
+
 fn aabb(field: &'static str, index: Option<usize>, b: &Aabb) -> Check {
     (0..3).try_for_each(|a| ordered(field, index, b.min[a], b.max[a]))
 }
@@ -141,23 +178,81 @@ impl Scenario {
         self.validate_arrays()?;
         self.validate_servo(&self.servo)?;
         self.validate_users()?;
+        self.validate_placement()?;
         let m = &self.mobility;
-        non_negative("mobility.step_m", None, m.step_m)?;
+        within("mobility.step_m", None, m.step_m, 0.0, MAX_LENGTH_M)?;
         at_least_one("mobility.every_ticks", None, m.every_ticks.into())?;
-        non_negative("localization.sigma_m", None, self.localization.sigma_m)?;
+        within("localization.sigma_m", None, self.localization.sigma_m, 0.0, MAX_LENGTH_M)?;
         let c = &self.control;
         at_least_one("control.allocation_period_ticks", None, c.allocation_period_ticks.into())?;
         at_least_one("control.episode_ticks", None, c.episode_ticks.into())?;
         at_least_one("control.evaluation_ticks", None, c.evaluation_ticks.into())?;
         positive("control.max_focal_step_m", None, c.max_focal_step_m)?;
-        finite("control.focal_init_mean", None, &c.focal_init_mean)?;
-        non_negative("control.focal_init_variance_m2", None, c.focal_init_variance_m2)?;
+        within("control.max_focal_step_m", None, c.max_focal_step_m, 0.0, MAX_LENGTH_M)?;
+        for v in c.focal_init_mean {
+            within("control.focal_init_mean", None, v, -MAX_LENGTH_M, MAX_LENGTH_M)?;
+        }
+        let variance = c.focal_init_variance_m2;
+        within("control.focal_init_variance_m2", None, variance, 0.0, MAX_LENGTH_M * MAX_LENGTH_M)?;
         positive("control.compat_distance_m", None, c.compat_distance_m)?;
-        finite("normalization.centre", None, &self.normalization.centre)?;
+        within("control.compat_distance_m", None, c.compat_distance_m, 0.0, MAX_LENGTH_M)?;
+        for v in self.normalization.centre {
+            within("normalization.centre", None, v, -MAX_LENGTH_M, MAX_LENGTH_M)?;
+        }
         for s in self.normalization.scale {
             positive("normalization.scale", None, s)?;
+            within("normalization.scale", None, s, 0.0, MAX_LENGTH_M)?;
         }
         Ok(())
+    }
+
+    /// The building is the box around every wall (floor and ceiling included): the AP and
+    /// every tile centre lie inside it and outside every wall's solid; the users' region
+    /// and height lie inside it.
+    fn validate_placement(&self) -> Check {
+        let Some(building) = self.building() else { return Ok(()) };
+        let solid = |p: &Vec3| {
+            self.walls.iter().position(|w| (0..3).all(|a| p[a] > w.min[a] && p[a] < w.max[a]))
+        };
+        let placed = |field: &'static str, index: Option<usize>, p: &Vec3| -> Check {
+            if !building.contains(p) {
+                return fail(field, index, Reason::OutsideBuilding);
+            }
+            match solid(p) {
+                Some(wall) => fail(field, index, Reason::InsideWall { wall }),
+                None => Ok(()),
+            }
+        };
+        placed("access_point.position", None, &self.access_point())?;
+        for i in 0..self.tile_count() {
+            if let Some(tile) = self.tile(i) {
+                placed("arrays[]", Some(tile.array), &tile.centre)?;
+            }
+        }
+        let u = &self.users;
+        let inside = |v: [f32; 2], a: usize| v[0] >= building.min[a] && v[1] <= building.max[a];
+        if !inside(u.region.x, 0) {
+            return fail("users.region.x", None, Reason::OutsideBuilding);
+        }
+        if !inside(u.region.y, 1) {
+            return fail("users.region.y", None, Reason::OutsideBuilding);
+        }
+        if !inside([u.height_m, u.height_m], 2) {
+            return fail("users.height_m", None, Reason::OutsideBuilding);
+        }
+        Ok(())
+    }
+
+    /// The box around every wall, metres; `None` without walls.
+    fn building(&self) -> Option<Aabb> {
+        let mut walls = self.walls.iter();
+        let first = walls.next()?;
+        Some(walls.fold(first.aabb(), |b, w| {
+            Aabb::new(
+                core::array::from_fn(|a| b.min[a].min(w.min[a])),
+                core::array::from_fn(|a| b.max[a].max(w.max[a])),
+            )
+        }))
     }
 
     fn validate_access_point(&self) -> Check {
@@ -167,7 +262,8 @@ impl Scenario {
             return fail("access_point.sectors", None, Reason::Empty);
         }
         for (i, s) in ap.sectors.iter().enumerate() {
-            finite("access_point.sectors[].power_dbm", Some(i), &[s.power_dbm])?;
+            let (lo, hi) = MAX_POWER_RANGE_DBM;
+            within("access_point.sectors[].power_dbm", Some(i), s.power_dbm, lo, hi)?;
             finite("access_point.sectors[].look_at", Some(i), &s.look_at)?;
             if s.look_at == ap.position {
                 return fail("access_point.sectors[].look_at", Some(i), Reason::LooksAtItself);
@@ -200,6 +296,9 @@ impl Scenario {
         positive("tiles.circumradius_m", None, t.circumradius_m)?;
         positive("tiles.pitch_horizontal_m", None, t.pitch_horizontal_m)?;
         positive("tiles.pitch_vertical_m", None, t.pitch_vertical_m)?;
+        within("tiles.circumradius_m", None, t.circumradius_m, 0.0, MAX_TILE_SIZE_M)?;
+        within("tiles.pitch_horizontal_m", None, t.pitch_horizontal_m, 0.0, MAX_TILE_SIZE_M)?;
+        within("tiles.pitch_vertical_m", None, t.pitch_vertical_m, 0.0, MAX_TILE_SIZE_M)?;
         // Flat-topped hexagons in staggered columns touch at 1.5 R across and √3 R up.
         if t.pitch_horizontal_m < 1.5 * t.circumradius_m {
             return fail("tiles.pitch_horizontal_m", None, Reason::TilesOverlap);
@@ -210,7 +309,7 @@ impl Scenario {
         for (i, a) in self.arrays.iter().enumerate() {
             let i = Some(i);
             finite("arrays[].centre", i, &a.centre)?;
-            finite("arrays[].rest_phi_deg", i, &[a.rest_phi_deg])?;
+            within("arrays[].rest_phi_deg", i, a.rest_phi_deg, -360.0, 360.0)?;
             at_least_one("arrays[].rows", i, a.rows.into())?;
             at_least_one("arrays[].columns", i, a.columns.into())?;
             at_least_one("arrays[].segments", i, a.segments.into())?;
@@ -229,11 +328,12 @@ impl Scenario {
     }
 
     fn validate_servo(&self, s: &ServoConfig) -> Check {
+        within("servo.theta_min_deg", None, s.theta_min_deg, 0.0, 180.0)?;
+        within("servo.theta_max_deg", None, s.theta_max_deg, 0.0, 180.0)?;
+        within("servo.phi_offset_min_deg", None, s.phi_offset_min_deg, -180.0, 180.0)?;
+        within("servo.phi_offset_max_deg", None, s.phi_offset_max_deg, -180.0, 180.0)?;
         ordered("servo.theta_min_deg", None, s.theta_min_deg, s.theta_max_deg)?;
         ordered("servo.phi_offset_min_deg", None, s.phi_offset_min_deg, s.phi_offset_max_deg)?;
-        if !(s.theta_min_deg >= 0.0 && s.theta_max_deg <= 180.0) {
-            return fail("servo.theta_min_deg", None, Reason::Inverted);
-        }
         let theta_rest = s.theta_min_deg <= 90.0 && 90.0 <= s.theta_max_deg;
         let phi_rest = s.phi_offset_min_deg <= 0.0 && 0.0 <= s.phi_offset_max_deg;
         if !(theta_rest && phi_rest) {
@@ -249,8 +349,11 @@ impl Scenario {
             return fail("users.count", None, Reason::TooMany { max: MAX_USERS });
         }
         finite("users.height_m", None, &[u.height_m])?;
-        ordered("users.region.x", None, u.region.x[0], u.region.x[1])?;
-        ordered("users.region.y", None, u.region.y[0], u.region.y[1])?;
+        for (field, r) in [("users.region.x", u.region.x), ("users.region.y", u.region.y)] {
+            ordered(field, None, r[0], r[1])?;
+            within(field, None, r[0], -MAX_LENGTH_M, MAX_LENGTH_M)?;
+            within(field, None, r[1], -MAX_LENGTH_M, MAX_LENGTH_M)?;
+        }
         if u.region.x[0] == u.region.x[1] || u.region.y[0] == u.region.y[1] {
             return fail("users.region", None, Reason::Empty);
         }
@@ -351,6 +454,56 @@ mod tests {
         let mut s = base();
         s.users.count = 0;
         expect(&s, "users.count", None, Reason::Zero);
+    }
+
+    #[test]
+    fn out_of_range_numbers_name_their_own_field_and_the_range() {
+        let mut s = base();
+        s.servo.theta_max_deg = 200.0;
+        expect(&s, "servo.theta_max_deg", None, Reason::OutOfRange { min: 0.0, max: 180.0 });
+        let mut s = base();
+        s.servo.phi_offset_min_deg = -400.0;
+        let phi = Reason::OutOfRange { min: -180.0, max: 180.0 };
+        expect(&s, "servo.phi_offset_min_deg", None, phi);
+        let mut s = base();
+        s.access_point.sectors[1].power_dbm = 1e30;
+        let power = Reason::OutOfRange { min: -50.0, max: 60.0 };
+        expect(&s, "access_point.sectors[].power_dbm", Some(1), power);
+        // A region whose width overflows f32 is refused before anyone samples from it.
+        let mut s = base();
+        s.users.region.x = [-3e38, 3e38];
+        let length = Reason::OutOfRange { min: -MAX_LENGTH_M, max: MAX_LENGTH_M };
+        expect(&s, "users.region.x", None, length);
+        let mut s = base();
+        s.localization.sigma_m = 1e20;
+        expect(&s, "localization.sigma_m", None, Reason::OutOfRange { min: 0.0, max: 1000.0 });
+    }
+
+    #[test]
+    fn the_ap_tiles_and_users_must_be_inside_the_building_and_outside_the_walls() {
+        let mut s = base();
+        s.access_point.position = [0.0, 7.5, 2.0];
+        expect(&s, "access_point.position", None, Reason::InsideWall { wall: 6 });
+        s.access_point.position = [0.0, 50.0, 2.0];
+        expect(&s, "access_point.position", None, Reason::OutsideBuilding);
+        // 9 rows at 1 m pitch: an array 9 m tall pierces the 4 m ceiling.
+        let mut s = base();
+        s.tiles.pitch_vertical_m = 1.0;
+        expect(&s, "arrays[]", Some(0), Reason::OutsideBuilding);
+        // A one-tile array moved into the partition's solid.
+        let mut s = base();
+        (s.arrays[1].rows, s.arrays[1].columns, s.arrays[1].segments) = (1, 1, 1);
+        s.arrays[1].centre = [0.0, 7.5, 2.0];
+        expect(&s, "arrays[]", Some(1), Reason::InsideWall { wall: 6 });
+        let mut s = base();
+        s.users.region.y = [-8.0, 30.0];
+        expect(&s, "users.region.y", None, Reason::OutsideBuilding);
+        let mut s = base();
+        s.users.height_m = 9.0;
+        expect(&s, "users.height_m", None, Reason::OutsideBuilding);
+        for p in Preset::ALL {
+            assert_eq!(Scenario::preset(p).validate(), Ok(()), "{}", p.name());
+        }
     }
 
     #[test]

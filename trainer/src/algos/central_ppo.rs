@@ -161,6 +161,30 @@ impl CentralArgs {
     }
 }
 
+/// The heuristic's move from the flat global state `global` (laid out as for
+/// [`CentralArgs::write_input`]) and the compatibility `compat`: the compatibility-greedy
+/// allocation ([`CompatMatrix::greedy_allocation`]), then every segment's focal point
+/// toward its user's held fix, at most `step_m` per axis. Writes `[L][3]` metres into `out`;
+/// this is the expert of the imitation warm start.
+pub fn heuristic_move(
+    scenario: &Scenario,
+    global: &[f32],
+    compat: &CompatMatrix,
+    step_m: f32,
+    out: &mut [f32],
+) {
+    let k = scenario.user_count().min(MAX_USERS);
+    let scale = scenario.normalization.scale;
+    let row = |i: usize| &global[i * ENTITY_FEATURES..(i + 1) * ENTITY_FEATURES];
+    let b = compat.greedy_allocation();
+    for (l, mv) in out.chunks_exact_mut(3).enumerate() {
+        let (user, seg) = (row(usize::from(b[l]).min(k - 1)), row(k + l));
+        for (a, m) in mv.iter_mut().enumerate() {
+            *m = ((user[2 + a] - seg[5 + a]) * scale[a]).clamp(-step_m, step_m);
+        }
+    }
+}
+
 /// The central learner of `scenario`: one actor `input → 256 → 256 → 3L` with bound s
 /// (initial log-std `init_log_std`) and an MLP critic `critic_hidden` wide on the same
 /// input; initialised from `device.seed(seed)`.
@@ -294,6 +318,20 @@ impl VecEnv for CentralEnv {
             let episodic_return = core::mem::take(&mut self.returns[e.env]);
             out.episodes.push(EpisodeStats { episodic_return, ..*e });
         }
+        self.inner_states.copy_from_slice(&self.inner_step.states);
+    }
+
+    /// The heuristic's move ([`heuristic_move`]) in every environment, bounded by the
+    /// agent's step.
+    fn demonstration(&self, actions: &mut [f32]) -> bool {
+        let scenario = self.inner.world().scenario();
+        let (state_dim, step) = (self.inner.spec().state_dim, self.central.step_m(scenario));
+        let envs = self.inner_states.chunks_exact(state_dim).zip(&self.inner.high_level.compat);
+        let moves = actions.chunks_exact_mut(3 * scenario.segment_count());
+        for ((global, compat), out) in envs.zip(moves) {
+            heuristic_move(scenario, global, compat, step, out);
+        }
+        true
     }
 }
 
@@ -401,6 +439,63 @@ mod tests {
         assert_eq!((&by_x[0..3], &by_x[3..6]), (&plain[3..6], &plain[0..3]));
         assert_eq!(&by_x[6..12], &plain[6..12]);
         assert_eq!((&by_x[48..51], &by_x[51..54]), (&plain[51..54], &plain[48..51]));
+    }
+
+    #[test]
+    fn the_expert_moves_each_focal_point_toward_its_greedy_user_within_the_step() {
+        let s = Scenario::preset(Preset::Conference2Ue);
+        let segments = crate::env::segments(&s);
+        let centroids: Vec<Vec3> = segments.iter().map(|g| g.centroid).collect();
+        let users = [Vec3::new(1.0, -6.0, 1.5), Vec3::new(-2.0, -4.0, 1.2)];
+        let focal = vec![Vec3::new(0.5, -5.0, 1.5); 4];
+        let mut global = vec![0.0; 6 * ENTITY_FEATURES];
+        write_state(
+            &GlobalState::encode(&s.normalization, &users, &centroids, &focal),
+            &mut global,
+        );
+        let compat = CompatMatrix::compute(&s, &users, &VisibilityMask::all_visible());
+        let b = compat.greedy_allocation();
+        assert!(b[..4].contains(&0) && b[..4].contains(&1), "greedy serves both users");
+        let mut moves = vec![f32::NAN; 12];
+        heuristic_move(&s, &global, &compat, 1.0, &mut moves);
+        for l in 0..4 {
+            let to_user = users[usize::from(b[l])] - focal[l];
+            for a in 0..3 {
+                let want = to_user[a].clamp(-1.0, 1.0);
+                assert!((moves[3 * l + a] - want).abs() < 1e-4, "segment {l} axis {a}");
+            }
+        }
+        // A user 2.5 m away in x is reached at the bound, the others exactly.
+        assert!(moves.iter().any(|m| (m.abs() - 1.0).abs() < 1e-6));
+        // In the environment, the expert's move is the same rule on the current state.
+        let central =
+            CentralArgs { central_frame: CentralFrame::RelativeSorted, central_step_m: 1.5 };
+        let mut env = env_with(2, central);
+        let spec = env.spec();
+        let (mut obs, mut states) = (vec![0.0; 2 * spec.obs_dim], vec![0.0; 2 * spec.state_dim]);
+        env.reset(5, &mut obs, &mut states);
+        let mut out = VecStep::new(&spec);
+        let mut demo = vec![0.0; 24];
+        let size = |d: &[f32]| d.iter().map(|m| m.abs()).sum::<f32>();
+        assert!(env.demonstration(&mut demo));
+        let first = size(&demo);
+        for _ in 0..3 {
+            assert!(env.demonstration(&mut demo));
+            let scenario = env.inner.world().scenario().clone();
+            let g = env.inner.spec().state_dim;
+            for e in 0..2 {
+                let mut want = vec![0.0; 12];
+                let global = &env.inner_states[e * g..(e + 1) * g];
+                heuristic_move(&scenario, global, &env.inner.high_level.compat[e], 1.5, &mut want);
+                assert_eq!(&demo[e * 12..(e + 1) * 12], &want[..]);
+            }
+            assert!(demo.iter().all(|m| m.abs() <= 1.5) && demo.iter().any(|m| *m != 0.0));
+            let actions = demo.clone();
+            env.step(&actions, &mut out);
+        }
+        // Following the expert brings the focal points to the users: the moves shrink.
+        assert!(env.demonstration(&mut demo));
+        assert!(size(&demo) < 0.5 * first, "{first} → {demo:?}");
     }
 
     #[test]

@@ -91,6 +91,18 @@ pub struct PpoArgs {
     /// Factor applied to every reward before learning (episodic returns are logged raw).
     #[arg(long, default_value_t = 1.0)]
     pub reward_scale: f32,
+
+    // Warm start (beyond the paper; off by default).
+    /// Iterations at the start of the run in which each actor's loss also pulls its mean
+    /// toward the environment's demonstration (DAgger: the actor's own states, the
+    /// expert's labels; squared error of the action in units of the bound), with a weight
+    /// falling linearly from `imitation_coef` to 0. 0 is the paper (no warm start). Only
+    /// environments with an expert support it (`no-allocator`: the heuristic's move).
+    #[arg(long, default_value_t = 0)]
+    pub imitation_iterations: u64,
+    /// Weight of the imitation loss in the first iteration.
+    #[arg(long, default_value_t = 1.0)]
+    pub imitation_coef: f32,
 }
 
 impl Default for PpoArgs {
@@ -109,6 +121,11 @@ impl PpoArgs {
         self.num_envs * self.num_steps
     }
 
+    /// `num_envs · num_steps`, saturating instead of overflowing (for range checks).
+    pub fn batch_size_checked(&self) -> usize {
+        self.num_envs.saturating_mul(self.num_steps)
+    }
+
     /// Samples per gradient step.
     pub fn minibatch_size(&self) -> usize {
         self.batch_size() / self.num_minibatches
@@ -117,6 +134,16 @@ impl PpoArgs {
     /// Rollout + update iterations in the run.
     pub fn num_iterations(&self) -> u64 {
         self.total_timesteps / self.batch_size() as u64
+    }
+
+    /// The imitation loss's weight in 1-based `iteration`: `imitation_coef` falling
+    /// linearly to 0 over `imitation_iterations`, then 0.
+    pub fn imitation_weight(&self, iteration: u64) -> f32 {
+        if iteration == 0 || iteration > self.imitation_iterations {
+            return 0.0;
+        }
+        let left = (self.imitation_iterations - (iteration - 1)) as f32;
+        self.imitation_coef * left / self.imitation_iterations as f32
     }
 }
 
@@ -184,7 +211,8 @@ fn tensor1(data: Vec<f32>, device: &Device) -> Tensor<1> {
 /// policy noise and minibatch order are seeded per iteration.
 ///
 /// # Panics
-/// If the environment's sizes disagree with `args` or the learner (number of envs, agents).
+/// If the environment's sizes disagree with `args` or the learner (number of envs, agents),
+/// or `args` asks for imitation from an environment without an expert.
 pub fn train<E: VecEnv, C: Critic>(
     args: &PpoArgs,
     env: &mut E,
@@ -223,6 +251,9 @@ pub fn train_until<E: VecEnv, C: Critic>(
     let mut ends = vec![false; steps * n * agents];
     let mut values = vec![0.0f32; steps * n * agents];
     let mut actions = vec![0.0f32; n * agents * act_dim];
+    let imitating = args.imitation_iterations > learner.iteration;
+    // The expert's actions in units of the bound, `[steps][N][A][act_dim]`.
+    let mut demo_u = vec![0.0f32; if imitating { steps * n * agents * act_dim } else { 0 }];
     let mut out = VecStep::new(&spec);
 
     let mut next_obs = vec![0.0f32; n * agents * obs_dim];
@@ -275,6 +306,13 @@ pub fn train_until<E: VecEnv, C: Critic>(
             let v =
                 tensor_to_vec(critic.values(tensor2(next_states.clone(), n, state_dim, &infer)));
             values[t * n * agents..(t + 1) * n * agents].copy_from_slice(&v);
+            if args.imitation_weight(learner.iteration) > 0.0 {
+                let demo = &mut demo_u[t * n * agents * act_dim..(t + 1) * n * agents * act_dim];
+                assert!(env.demonstration(demo), "imitation needs an environment with an expert");
+                for u in demo.iter_mut() {
+                    *u = (*u / spec.action_bound).clamp(-1.0, 1.0);
+                }
+            }
 
             env.step(&actions, &mut out);
             learner.global_step += n as u64;
@@ -311,6 +349,7 @@ pub fn train_until<E: VecEnv, C: Critic>(
 
         // ALGO LOGIC: optimize every actor and the critic on the flattened batch
         // (sample i = step · N + env; its agent-a entries sit at column i · A + a).
+        let imitation = args.imitation_weight(learner.iteration);
         let mut b_inds: Vec<usize> = (0..batch).collect();
         let (mut policy_loss, mut v_loss, mut entropy, mut approx_kl) = (0.0, 0.0, 0.0, 0.0);
         let mut clipfracs = Vec::new();
@@ -347,6 +386,13 @@ pub fn train_until<E: VecEnv, C: Critic>(
                     let mut mb_adv = agent_rows(&advantages, rows(), agents, a, 1);
                     if args.norm_adv {
                         normalize_advantages(&mut mb_adv);
+                    }
+                    if imitation > 0.0 {
+                        let target = agent_rows(&demo_u, rows(), agents, a, act_dim);
+                        let target = tensor2(target, mb, act_dim, device);
+                        let squashed = actor.mean(mb_obs.clone()).tanh();
+                        let mse = (squashed - target).powi_scalar(2).mean();
+                        loss = loss + mse.mul_scalar(imitation);
                     }
                     let pg = clipped_policy_loss(
                         actor.log_prob(mb_obs, mb_u),
@@ -533,9 +579,21 @@ mod tests {
     /// state is two user rows carrying the targets and two segment rows, as the entity
     /// critic reads them. Any mix-up of agents' observations, actions, rewards or values
     /// keeps an agent from learning its own mapping.
+    /// The actor of the [`MatchTargets`] tests: one input, one action in `[−1, 1]`.
+    const MATCH_ACTOR: crate::nets::actor::ActorConfig = crate::nets::actor::ActorConfig {
+        obs_dim: 1,
+        hidden: 32,
+        action_dim: 1,
+        action_scale: 1.0,
+        init_log_std: -0.5,
+        output_gain: 0.01,
+    };
+
     struct MatchTargets {
         targets: Vec<f32>,
         rng: StdRng,
+        /// An expert acting `gain · x_a` for every agent, if any.
+        expert_gain: Option<f32>,
     }
 
     impl MatchTargets {
@@ -599,23 +657,76 @@ mod tests {
             self.write(&mut obs, &mut states);
             (out.obs, out.states) = (obs, states);
         }
+
+        fn demonstration(&self, actions: &mut [f32]) -> bool {
+            let Some(gain) = self.expert_gain else { return false };
+            for (a, x) in actions.iter_mut().zip(&self.targets) {
+                *a = gain * x;
+            }
+            true
+        }
+    }
+
+    #[test]
+    fn the_imitation_weight_falls_linearly_to_zero_and_stays_there() {
+        let args = PpoArgs { imitation_iterations: 4, imitation_coef: 2.0, ..PpoArgs::default() };
+        let w: Vec<f32> = (0..7).map(|i| args.imitation_weight(i)).collect();
+        assert_eq!(w, [0.0, 2.0, 1.5, 1.0, 0.5, 0.0, 0.0]);
+        assert_eq!(PpoArgs::default().imitation_weight(1), 0.0, "the paper has no warm start");
+    }
+
+    #[test]
+    fn imitation_makes_the_actors_follow_the_expert_against_the_reward() {
+        use crate::nets::critic::{MlpCritic, MlpCriticConfig};
+        let device = Device::flex().autodiff();
+        device.seed(3);
+        let actor = MATCH_ACTOR;
+        let critic = MlpCriticConfig { state_dim: 32, hidden: 32, agents: 2 };
+        let learner: Learner<MlpCritic> =
+            Learner::new(vec![actor.init(&device), actor.init(&device)], critic.init(&device));
+        let args = PpoArgs {
+            total_timesteps: 8 * 16 * 20,
+            num_envs: 8,
+            num_steps: 16,
+            num_minibatches: 2,
+            update_epochs: 4,
+            learning_rate: 3e-3,
+            ent_coef: 0.0,
+            // Longer than the run: the weight stays ≈ 20 throughout.
+            imitation_iterations: 1000,
+            imitation_coef: 20.0,
+            ..PpoArgs::default()
+        };
+        // The expert acts −0.5 x; the reward wants +x (agent 0) and −x (agent 1).
+        let mut env = MatchTargets {
+            targets: vec![0.0; 16],
+            rng: StdRng::seed_from_u64(0),
+            expert_gain: Some(-0.5),
+        };
+        let learner = train(&args, &mut env, learner, &device, |_, _| {});
+        let probe = Tensor::<2>::from_data([[0.8f32]], &device);
+        for (a, actor) in learner.actors.iter().enumerate() {
+            let act = tensor_to_vec(actor.deterministic_action(probe.clone()))[0];
+            assert!((act + 0.4).abs() < 0.1, "agent {a} acts {act}, the expert −0.4");
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "imitation needs an environment with an expert")]
+    fn imitation_without_an_expert_is_refused() {
+        let device = Device::flex().autodiff();
+        let args = PpoArgs { imitation_iterations: 1, ..smoke::args() };
+        let mut env = crate::envs::pendulum::PendulumVec::new(2);
+        train(&args, &mut env, smoke::learner(&device, 1), &device, |_, _| {});
     }
 
     #[test]
     fn mappo_with_the_entity_critic_trains_each_agent_on_its_own_data() {
-        use crate::nets::actor::ActorConfig;
         use crate::nets::critic::EntityCriticConfig;
         use crate::nets::encoder::EncoderConfig;
         let device = Device::flex().autodiff();
         device.seed(8);
-        let actor = ActorConfig {
-            obs_dim: 1,
-            hidden: 32,
-            action_dim: 1,
-            action_scale: 1.0,
-            init_log_std: -0.5,
-            output_gain: 0.01,
-        };
+        let actor = MATCH_ACTOR;
         let critic = EntityCriticConfig {
             encoder: EncoderConfig { features: 8, width: 16, heads: 2 },
             users: 2,
@@ -634,7 +745,11 @@ mod tests {
             ent_coef: 0.0,
             ..PpoArgs::default()
         };
-        let mut env = MatchTargets { targets: vec![0.0; 16], rng: StdRng::seed_from_u64(0) };
+        let mut env = MatchTargets {
+            targets: vec![0.0; 16],
+            rng: StdRng::seed_from_u64(0),
+            expert_gain: None,
+        };
         let mut returns = Vec::new();
         let learner = train(&args, &mut env, learner, &device, |m, _| {
             returns.push(m.episodic_return.expect("every step ends episodes"))

@@ -1,16 +1,27 @@
 //! `tessera-train`: train, evaluate, export and benchmark Tessera policies (see the
 //! trainer's README).
 
-fn main() -> anyhow::Result<()> {
+fn main() -> std::process::ExitCode {
     let cli = match tessera_trainer::cli::parse(std::env::args().collect()) {
         Ok(cli) => cli,
         // `--help`, `--version` and usage errors: clap prints them and picks the exit code
         // (0 for help, 2 for a bad flag).
         Err(e) => match e.downcast::<clap::Error>() {
             Ok(usage) => usage.exit(),
-            Err(e) => return Err(e),
+            Err(e) => return fail(&e),
         },
     };
-    print!("{}", tessera_trainer::cli::execute(cli)?);
-    Ok(())
+    match tessera_trainer::cli::execute(cli) {
+        Ok(text) => {
+            print!("{text}");
+            std::process::ExitCode::SUCCESS
+        }
+        Err(e) => fail(&e),
+    }
+}
+
+/// Prints `error: …` with its causes on one line and exits with 1.
+fn fail(e: &anyhow::Error) -> std::process::ExitCode {
+    eprintln!("error: {e:#}");
+    std::process::ExitCode::FAILURE
 }

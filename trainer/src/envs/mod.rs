@@ -92,4 +92,13 @@ pub trait VecEnv {
     /// Applies `actions` `[N][A][action_dim]` (each component within the bound) and
     /// advances every environment one step, writing into `out`.
     fn step(&mut self, actions: &[f32], out: &mut VecStep);
+
+    /// Writes an expert's actions `[N][A][action_dim]` for the current observations into
+    /// `actions` and returns `true`, or returns `false` when the environment has no expert
+    /// (the default). PPO's imitation warm start ([`PpoArgs::imitation_iterations`]) reads it.
+    ///
+    /// [`PpoArgs::imitation_iterations`]: crate::algos::ppo::PpoArgs::imitation_iterations
+    fn demonstration(&self, _actions: &mut [f32]) -> bool {
+        false
+    }
 }
