@@ -275,6 +275,36 @@ proptest! {
     }
 
     #[test]
+    fn deploy_layout_and_cut_flags_from_the_whole_range_are_refused_or_deploy(
+        flag in prop::sample::select(vec!["--sector-size", "--slot-sectors", "--cut-after-bytes"]),
+        value in any_flag_value(),
+    ) {
+        let d = scratch("deploy-flags");
+        let flash = d.join("flash.bin");
+        let image = concat!(env!("CARGO_MANIFEST_DIR"), "/policies/conference-2ue.tsrf");
+        let args = ["deploy", "--image", image, "--flash", flash.to_str().unwrap(), flag, &value];
+        let out = tessera_sim(&args);
+        if out.code == 0 {
+            prop_assert!(out.stdout.contains("boot:"), "{args:?}: {}", out.stdout);
+        } else {
+            prop_assert!(!flash.exists(), "{args:?} refused but wrote the flash");
+        }
+    }
+
+    #[test]
+    fn focal_points_from_the_whole_range_are_refused_or_give_finite_powers(
+        x in any_number(),
+        y in any_number(),
+    ) {
+        let focus = format!("{x},{y}");
+        let args = ["power", "--users", "0,-2", "--focus", focus.as_str(), "--json"];
+        let out = tessera_sim(&args);
+        if out.code == 0 {
+            assert_finite_json(&args, &out.stdout);
+        }
+    }
+
+    #[test]
     fn run_flags_from_the_whole_range_are_refused_or_give_finite_results(
         flag in prop::sample::select(vec![
             "--loc-sigma", "--dropout", "--slew-deg-per-s", "--stuck-tile", "--dead-tile",
