@@ -398,7 +398,7 @@ fn push_flag(out: &mut Vec<String>, k: &str, v: &toml::Value) -> anyhow::Result<
 }
 
 /// Every effective setting of `train` as TOML (what `--config` reads back).
-fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
+pub(crate) fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
     use clap::CommandFactory;
     let cmd = Cli::command();
     let train = cmd.find_subcommand("train").context("train subcommand")?;

@@ -576,6 +576,32 @@ impl Plan {
         Ok(())
     }
 
+    /// The settings a training `job` run in `dir` trains with ([`train_argv`](Self::train_argv)
+    /// parsed, `base_config` applied).
+    pub fn train_args(
+        &self,
+        job: &Job,
+        dir: &Path,
+        base_config: Option<&Path>,
+    ) -> anyhow::Result<TrainArgs> {
+        let argv = self.train_argv(job, dir, base_config);
+        match parse(core::iter::once("tessera-train".to_string()).chain(argv).collect())?.command {
+            Command::Train(a) => Ok(*a),
+            other => unreachable!("train argv parsed as {other:?}"),
+        }
+    }
+
+    /// The `args.toml` a fresh run of training `job` in `dir` writes (what a run trained
+    /// by hand must hold to be taken as the job).
+    pub fn job_args_toml(
+        &self,
+        job: &Job,
+        dir: &Path,
+        base_config: Option<&Path>,
+    ) -> anyhow::Result<String> {
+        crate::cli::args_toml(&self.train_args(job, dir, base_config)?)
+    }
+
     /// The `train` arguments of a fresh training job (without the program name).
     pub fn train_argv(&self, job: &Job, dir: &Path, base_config: Option<&Path>) -> Vec<String> {
         let Job::Train { scenario, method, reward_exponent, short_run, seed, .. } = job else {
@@ -806,28 +832,43 @@ fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Fails if `dir` holds a training run with other settings than `job`'s.
+/// Settings of a run folder that do not change what it trains: where it is and how it
+/// reports progress.
+const NOT_TRAINING_SETTINGS: [&str; 5] = ["out", "resume", "quiet", "checkpoint_every", "config"];
+
+/// Every training setting of `args` as a TOML table (σ as training used it: no
+/// `--loc-sigma` trains at the scenario's own σ).
+fn training_settings(args: &TrainArgs) -> anyhow::Result<toml::Table> {
+    let mut a = args.clone();
+    a.loc_sigma =
+        a.loc_sigma.or(Scenario::preset_named(&a.scenario).map(|s| s.localization.sigma_m));
+    let mut table: toml::Table = crate::cli::args_toml(&a)?.parse()?;
+    for key in NOT_TRAINING_SETTINGS {
+        table.remove(key);
+    }
+    Ok(table)
+}
+
+/// Fails if `dir` holds a training run with other settings than `expected` (every
+/// setting of `train` except [`NOT_TRAINING_SETTINGS`]); the error names each one.
 fn check_settings(expected: &TrainArgs, dir: &Path) -> anyhow::Result<()> {
     if !dir.join("args.toml").is_file() {
         return Ok(());
     }
-    let have = load_run_args(dir)?;
-    // σ as training used it: no `--loc-sigma` trains at the scenario's own σ.
-    let sigma = |a: &TrainArgs| {
-        let preset = Scenario::preset_named(&a.scenario).map(|s| s.localization.sigma_m);
-        a.loc_sigma.or(preset)
-    };
-    let key = |a: &TrainArgs| {
-        let settings = (a.scenario.clone(), a.method, a.episodes, a.reward_exponent, sigma(a));
-        (settings, a.tile_model, a.track_fixes, a.ppo.seed)
-    };
-    if key(&have) != key(expected) {
+    let (have, want) = (training_settings(&load_run_args(dir)?)?, training_settings(expected)?);
+    let keys: std::collections::BTreeSet<&String> = have.keys().chain(want.keys()).collect();
+    let show = |v: Option<&toml::Value>| v.map_or("unset".to_string(), ToString::to_string);
+    let differ: Vec<String> = keys
+        .into_iter()
+        .filter(|k| have.get(*k) != want.get(*k))
+        .map(|k| format!("{k} = {} (the sweep's: {})", show(have.get(k)), show(want.get(k))))
+        .collect();
+    if !differ.is_empty() {
         bail!(
-            "{} holds a run with other settings ({:?}) than this sweep's ({:?}): remove it or \
-             use another --out",
+            "{} holds a run with other settings than this sweep's job ({}): remove it or use \
+             another --out",
             dir.display(),
-            key(&have),
-            key(expected)
+            differ.join(", ")
         );
     }
     Ok(())
@@ -872,15 +913,7 @@ fn run_job(
     }
     if let Job::Train { .. } = job {
         let argv = plan.train_argv(job, dir, base_config);
-        let expected = match parse(
-            core::iter::once("tessera-train".to_string()).chain(argv.clone()).collect(),
-        )?
-        .command
-        {
-            Command::Train(a) => *a,
-            other => unreachable!("train argv parsed as {other:?}"),
-        };
-        check_settings(&expected, dir)?;
+        check_settings(&plan.train_args(job, dir, base_config)?, dir)?;
         match state {
             JobState::Fresh => run_phase(exe, &argv, dir, "train")?,
             JobState::Resume => {

@@ -179,6 +179,60 @@ fn exported_policy_matches_the_controller_forward_and_closed_loop() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The whole chain a user runs (issue 13 item 5): a policy trained with `train`, written
+/// by `export`, deployed into the simulated NOR flash (saved as a file), booted from that
+/// file by the session code `tessera-sim run --flash` uses, and run as the `policy`
+/// method: it reproduces the trainer's own evaluation of the run — the same allocation
+/// every tick, focal points within 1e-4 m (measured ≈ 1e-6, as above), the same RSSI to
+/// 0.01 dB.
+#[test]
+fn train_export_deploy_boot_from_flash_and_run_reproduce_the_trainers_evaluation() {
+    use tessera_firmware_sim::control_loop::{Method, commander_for};
+    use tessera_firmware_sim::session::{PolicySource, boot_policy};
+    let dir = std::env::temp_dir().join(format!("tessera-chain-{}", std::process::id()));
+    let trained = trained_run(&dir);
+    let scenario = trained.scenario.clone();
+    let image = dir.join("exported.tsrf");
+    let export = cli::ExportArgs {
+        run: dir.clone(),
+        out: Some(image.clone()),
+        int8: false,
+        signing: Default::default(),
+    };
+    assert_eq!(cli::export(&export).expect("export"), image);
+    // Deploy into a fresh flash file, then boot from the file as `run --flash` does.
+    let device = dir.join("device");
+    std::fs::create_dir_all(&device).unwrap();
+    boot_policy(&PolicySource::Image(image.clone()), &scenario, None, &device).expect("deploy");
+    let flash = device.join("flash.bin");
+    let boot = boot_policy(&PolicySource::Flash(flash.clone()), &scenario, None, &dir)
+        .expect("boot from the flash file");
+    assert_eq!(boot.image, Some(&std::fs::read(&image).unwrap()[..]), "the booted slot");
+    let world = World::new(&scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
+        .expect("world");
+    let seeds = [0, 2];
+    let trainer_runs = cli::eval_trained(&trained, &world, &seeds, None).expect("eval");
+    for (&seed, (ours, _)) in seeds.iter().zip(&trainer_runs) {
+        let (mut policy, outcome) = commander_for(Method::Policy, &scenario, boot.image, None);
+        assert!(
+            matches!(outcome, Some(tessera_controller::BootOutcome::Policy { .. })),
+            "{outcome:?}"
+        );
+        let cfg = RunConfig::evaluation(&world, seed);
+        let theirs = run(&world, policy.as_mut(), &cfg).expect("run");
+        assert_eq!(ours.ticks.len(), theirs.ticks.len());
+        for (a, b) in ours.ticks.iter().zip(&theirs.ticks) {
+            assert_eq!(a.allocation, b.allocation, "seed {seed}, tick {}", a.tick);
+            for (fa, fb) in a.focal_points.iter().zip(&b.focal_points) {
+                assert!((fa - fb).norm() < 1e-4, "seed {seed}, tick {}: {fa} vs {fb}", a.tick);
+            }
+        }
+        let (m_ours, m_dev) = (ours.mean_std_dbm().0, theirs.mean_std_dbm().0);
+        assert!((m_ours - m_dev).abs() < 0.01, "seed {seed}: {m_ours} vs {m_dev}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `eval --decompose` swaps the heuristic's halves into a trained commander; with both
 /// swapped (greedy allocation, focal points on the users) it must be the heuristic — the
 /// controller's fallback — tick for tick. With only the allocation swapped it keeps the

@@ -261,16 +261,21 @@ fn fake_exe_with(dir: &Path, prelude: &str) -> (PathBuf, PathBuf) {
     (exe, log)
 }
 
-fn write_args(dir: &Path, method: &str, episodes: u64) {
+/// Writes the `args.toml` that a fresh run of `job` in `dir` writes.
+fn write_job_args(plan: &Plan, job: &Job, dir: &Path) {
     fs::create_dir_all(dir).unwrap();
-    fs::write(
-        dir.join("args.toml"),
-        format!(
-            "scenario = \"conference-2ue\"\nmethod = \"{method}\"\nepisodes = {episodes}\n\
-             reward_exponent = 2\nloc_sigma = 0\ntile_model = \"go\"\n"
-        ),
-    )
-    .unwrap();
+    fs::write(dir.join("args.toml"), plan.job_args_toml(job, dir, None).unwrap()).unwrap();
+}
+
+/// Sets (or, with `None`, removes) one setting of `dir/args.toml`.
+fn set_arg(dir: &Path, key: &str, value: Option<toml::Value>) {
+    let path = dir.join("args.toml");
+    let mut t: toml::Table = fs::read_to_string(&path).unwrap().parse().unwrap();
+    match value {
+        Some(v) => t.insert(key.into(), v),
+        None => t.remove(key),
+    };
+    fs::write(&path, toml::to_string(&t).unwrap()).unwrap();
 }
 
 #[test]
@@ -290,10 +295,10 @@ fn resume_skips_finished_jobs_and_continues_the_others() {
     );
     // allocator: finished; random: a checkpoint; references: nothing yet.
     let alloc = out.join(&ids[0]);
-    write_args(&alloc, "allocator", 2);
+    write_job_args(&plan, &plan.jobs[0], &alloc);
     fs::write(alloc.join(FINISHED), "").unwrap();
     let random = out.join(&ids[1]);
-    write_args(&random, "random", 2);
+    write_job_args(&plan, &plan.jobs[1], &random);
     fs::create_dir_all(random.join("checkpoint")).unwrap();
     assert_eq!(job_state(&plan.jobs[0], &alloc), JobState::Finished);
     assert_eq!(job_state(&plan.jobs[1], &random), JobState::Resume);
@@ -336,27 +341,35 @@ fn resume_skips_finished_jobs_and_continues_the_others() {
 
     // A folder trained with other settings is an error, not silently reused.
     fs::remove_file(random.join(FINISHED)).unwrap();
-    write_args(&random, "random", 999);
+    set_arg(&random, "episodes", Some(999.into()));
     let err = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap_err();
     assert!(format!("{err:#}").contains("other settings"), "{err:#}");
     // So is a folder holding another training seed's run.
-    write_args(&random, "random", 2);
+    write_job_args(&plan, &plan.jobs[1], &random);
     sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
     fs::remove_file(random.join(FINISHED)).unwrap();
-    let toml = fs::read_to_string(random.join("args.toml")).unwrap();
-    fs::write(random.join("args.toml"), toml.clone() + "seed = 2\n").unwrap();
+    set_arg(&random, "seed", Some(2.into()));
     let err = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap_err();
-    assert!(format!("{err:#}").contains("other settings"), "{err:#}");
+    assert!(format!("{err:#}").contains("seed = 2 (the sweep's: 1)"), "{err:#}");
     // A run trained without `--loc-sigma` trained at the scenario's σ (0 here): the same
     // run as the sweep's `--loc-sigma=0`; another σ is not.
-    let unset = toml.replace("loc_sigma = 0\n", "");
-    assert_ne!(unset, toml);
-    fs::write(random.join("args.toml"), &unset).unwrap();
+    write_job_args(&plan, &plan.jobs[1], &random);
+    set_arg(&random, "loc_sigma", None);
     sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
     fs::remove_file(random.join(FINISHED)).unwrap();
-    fs::write(random.join("args.toml"), unset + "loc_sigma = 0.5\n").unwrap();
+    set_arg(&random, "loc_sigma", Some(0.5.into()));
     let err = sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap_err();
     assert!(format!("{err:#}").contains("other settings"), "{err:#}");
+    // Any training setting counts, not only the job's id, and the error names it; where
+    // the run is and how often it checkpoints do not.
+    write_job_args(&plan, &plan.jobs[1], &random);
+    set_arg(&random, "learning_rate", Some(0.125.into()));
+    let err = format!("{:#}", sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap_err());
+    assert!(err.contains("learning_rate = 0.125 (the sweep's: 0.0002)"), "{err}");
+    write_job_args(&plan, &plan.jobs[1], &random);
+    set_arg(&random, "checkpoint_every", Some(7.into()));
+    set_arg(&random, "out", Some("/elsewhere".into()));
+    sweep(&args(SweepPreset::Smoke, &out), &exe).unwrap();
     let _ = fs::remove_dir_all(&root);
 }
 
