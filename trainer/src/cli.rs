@@ -1109,7 +1109,7 @@ pub fn export(args: &ExportArgs) -> anyhow::Result<PathBuf> {
 /// `bench`: returns the report lines.
 pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
     use crate::envs::{VecEnv, VecStep};
-    crate::validate::check_ppo_args(&args.ppo)?;
+    crate::validate::check_bench_args(args)?;
     let scenario = load_scenario(&args.scenario)?;
     let world = world_for(&scenario, args.tile_model)?;
     let n = args.ppo.num_envs;

@@ -10,7 +10,7 @@ use anyhow::bail;
 use tessera_shared::scenario::MAX_LENGTH_M;
 
 use crate::algos::ppo::PpoArgs;
-use crate::cli::{EvalArgs, TrainArgs};
+use crate::cli::{BenchArgs, EvalArgs, TrainArgs};
 
 /// Most samples one rollout may hold (`num_envs · num_steps`).
 pub const MAX_BATCH_SAMPLES: usize = 1_000_000;
@@ -46,7 +46,7 @@ pub fn check_train_args(args: &TrainArgs) -> anyhow::Result<()> {
     within("central-step-m", args.central.central_step_m, 0.0, MAX_LENGTH_M)
 }
 
-/// Checks PPO's settings (also `bench`'s).
+/// Checks PPO's settings.
 pub fn check_ppo_args(p: &PpoArgs) -> anyhow::Result<()> {
     within("learning-rate", p.learning_rate, f64::MIN_POSITIVE, 1.0)?;
     within("num-envs", p.num_envs, 1, 1024)?;
@@ -65,6 +65,13 @@ pub fn check_ppo_args(p: &PpoArgs) -> anyhow::Result<()> {
     }
     within("reward-scale", p.reward_scale, f32::MIN_POSITIVE, 1e6)?;
     within("imitation-coef", p.imitation_coef, 0.0, 1e6)
+}
+
+/// Checks `bench`'s settings.
+pub fn check_bench_args(args: &BenchArgs) -> anyhow::Result<()> {
+    within("steps", args.steps, 1, 100_000)?;
+    within("critic-hidden", args.critic_hidden, 1, 4096)?;
+    check_ppo_args(&args.ppo)
 }
 
 /// Checks `eval`'s settings.
@@ -131,6 +138,22 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("--num-envs × --num-steps"), "{e}");
+    }
+
+    #[test]
+    fn bench_refuses_no_steps_and_a_run_that_would_not_end() {
+        let bench = |steps: &str| {
+            let argv = ["tessera-train", "bench", "--steps", steps].map(String::from).to_vec();
+            match parse(argv).expect("flags parse") {
+                Cli { command: Command::Bench(a) } => check_bench_args(&a),
+                other => panic!("{other:?}"),
+            }
+        };
+        bench("200").unwrap();
+        for steps in ["0", "99999999999"] {
+            let e = bench(steps).unwrap_err().to_string();
+            assert!(e.contains(&format!("--steps {steps}")) && e.contains("1 to 100000"), "{e}");
+        }
     }
 
     /// Every numeric flag of `train`.
