@@ -589,6 +589,20 @@ mod tests {
         output_gain: 0.01,
     };
 
+    /// PPO on [`MatchTargets`]: 8 environments × 16 steps for `iterations` iterations.
+    fn match_args(iterations: u64) -> PpoArgs {
+        PpoArgs {
+            total_timesteps: 8 * 16 * iterations,
+            num_envs: 8,
+            num_steps: 16,
+            num_minibatches: 2,
+            update_epochs: 4,
+            learning_rate: 3e-3,
+            ent_coef: 0.0,
+            ..PpoArgs::default()
+        }
+    }
+
     struct MatchTargets {
         targets: Vec<f32>,
         rng: StdRng,
@@ -685,17 +699,10 @@ mod tests {
         let learner: Learner<MlpCritic> =
             Learner::new(vec![actor.init(&device), actor.init(&device)], critic.init(&device));
         let args = PpoArgs {
-            total_timesteps: 8 * 16 * 20,
-            num_envs: 8,
-            num_steps: 16,
-            num_minibatches: 2,
-            update_epochs: 4,
-            learning_rate: 3e-3,
-            ent_coef: 0.0,
             // Longer than the run: the weight stays ≈ 20 throughout.
             imitation_iterations: 1000,
             imitation_coef: 20.0,
-            ..PpoArgs::default()
+            ..match_args(20)
         };
         // The expert acts −0.5 x; the reward wants +x (agent 0) and −x (agent 1).
         let mut env = MatchTargets {
@@ -735,16 +742,7 @@ mod tests {
         };
         let learner =
             Learner::new(vec![actor.init(&device), actor.init(&device)], critic.init(&device));
-        let args = PpoArgs {
-            total_timesteps: 8 * 16 * 40,
-            num_envs: 8,
-            num_steps: 16,
-            num_minibatches: 2,
-            update_epochs: 4,
-            learning_rate: 3e-3,
-            ent_coef: 0.0,
-            ..PpoArgs::default()
-        };
+        let args = match_args(40);
         let mut env = MatchTargets {
             targets: vec![0.0; 16],
             rng: StdRng::seed_from_u64(0),
