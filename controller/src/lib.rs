@@ -7,15 +7,19 @@
 extern crate std;
 
 pub mod allocator;
+pub mod control_state;
 mod controller;
 pub mod kernels;
+pub mod networks;
 pub mod policy;
 #[cfg(feature = "embedded-hal")]
 pub mod pwm;
 pub mod servo;
 
 pub use allocator::{AllocatorOutput, CompatPrior, Scratch, allocator_forward, decide};
-pub use controller::{BootOutcome, Controller, Fix};
+pub use control_state::{ControlState, Fix, StateView};
+pub use controller::{BootOutcome, Controller};
+pub use networks::{Fallback, ImageNetworks, Networks};
 pub use policy::{policy_action, policy_mean};
 pub use servo::{PulseConfig, PulseRange, PulseWidths, ServoCommand, ServoFrame};
 pub use tessera_shared as shared;

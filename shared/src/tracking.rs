@@ -56,6 +56,13 @@ pub struct UserTracks {
 }
 
 impl UserTracks {
+    /// Every user at the origin, gain 1: the tracks of no scenario (before one is known).
+    pub const EMPTY: Self = Self {
+        positions: [Vec3::new(0.0, 0.0, 0.0); MAX_USERS],
+        seen: [false; MAX_USERS],
+        gain: 1.0,
+    };
+
     /// Every user at the region centre, at user height, with `scenario`'s gain.
     pub fn new(scenario: &Scenario) -> Self {
         let r = &scenario.users.region;

@@ -1,8 +1,7 @@
 //! The trainer's own deployed behaviour: a `firmware_sim` [`Commander`] that runs the
-//! burn networks deterministically, step for step what the controller does with an image
-//! of them (`docs/NETWORKS.md` "Device step": hold fixes, allocate every T ticks by the
-//! device's decision rule, move the focal points by `tessera_shared::steering` with
-//! `tanh(μ)·δmax`, aim every tile). `eval` runs it in the evaluation protocol; the parity
+//! controller's state machine ([`ControlState`], `docs/NETWORKS.md` "Device step") with
+//! the burn networks answering deterministically where the image's kernels would (the
+//! device's decision rule over the allocator's heads, `tanh(μ)·δmax` per segment). `eval` runs it in the evaluation protocol; the parity
 //! test checks the controller reproduces it.
 //! [`CentralCommander`] runs the `no-allocator` baseline's single central actor the same
 //! way (it has no device image).
@@ -10,14 +9,16 @@
 use burn::prelude::*;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
+use tessera_controller::{ControlState, Networks, ServoFrame, StateView};
 use tessera_firmware_sim::control_loop::{Command, Commander, TickContext};
 use tessera_shared::compat::CompatMatrix;
+use tessera_shared::limits::MAX_SEGMENTS;
 use tessera_shared::obs::ENTITY_FEATURES;
-use tessera_shared::scenario::{Scenario, Segment};
+use tessera_shared::scenario::Scenario;
 
 use crate::algos::allocator_q::{device_candidates, entity_tensor, greedy};
 use crate::algos::central_ppo::CentralArgs;
-use crate::env::{AllocationRequest, DeviceState, segments, write_state};
+use crate::env::{AllocationRequest, write_state};
 use crate::nets::actor::Actor;
 use crate::nets::allocator::Allocator;
 use crate::nets::tensor_to_vec;
@@ -49,15 +50,20 @@ pub enum LowLevel {
     OnUser,
 }
 
-/// Runs trained networks like the device does.
+/// Runs trained networks like the device does: the controller's own state machine
+/// ([`ControlState`]) asking the burn networks for the learned outputs.
 pub struct TrainedCommander {
     name: String,
     scenario: Scenario,
-    segments: Vec<Segment>,
+    state: ControlState,
+    nets: TrainedNetworks,
+}
+
+/// The learned outputs of a [`TrainedCommander`].
+struct TrainedNetworks {
     actors: Vec<Actor>,
     allocation: Allocation,
     low_level: LowLevel,
-    state: DeviceState,
     device: Device,
 }
 
@@ -72,16 +78,16 @@ impl TrainedCommander {
         tracking_step_m: f32,
         device: &Device,
     ) -> Self {
-        let focal_init = DeviceState::device_focal_init(scenario);
         Self {
             name: name.into(),
-            segments: segments(scenario),
-            state: DeviceState::new(scenario, focal_init, tracking_step_m),
+            state: ControlState::new(scenario, tracking_step_m),
             scenario: scenario.clone(),
-            actors,
-            allocation,
-            low_level: LowLevel::Learned,
-            device: device.clone(),
+            nets: TrainedNetworks {
+                actors,
+                allocation,
+                low_level: LowLevel::Learned,
+                device: device.clone(),
+            },
         }
     }
 
@@ -90,9 +96,9 @@ impl TrainedCommander {
     pub fn hybrid(mut self, name: &str, greedy_allocation: bool, low_level: LowLevel) -> Self {
         self.name = name.into();
         if greedy_allocation {
-            self.allocation = Allocation::Greedy;
+            self.nets.allocation = Allocation::Greedy;
         }
-        self.low_level = low_level;
+        self.nets.low_level = low_level;
         self
     }
 
@@ -100,7 +106,7 @@ impl TrainedCommander {
     /// (a learned allocator only; others are returned unchanged), renamed `name`.
     pub fn with_alpha(mut self, name: &str, alpha: f32) -> Self {
         self.name = name.into();
-        if let Allocation::Learned { prior, .. } = &mut self.allocation {
+        if let Allocation::Learned { prior, .. } = &mut self.nets.allocation {
             *prior = Some(alpha);
         }
         self
@@ -110,27 +116,64 @@ impl TrainedCommander {
     pub fn random_allocation(seed: u64) -> Allocation {
         Allocation::Random(Box::new(StdRng::seed_from_u64(seed)))
     }
+}
 
-    fn allocate(&mut self, compat: CompatMatrix) {
-        let (k, l) = (self.scenario.user_count(), self.segments.len());
-        self.state.allocation = match &mut self.allocation {
-            Allocation::Random(rng) => (0..l).map(|_| rng.random_range(0..k) as u8).collect(),
-            Allocation::Greedy => compat.greedy_allocation()[..l].to_vec(),
+/// One allocation as the device stores it.
+fn device_allocation(b: &[u8]) -> [u8; MAX_SEGMENTS] {
+    let mut out = [0; MAX_SEGMENTS];
+    for (o, k) in out.iter_mut().zip(b) {
+        *o = *k;
+    }
+    out
+}
+
+impl Networks for TrainedNetworks {
+    fn allocate(&mut self, view: &StateView<'_>) -> Option<[u8; MAX_SEGMENTS]> {
+        let (k, l) = (view.users().len(), view.segment_count());
+        match &mut self.allocation {
+            Allocation::Random(rng) => {
+                let b: Vec<u8> = (0..l).map(|_| rng.random_range(0..k) as u8).collect();
+                Some(device_allocation(&b))
+            }
+            Allocation::Greedy => None,
             Allocation::Learned { net, prior } => {
-                let request = AllocationRequest {
-                    state: self.state.global_state(&self.scenario, &self.segments),
-                    compat,
-                };
+                let request =
+                    AllocationRequest { state: view.global_state(), compat: view.compat() };
                 let requests = [request];
                 let heads = net.forward(entity_tensor(&requests, &self.device), k);
                 let logits = tensor_to_vec(heads.proposal_logits.clone());
                 let candidates = vec![device_candidates(&logits, k, l)];
-                let mut b =
-                    greedy(&heads, &candidates, &[&requests[0].compat], *prior, &self.device);
-                b.remove(0)
+                let b = greedy(&heads, &candidates, &[&requests[0].compat], *prior, &self.device);
+                Some(device_allocation(&b[0]))
             }
-        };
+        }
     }
+
+    fn focal_moves(&mut self, view: &StateView<'_>, moves: &mut [Option<[f32; 3]>]) {
+        if self.low_level == LowLevel::OnUser {
+            return;
+        }
+        for (l, (m, actor)) in moves.iter_mut().zip(&self.actors).enumerate() {
+            let obs = view.observation(l);
+            let x =
+                Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [1, obs.len()]), &self.device);
+            let d = tensor_to_vec(actor.deterministic_action(x));
+            *m = Some([d[0], d[1], d[2]]);
+        }
+    }
+}
+
+/// Copies a device frame into a command.
+fn command_from(frame: &ServoFrame, allocation: bool, out: &mut Command) {
+    out.angles.clear();
+    out.angles.extend_from_slice(frame.angles());
+    out.focal_points.clear();
+    out.focal_points.extend_from_slice(frame.focal_points());
+    out.allocation.clear();
+    if allocation {
+        out.allocation.extend_from_slice(frame.allocation());
+    }
+    out.reflectors = true;
 }
 
 impl Commander for TrainedCommander {
@@ -139,44 +182,27 @@ impl Commander for TrainedCommander {
     }
 
     fn command(&mut self, ctx: &TickContext<'_>, out: &mut Command) {
-        self.state.hold_fixes(&self.scenario, ctx.fix);
-        if self.state.take_allocation_due(&self.scenario, ctx.tick) {
-            self.allocate(CompatMatrix::compute(
-                &self.scenario,
-                &self.state.users,
-                &ctx.visibility,
-            ));
-        }
-        for (l, actor) in self.actors.iter().enumerate() {
-            if self.low_level == LowLevel::OnUser {
-                let user = self.state.user_of(&self.segments, l);
-                self.state.focal_points[l] = self.segments[l].focal_box.clamp_point(&user);
-                continue;
-            }
-            let obs = self.state.observation(&self.scenario, &self.segments, l);
-            let x =
-                Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [1, obs.len()]), &self.device);
-            let d = tensor_to_vec(actor.deterministic_action(x));
-            self.state.move_focal_point(&self.segments, l, [d[0], d[1], d[2]]);
-        }
-        out.angles = ctx.world.rest_angles();
-        self.state.aim(ctx.world, &mut out.angles);
-        out.focal_points.clone_from(&self.state.focal_points);
-        out.allocation.clone_from(&self.state.allocation);
-        out.reflectors = true;
+        self.state.set_visibility(ctx.visibility);
+        let frame = self.state.step(&self.scenario, ctx.tick, ctx.fix, &mut self.nets);
+        command_from(frame, true, out);
     }
 }
 
-/// Runs the `no-allocator` actor: every tick it holds the fixes like the device, reads the
-/// global state (held fixes, centroids, focal points; the compatibility of the held fixes,
-/// refreshed every T ticks as in training) through its [`CentralArgs`] frame and moves all
-/// L focal points by `tanh(μ)·s`; no allocation is made.
+/// Runs the `no-allocator` actor in the controller's state machine: every tick the device
+/// holds the fixes; every T ticks (its allocation phase, which assigns nothing) the
+/// compatibility of the held fixes is refreshed, as in training; the actor reads the
+/// global state (held fixes, centroids, focal points) through its [`CentralArgs`] frame
+/// and moves all L focal points by `tanh(μ)·s` (g = 0).
 pub struct CentralCommander {
     scenario: Scenario,
-    segments: Vec<Segment>,
+    state: ControlState,
+    nets: CentralNetworks,
+}
+
+/// The central actor as the device's networks.
+struct CentralNetworks {
     actor: Actor,
     central: CentralArgs,
-    state: DeviceState,
     compat: Option<CompatMatrix>,
     device: Device,
 }
@@ -185,13 +211,32 @@ impl CentralCommander {
     /// The central `actor` (`central.input_dim → 3L`) on the inference `device`.
     pub fn new(scenario: &Scenario, actor: Actor, central: CentralArgs, device: &Device) -> Self {
         Self {
-            segments: segments(scenario),
-            state: DeviceState::new(scenario, DeviceState::device_focal_init(scenario), 0.0),
+            state: ControlState::new(scenario, 0.0),
             scenario: scenario.clone(),
-            actor,
-            central,
-            compat: None,
-            device: device.clone(),
+            nets: CentralNetworks { actor, central, compat: None, device: device.clone() },
+        }
+    }
+}
+
+impl Networks for CentralNetworks {
+    fn allocate(&mut self, view: &StateView<'_>) -> Option<[u8; MAX_SEGMENTS]> {
+        self.compat = Some(view.compat());
+        Some([0; MAX_SEGMENTS])
+    }
+
+    fn focal_moves(&mut self, view: &StateView<'_>, moves: &mut [Option<[f32; 3]>]) {
+        let Some(compat) = &self.compat else { return };
+        let s = view.scenario();
+        let global = view.global_state();
+        let mut flat = vec![0.0; global.rows().len() * ENTITY_FEATURES];
+        write_state(&global, &mut flat);
+        let width = self.central.input_dim(s);
+        let mut input = vec![0.0; width];
+        self.central.write_input(s, &flat, compat, &mut input);
+        let x = Tensor::<2>::from_data(TensorData::new(input, [1, width]), &self.device);
+        let d = tensor_to_vec(self.actor.deterministic_action(x));
+        for (m, delta) in moves.iter_mut().zip(d.chunks_exact(3)) {
+            *m = Some([delta[0], delta[1], delta[2]]);
         }
     }
 }
@@ -202,27 +247,8 @@ impl Commander for CentralCommander {
     }
 
     fn command(&mut self, ctx: &TickContext<'_>, out: &mut Command) {
-        self.state.hold_fixes(&self.scenario, ctx.fix);
-        if self.state.take_allocation_due(&self.scenario, ctx.tick) {
-            let users = &self.state.users;
-            self.compat = Some(CompatMatrix::compute(&self.scenario, users, &ctx.visibility));
-        }
-        let compat = self.compat.as_ref().expect("computed on the first tick");
-        let global = self.state.global_state(&self.scenario, &self.segments);
-        let mut flat = vec![0.0; global.rows().len() * ENTITY_FEATURES];
-        write_state(&global, &mut flat);
-        let width = self.central.input_dim(&self.scenario);
-        let mut input = vec![0.0; width];
-        self.central.write_input(&self.scenario, &flat, compat, &mut input);
-        let x = Tensor::<2>::from_data(TensorData::new(input, [1, width]), &self.device);
-        let d = tensor_to_vec(self.actor.deterministic_action(x));
-        for (l, delta) in d.chunks_exact(3).enumerate().take(self.segments.len()) {
-            self.state.move_focal_point(&self.segments, l, [delta[0], delta[1], delta[2]]);
-        }
-        out.angles = ctx.world.rest_angles();
-        self.state.aim(ctx.world, &mut out.angles);
-        out.focal_points.clone_from(&self.state.focal_points);
-        out.allocation.clear();
-        out.reflectors = true;
+        self.state.set_visibility(ctx.visibility);
+        let frame = self.state.step(&self.scenario, ctx.tick, ctx.fix, &mut self.nets);
+        command_from(frame, false, out);
     }
 }

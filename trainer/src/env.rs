@@ -1,25 +1,24 @@
 //! The reflector environment: N copies of the firmware-sim world stepped together, as a
 //! [`VecEnv`] of N environments × L segment agents.
 //!
-//! One tick of one environment, in the order of the evaluation protocol
-//! (`tessera_firmware_sim::control_loop::run`) and of the device (`docs/NETWORKS.md`,
-//! "Device step"):
+//! One tick of one environment is the control loop's (`tessera_firmware_sim::control_loop::run`):
+//! the simulator's world tick and the controller's own state machine, with the learned
+//! outputs coming from the algorithm instead of an image:
 //!
-//! 1. users move (0.3 m in a random direction every 2 ticks, tick 0 excluded) and their
-//!    tracer links are recomputed;
-//! 2. localization: each user's fix is its true position plus N(0, σ²) per horizontal
-//!    axis; the [`DeviceState`] holds the fixes as the controller does (out-of-region
-//!    fixes keep the last position) — agents only ever see fixes, the physics only
-//!    ever sees the true positions;
-//! 3. every T ticks the allocation is *asked of the algorithm* ([`HighLevel::allocate`],
-//!    batched over the environments, with the global state and the compatibility matrix
-//!    of the observed positions, visibility as the control loop computes it);
-//! 4. the agents observe `low_level_observation` (their user relative to the focal point
-//!    after the geometric move, `tessera_shared::steering::aim_point` with the image's g,
-//!    then centroid and that point) and act `Δf_l ∈ [-δmax, δmax]³`;
-//!    `f_l ← next_focal_point(aim, Δf_l)`; every tile is aimed with
-//!    `World::focus_angles_into` (= `tessera_shared::focus::tile_angles`, the device's
-//!    function);
+//! 1. the world tick, [`Room::advance`]: users move (0.3 m in a random direction every 2
+//!    ticks, tick 0 excluded), their tracer links follow, localization draws the fixes
+//!    (true position plus N(0, σ²) per horizontal axis);
+//! 2. the device's [`ControlState`] holds the fixes (`hold_fixes`) — agents only ever see
+//!    fixes, the physics only ever sees the true positions;
+//! 3. when the allocation is due (every T ticks) it is *asked of the algorithm*
+//!    ([`HighLevel::allocate`], batched over the environments) with the global state and
+//!    the compatibility matrix of the held positions, visibility looked up at the
+//!    fixes ([`Room::visibility`]) as in the control loop, and handed to the device
+//!    (`ControlState::allocate`);
+//! 4. the agents observe `StateView::observation` (their user relative to the focal
+//!    point after the geometric move, with the image's g) and act `Δf_l ∈ [-δmax, δmax]³`;
+//!    the device moves the focal points and aims every tile
+//!    (`ControlState::move_focal_points`, `aim_tiles`);
 //! 5. the tracer scores the true positions (in parallel over the environments, rayon);
 //!    the reward of segment l is its assigned user's RSSI (or, with
 //!    [`LowLevelArgs::segment_reward`], the power of its own tiles at that user),
@@ -39,17 +38,15 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
-use tessera_controller::Fix;
-use tessera_firmware_sim::rt::{Environment, PowerReport, UserLink, World};
-use tessera_firmware_sim::world::{Localizer, move_users, sample_users};
+use tessera_controller::{ControlState, Networks, StateView};
+use tessera_firmware_sim::rt::{Environment, PowerReport, World};
+use tessera_firmware_sim::world::{Localizer, Room};
 use tessera_shared::TileAngles;
-use tessera_shared::compat::{CompatMatrix, VisibilityMask};
+use tessera_shared::compat::CompatMatrix;
 use tessera_shared::geometry::{Vec3, vec3};
-use tessera_shared::limits::MAX_USERS;
-use tessera_shared::obs::{ENTITY_FEATURES, GlobalState, LOW_LEVEL_OBS_LEN, low_level_observation};
+use tessera_shared::limits::MAX_SEGMENTS;
+use tessera_shared::obs::{ENTITY_FEATURES, GlobalState, LOW_LEVEL_OBS_LEN};
 use tessera_shared::scenario::{Scenario, Segment};
-use tessera_shared::steering::{aim_point, next_focal_point};
-use tessera_shared::tracking::UserTracks;
 
 use crate::envs::{EnvSpec, EpisodeStats, VecEnv, VecStep};
 
@@ -63,8 +60,6 @@ pub const REWARD_SCALE_DB: f64 = 10.0;
 pub const REWARD_REF_DISTANCE_M: f64 = 5.0;
 /// Distances below this are clamped before the logarithm, metres.
 const MIN_DISTANCE_M: f64 = 0.1;
-/// Salt between the users' and the localization RNG streams of an episode.
-const LOCALIZATION_STREAM: u64 = 0x6c6f_6361_6c69_7a65;
 /// Floor of a segment's own power in its reward ([`LowLevelArgs::segment_reward`]), dBm:
 /// a segment that sends nothing to its user scores as if it sent this.
 pub const SEGMENT_POWER_FLOOR_DBM: f64 = -120.0;
@@ -108,165 +103,64 @@ pub fn reward(rssi_dbm: f64, distance_m: f64, n: f64) -> f32 {
     ((rssi_dbm + pl(distance_m) - centre) / REWARD_SCALE_DB) as f32
 }
 
-/// What the device keeps between ticks: the held user fixes, the focal points and the
-/// allocation. The training environment and the trainer's evaluation commander both step
-/// it, so they follow the controller's `step` (docs/NETWORKS.md "Device step") with one
-/// copy of the rules.
-#[derive(Clone, Debug, PartialEq)]
-pub struct DeviceState {
-    /// Held position per user, metres: the fixes tracked with the scenario's localization
-    /// σ ([`UserTracks`]; with σ = 0 the last valid fix), the region centre at user height
-    /// before the first.
-    pub users: Vec<Vec3>,
-    tracks: UserTracks,
-    /// Focal point per segment, metres.
-    pub focal_points: Vec<Vec3>,
-    /// User of each segment.
-    pub allocation: Vec<u8>,
-    last_allocation: Option<u32>,
-    tracking_step_m: f32,
+/// The device's learned outputs as the environment has them for one environment: the
+/// allocation the high level decided (phase 2) or the agents' actions (phase 3).
+struct Decided<'a> {
+    allocation: Option<&'a [u8]>,
+    moves: &'a [f32],
 }
 
-impl DeviceState {
-    /// The device's power-up state with the given initial focal points, moving them with
-    /// tracking step g = `tracking_step_m` (the image's, `tessera_shared::steering`).
-    pub fn new(scenario: &Scenario, focal_points: Vec<Vec3>, tracking_step_m: f32) -> Self {
-        let tracks = UserTracks::new(scenario);
-        Self {
-            users: tracks.positions(scenario.user_count()).to_vec(),
-            tracks,
-            allocation: vec![0; focal_points.len()],
-            focal_points,
-            last_allocation: None,
-            tracking_step_m,
+impl Networks for Decided<'_> {
+    fn allocate(&mut self, _view: &StateView<'_>) -> Option<[u8; MAX_SEGMENTS]> {
+        let mut b = [0; MAX_SEGMENTS];
+        for (slot, k) in b.iter_mut().zip(self.allocation?) {
+            *slot = *k;
+        }
+        Some(b)
+    }
+
+    fn focal_moves(&mut self, _view: &StateView<'_>, moves: &mut [Option<[f32; 3]>]) {
+        for (m, a) in moves.iter_mut().zip(self.moves.chunks_exact(3)) {
+            *m = Some([a[0], a[1], a[2]]);
         }
     }
+}
 
-    /// The device's initial focal points: `focal_init_mean` clipped to each box.
-    pub fn device_focal_init(scenario: &Scenario) -> Vec<Vec3> {
-        let mean = vec3(scenario.control.focal_init_mean);
-        segments(scenario).iter().map(|s| s.focal_box.clamp_point(&mean)).collect()
+/// Writes the critic's state: the global state's rows, each followed — when the critic
+/// sees the allocation (`features` = [`CRITIC_ALLOCATION_FEATURES`]) — by a user's share
+/// of the segments, or a segment's user offset from its focal point in units of δmax
+/// squashed by `v / (1 + |v|)`.
+pub fn write_critic_state(
+    view: &StateView<'_>,
+    allocation: &[u8],
+    features: usize,
+    out: &mut [f32],
+) {
+    let state = view.global_state();
+    if features == ENTITY_FEATURES {
+        write_state(&state, out);
+        return;
     }
-
-    /// Folds the fixes in like the controller ([`UserTracks::hold`]: invalid or
-    /// out-of-region fixes keep the held position).
-    pub fn hold_fixes(&mut self, scenario: &Scenario, fix: &Fix) {
-        self.tracks.hold(scenario, &fix.users);
-        let users = self.users.len();
-        self.users.copy_from_slice(self.tracks.positions(users));
-    }
-
-    /// True when the allocation is due at `tick` (first call, then every T ticks); marks
-    /// it as done.
-    pub fn take_allocation_due(&mut self, scenario: &Scenario, tick: u32) -> bool {
-        let period = u32::from(scenario.control.allocation_period_ticks.max(1));
-        let due = self.last_allocation.is_none_or(|t| tick.wrapping_sub(t) >= period);
-        if due {
-            self.last_allocation = Some(tick);
-        }
-        due
-    }
-
-    /// The allocator's input.
-    pub fn global_state(&self, scenario: &Scenario, segments: &[Segment]) -> GlobalState {
-        let centroids: Vec<Vec3> = segments.iter().map(|s| s.centroid).collect();
-        GlobalState::encode(&scenario.normalization, &self.users, &centroids, &self.focal_points)
-    }
-
-    /// The user segment l serves (its centroid when the allocation points nowhere).
-    pub fn user_of(&self, segments: &[Segment], l: usize) -> Vec3 {
-        self.users.get(usize::from(self.allocation[l])).copied().unwrap_or(segments[l].centroid)
-    }
-
-    /// Segment l's focal point after the geometric move toward its user
-    /// (`tessera_shared::steering::aim_point`), what its policy observes and corrects.
-    fn aim_of(&self, segments: &[Segment], l: usize) -> Vec3 {
-        let user = self.user_of(segments, l);
-        aim_point(&self.focal_points[l], &user, self.tracking_step_m, &segments[l].focal_box)
-    }
-
-    /// Segment l's observation (`tessera_shared::obs::low_level_observation` of its
-    /// user and its focal point after the geometric move).
-    pub fn observation(
-        &self,
-        scenario: &Scenario,
-        segments: &[Segment],
-        l: usize,
-    ) -> [f32; LOW_LEVEL_OBS_LEN] {
-        low_level_observation(
-            &scenario.normalization,
-            &self.user_of(segments, l),
-            &segments[l].centroid,
-            &self.aim_of(segments, l),
-            scenario.control.max_focal_step_m,
-        )
-    }
-
-    /// The device's move of segment l's focal point with the policy's action Δf (metres):
-    /// the geometric move toward its user, then Δf (`tessera_shared::steering`).
-    pub fn move_focal_point(&mut self, segments: &[Segment], l: usize, delta: [f32; 3]) {
-        let aim = self.aim_of(segments, l);
-        self.focal_points[l] = next_focal_point(&aim, delta, &segments[l].focal_box);
-    }
-
-    /// Writes the critic's state: the global state's rows, each followed — when the
-    /// critic sees the allocation (`features` = [`CRITIC_ALLOCATION_FEATURES`]) — by a
-    /// user's share of the segments, or a segment's user offset from its focal point in
-    /// units of δmax squashed by `v / (1 + |v|)`.
-    pub fn write_critic_state(
-        &self,
-        scenario: &Scenario,
-        segments: &[Segment],
-        features: usize,
-        out: &mut [f32],
-    ) {
-        let state = self.global_state(scenario, segments);
-        if features == ENTITY_FEATURES {
-            write_state(&state, out);
-            return;
-        }
-        let k_n = state.users;
-        for (e, (chunk, row)) in out.chunks_mut(features).zip(state.rows()).enumerate() {
-            chunk[..ENTITY_FEATURES].copy_from_slice(row);
-            let extra = &mut chunk[ENTITY_FEATURES..];
-            extra.fill(0.0);
-            if e < k_n {
-                let served = self.allocation.iter().filter(|&&k| usize::from(k) == e).count();
-                extra[0] = served as f32 / segments.len().max(1) as f32;
-            } else {
-                let obs = self.observation(scenario, segments, e - k_n);
-                for (x, v) in extra.iter_mut().zip(&obs[0..3]) {
-                    *x = v / (1.0 + v.abs());
-                }
+    let (k_n, l_n) = (state.users, state.segments);
+    for (e, (chunk, row)) in out.chunks_mut(features).zip(state.rows()).enumerate() {
+        chunk[..ENTITY_FEATURES].copy_from_slice(row);
+        let extra = &mut chunk[ENTITY_FEATURES..];
+        extra.fill(0.0);
+        if e < k_n {
+            let served = allocation.iter().filter(|&&k| usize::from(k) == e).count();
+            extra[0] = served as f32 / l_n.max(1) as f32;
+        } else {
+            let obs = view.observation(e - k_n);
+            for (x, v) in extra.iter_mut().zip(&obs[0..3]) {
+                *x = v / (1.0 + v.abs());
             }
         }
-    }
-
-    /// Every tile's angles for the current focal points.
-    pub fn aim(&self, world: &World, angles: &mut [TileAngles]) {
-        world.focus_angles_into(&self.focal_points, angles);
     }
 }
 
 /// The scenario's segments, in order.
 pub fn segments(scenario: &Scenario) -> Vec<Segment> {
     (0..scenario.segment_count()).filter_map(|l| scenario.segment(l)).collect()
-}
-
-/// The compatibility matrix of the held positions, with the visibility the control loop
-/// gives the firmware: traced from the observed positions when they can be traced, else
-/// from the true ones (`true_links`).
-pub fn compat_of_observed(
-    world: &World,
-    observed: &[Vec3],
-    true_links: &[UserLink],
-) -> CompatMatrix {
-    let visibility: VisibilityMask =
-        match observed.iter().map(|u| world.link(u)).collect::<Result<Vec<_>, _>>() {
-            Ok(l) => world.visibility(&l),
-            Err(_) => world.visibility(true_links),
-        };
-    CompatMatrix::compute(world.scenario(), observed, &visibility)
 }
 
 /// One allocation decision asked of the algorithm.
@@ -309,11 +203,8 @@ pub struct EnvConfig {
 }
 
 struct Slot {
-    users: Vec<Vec3>,
-    links: Vec<UserLink>,
-    users_rng: StdRng,
-    loc_rng: StdRng,
-    device: DeviceState,
+    room: Room,
+    device: ControlState,
     angles: Vec<TileAngles>,
     tick: u32,
     episode: u64,
@@ -350,19 +241,12 @@ struct Inner {
 impl<H: HighLevel> ReflectorEnv<H> {
     /// N environments over `world` (which fixes the scenario and the tile model).
     pub fn new(world: World, config: EnvConfig, high_level: H) -> Self {
-        let scenario = world.scenario().clone();
-        let segments = segments(&scenario);
+        let segments = segments(world.scenario());
+        let localizer = Localizer::new(config.loc_sigma_m, 0.0);
         let slots = (0..config.num_envs)
             .map(|_| Slot {
-                users: Vec::new(),
-                links: Vec::new(),
-                users_rng: StdRng::seed_from_u64(0),
-                loc_rng: StdRng::seed_from_u64(0),
-                device: DeviceState::new(
-                    &scenario,
-                    DeviceState::device_focal_init(&scenario),
-                    config.low_level.tracking_step_m,
-                ),
+                room: Room::new(&world, 0, localizer).expect("sample_users places users"),
+                device: ControlState::new(world.scenario(), config.low_level.tracking_step_m),
                 angles: world.rest_angles(),
                 tick: 0,
                 episode: 0,
@@ -372,13 +256,7 @@ impl<H: HighLevel> ReflectorEnv<H> {
             .collect();
         Self {
             reports: vec![PowerReport::default(); config.num_envs],
-            inner: Inner {
-                localizer: Localizer::new(config.loc_sigma_m, 0.0),
-                world,
-                segments,
-                config,
-                seed: 0,
-            },
+            inner: Inner { localizer, world, segments, config, seed: 0 },
             slots,
             high_level,
         }
@@ -389,43 +267,44 @@ impl<H: HighLevel> ReflectorEnv<H> {
         &self.inner.world
     }
 
-    /// Asks the high level for the allocations of the environments in `due`.
+    /// Asks the high level for the allocations of the environments in `due` (the
+    /// device's phase 2, batched).
     fn allocate(&mut self, due: &[usize]) {
         if due.is_empty() {
             return;
         }
-        let (world, segments) = (&self.inner.world, &self.inner.segments);
+        let world = &self.inner.world;
+        let s = world.scenario();
         let requests: Vec<AllocationRequest> = due
             .par_iter()
             .map(|&e| {
-                let slot = &self.slots[e];
-                AllocationRequest {
-                    state: slot.device.global_state(world.scenario(), segments),
-                    compat: compat_of_observed(world, &slot.device.users, &slot.links),
-                }
+                let view = self.slots[e].device.view(s);
+                AllocationRequest { state: view.global_state(), compat: view.compat() }
             })
             .collect();
         let mut out = vec![Vec::new(); due.len()];
         self.high_level.allocate(&requests, &mut out);
         for (&e, b) in due.iter().zip(out) {
-            assert_eq!(b.len(), segments.len(), "one user per segment");
-            self.slots[e].device.allocation = b;
+            assert_eq!(b.len(), self.inner.segments.len(), "one user per segment");
+            let slot = &mut self.slots[e];
+            let mut decided = Decided { allocation: Some(&b), moves: &[] };
+            slot.device.allocate(s, slot.tick, &mut decided);
         }
     }
 
     fn write_observations(&self, obs: &mut [f32], states: &mut [f32]) {
-        let (s, segs) = (self.inner.world.scenario(), &self.inner.segments);
-        let l_n = segs.len();
+        let s = self.inner.world.scenario();
+        let l_n = self.inner.segments.len();
         let state_dim = self.spec().state_dim;
         let features = self.inner.config.low_level.critic_features();
         for (e, slot) in self.slots.iter().enumerate() {
+            let view = slot.device.view(s);
             for l in 0..l_n {
-                let o = slot.device.observation(s, segs, l);
                 let at = (e * l_n + l) * LOW_LEVEL_OBS_LEN;
-                obs[at..at + LOW_LEVEL_OBS_LEN].copy_from_slice(&o);
+                obs[at..at + LOW_LEVEL_OBS_LEN].copy_from_slice(&view.observation(l));
             }
             let out = &mut states[e * state_dim..(e + 1) * state_dim];
-            slot.device.write_critic_state(s, segs, features, out);
+            write_critic_state(&view, slot.device.frame().allocation(), features, out);
         }
     }
 }
@@ -434,53 +313,37 @@ impl Inner {
     fn begin_episode(&self, slot: &mut Slot, env: usize) {
         let s = self.world.scenario();
         let seed = episode_seed(self.seed, env, slot.episode);
-        slot.users_rng = StdRng::seed_from_u64(seed);
-        slot.loc_rng = StdRng::seed_from_u64(seed ^ LOCALIZATION_STREAM);
-        let world = &self.world;
-        slot.users = sample_users(&mut slot.users_rng, &s.users, |p| world.is_free(p));
-        slot.links = slot
-            .users
-            .iter()
-            .map(|u| world.link(u).expect("sample_users returns traceable positions"))
-            .collect();
+        slot.room =
+            Room::new(&self.world, seed, self.localizer).expect("sample_users places users");
         let sigma = s.control.focal_init_variance_m2.max(0.0).sqrt();
         let mean = vec3(s.control.focal_init_mean);
-        let rng = &mut slot.users_rng;
-        let focal = self
+        let rng = slot.room.users_rng();
+        let focal: Vec<Vec3> = self
             .segments
             .iter()
-            .map(|seg| {
+            .map(|_| {
                 let mut draw = || sigma * rng.sample::<f32, _>(StandardNormal);
-                let p = mean + Vec3::new(draw(), draw(), draw());
-                seg.focal_box.clamp_point(&p)
+                mean + Vec3::new(draw(), draw(), draw())
             })
             .collect();
-        slot.device = DeviceState::new(s, focal, self.config.low_level.tracking_step_m);
+        slot.device = ControlState::new(s, self.config.low_level.tracking_step_m);
+        slot.device.set_focal_points(&focal);
         slot.tick = 0;
         slot.episodic_return = 0.0;
         slot.rssi_sum = 0.0;
     }
 
-    /// Moves the users for `slot.tick` and holds the new fixes; true when the allocation
-    /// is due.
+    /// The world tick for `slot.tick` ([`Room::advance`]) and the device's phase 1 on its
+    /// fixes; true when the allocation is due (the visibility is then looked up at the
+    /// fixes, as the control loop does).
     fn sense(&self, slot: &mut Slot) -> bool {
-        let s = self.world.scenario();
-        let world = &self.world;
-        let before = slot.users.clone();
-        move_users(&mut slot.users_rng, slot.tick, &s.mobility, &s.users, &mut slot.users, |p| {
-            world.is_free(p)
-        });
-        for ((link, u), b) in slot.links.iter_mut().zip(&slot.users).zip(&before) {
-            if u != b {
-                world.relink(link, u).expect("move_users keeps users traceable");
-            }
+        let (world, s) = (&self.world, self.world.scenario());
+        slot.room.advance(world, slot.tick).expect("move_users keeps users traceable");
+        let due = slot.device.hold_fixes(s, slot.tick, slot.room.fix());
+        if due {
+            slot.device.set_visibility(slot.room.visibility(world));
         }
-        let mut fix = Fix::NONE;
-        for (f, u) in fix.users.iter_mut().zip(&slot.users).take(MAX_USERS) {
-            *f = self.localizer.fix(&mut slot.loc_rng, u);
-        }
-        slot.device.hold_fixes(s, &fix);
-        slot.device.take_allocation_due(s, slot.tick)
+        due
     }
 }
 
@@ -522,25 +385,28 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
         let spec = self.spec();
         let inner = &self.inner;
         let (world, segments) = (&inner.world, &inner.segments);
-        let (l_n, k_n) = (spec.num_agents, world.scenario().user_count());
-        let episode_ticks = u32::from(world.scenario().control.episode_ticks.max(1));
+        let s = world.scenario();
+        let (l_n, k_n) = (spec.num_agents, s.user_count());
+        let episode_ticks = u32::from(s.control.episode_ticks.max(1));
         let n_exp = f64::from(inner.config.reward_exponent);
         let segment_reward = inner.config.low_level.segment_reward;
         let features = inner.config.low_level.critic_features();
         out.episodes.clear();
 
-        // Act: move the focal points, aim the tiles.
+        // Act (the device's phases 3 and 4): move the focal points, aim the tiles.
         self.slots.par_iter_mut().enumerate().for_each(|(e, slot)| {
-            for l in 0..l_n {
-                let a = &actions[(e * l_n + l) * 3..(e * l_n + l + 1) * 3];
-                slot.device.move_focal_point(segments, l, [a[0], a[1], a[2]]);
-            }
-            slot.device.aim(world, &mut slot.angles);
+            let moves = &actions[e * l_n * 3..(e + 1) * l_n * 3];
+            slot.device.move_focal_points(s, &mut Decided { allocation: None, moves });
+            slot.device.aim_tiles(s);
+            slot.angles.copy_from_slice(slot.device.frame().angles());
         });
 
         // Score the true positions.
-        let environments: Vec<Environment<'_>> =
-            self.slots.iter().map(|s| Environment { links: &s.links, angles: &s.angles }).collect();
+        let environments: Vec<Environment<'_>> = self
+            .slots
+            .iter()
+            .map(|s| Environment { links: s.room.links(), angles: &s.angles })
+            .collect();
         world
             .received_power_batch(&environments, &mut self.reports)
             .expect("one report per environment, finite angles");
@@ -548,9 +414,10 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
         let mut system = vec![0.0f32; self.slots.len()];
         for (e, (slot, report)) in self.slots.iter_mut().zip(&self.reports).enumerate() {
             let mut sum = 0.0;
+            let users = slot.room.users();
             for (l, seg) in segments.iter().enumerate() {
-                let k = usize::from(slot.device.allocation[l]).min(k_n - 1);
-                let d = f64::from((slot.users[k] - seg.centroid).norm());
+                let k = usize::from(slot.device.frame().allocation()[l]).min(k_n - 1);
+                let d = f64::from((users[k] - seg.centroid).norm());
                 let rssi = if segment_reward {
                     report.segment_power_dbm(k, l).max(SEGMENT_POWER_FLOOR_DBM)
                 } else {
@@ -578,7 +445,8 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
             if done {
                 ended = true;
                 let final_state = &mut out.final_states[e * state_dim..(e + 1) * state_dim];
-                slot.device.write_critic_state(world.scenario(), segments, features, final_state);
+                let view = slot.device.view(s);
+                write_critic_state(&view, slot.device.frame().allocation(), features, final_state);
                 out.episodes.push(EpisodeStats {
                     env: e,
                     episodic_return: slot.episodic_return,
@@ -684,7 +552,7 @@ mod tests {
             // Focal points stay in their boxes; the new episode restarted at tick 0.
             for slot in &env.slots {
                 assert_eq!(slot.tick, 0);
-                for (f, seg) in slot.device.focal_points.iter().zip(&env.inner.segments) {
+                for (f, seg) in slot.device.frame().focal_points().iter().zip(&env.inner.segments) {
                     assert!(seg.focal_box.contains(f));
                 }
             }
@@ -715,20 +583,21 @@ mod tests {
             // Δf toward the assigned user, as far as δmax allows.
             let slot = &env.slots[0];
             let segments = &env.inner.segments;
+            let (frame, held) = (slot.device.frame(), slot.device.users(env.world().scenario()));
             let actions: Vec<f32> = (0..4)
                 .flat_map(|l| {
-                    let d = slot.device.user_of(segments, l) - slot.device.focal_points[l];
+                    let d = held[usize::from(frame.allocation()[l])] - frame.focal_points()[l];
                     [d.x, d.y, d.z].map(|v| v.clamp(-0.3, 0.3))
                 })
                 .collect();
             // The rest pose, scored on what this step scores: the same true positions and
             // allocation, each segment rewarded with its user's RSSI.
-            let at_rest = Environment { links: &slot.links, angles: &rest_angles };
+            let at_rest = Environment { links: slot.room.links(), angles: &rest_angles };
             env.world().received_power_batch(&[at_rest], &mut rest_report).expect("rest pose");
             rest = (0..4)
                 .map(|l| {
-                    let k = usize::from(slot.device.allocation[l]);
-                    let d = f64::from((slot.users[k] - segments[l].centroid).norm());
+                    let k = usize::from(frame.allocation()[l]);
+                    let d = f64::from((slot.room.users()[k] - segments[l].centroid).norm());
                     reward(rest_report[0].power_dbm[k], d, 0.0)
                 })
                 .sum::<f32>()

@@ -3,32 +3,25 @@
 //! the ray tracer scores the power the users get from the servos' *actual* angles.
 //! Every tick checks the device invariants and counts violations (which must stay 0).
 //!
-//! Randomness: user placement and motion draw from one RNG seeded with `seed`, the
-//! localization error from another, so every method run with the same seed sees the
-//! same users on the same trajectories.
+//! The users, their fixes and the device's visibility come from the one world tick,
+//! [`Room::advance`], that training steps too: every method run with the same seed sees
+//! the same users on the same trajectories.
 
 pub mod commander;
 pub mod method;
 pub mod oracle;
 
 use anyhow::Context;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
-use tessera_controller::Fix;
 use tessera_controller::servo::PulseConfig;
-use tessera_shared::limits::MAX_USERS;
 use tessera_shared::{ServoLimits, TileAngles, Vec3};
 
 pub use commander::{Command, Commander, DeviceCommander, RestCommander, TickContext};
 pub use method::{Method, commander_for};
 pub use oracle::OracleCommander;
 
-use crate::rt::{PowerReport, UserLink, World};
+use crate::rt::{PowerReport, World};
 use crate::world::servos::decode_pulses;
-use crate::world::{Localizer, ServoBank, ServoFault, ServoModel, move_users, sample_users};
-
-/// Salt that separates the localization RNG stream from the users' stream.
-const LOCALIZATION_STREAM: u64 = 0x6c6f_6361_6c69_7a65;
+use crate::world::{Localizer, Room, ServoBank, ServoFault, ServoModel};
 /// Angle given to a dead tile: the tracer skips non-finite angles, so it reflects nothing.
 const DEAD_TILE: TileAngles = TileAngles::new(f32::NAN, f32::NAN);
 
@@ -162,16 +155,8 @@ pub fn run(
 ) -> anyhow::Result<RunResult> {
     let scenario = world.scenario();
     let limits = limits_per_tile(world);
-    let mut users_rng = StdRng::seed_from_u64(config.seed);
-    let mut loc_rng = StdRng::seed_from_u64(config.seed ^ LOCALIZATION_STREAM);
     let localizer = Localizer::new(config.loc_sigma_m, config.dropout_probability);
-    let is_free = |p: &Vec3| world.is_free(p);
-    let mut users = sample_users(&mut users_rng, &scenario.users, is_free);
-    let mut links: Vec<UserLink> = users
-        .iter()
-        .map(|u| world.link(u))
-        .collect::<Result<_, _>>()
-        .context("initial user position")?;
+    let mut room = Room::new(world, config.seed, localizer).context("initial user position")?;
     let mut servos = ServoBank::new(config.servo, world.rest_angles());
     for &(tile, fault) in &config.faults {
         servos.set_fault(tile, Some(fault));
@@ -182,36 +167,21 @@ pub fn run(
         allocation: Vec::new(),
         reflectors: true,
     };
-    // The links at the last valid fix of each user, for the visibility mask the device
-    // would look up; relinked in place only when a fix moves, held when it is invalid.
-    let mut observed_links = links.clone();
-    let mut observed = users.clone();
     let mut targets = world.rest_angles();
     let mut effective = targets.clone();
     let mut report = PowerReport::default();
     let mut violations = Violations::default();
     let mut records = Vec::with_capacity(config.ticks as usize);
     for tick in 0..config.ticks {
-        let before = users.clone();
-        move_users(&mut users_rng, tick, &scenario.mobility, &scenario.users, &mut users, is_free);
-        for ((link, u), b) in links.iter_mut().zip(&users).zip(&before) {
-            if u != b {
-                world.relink(link, u).context("moved user position")?;
-            }
-        }
-        let mut fix = Fix::NONE;
-        for (slot, u) in fix.users.iter_mut().zip(&users).take(MAX_USERS) {
-            *slot = localizer.fix(&mut loc_rng, u);
-        }
-        for ((link, held), new) in observed_links.iter_mut().zip(&mut observed).zip(&fix.users) {
-            if let Some(p) = new.filter(|p| p != held)
-                && world.relink(link, &p).is_ok()
-            {
-                *held = p;
-            }
-        }
-        let visibility = world.visibility(&observed_links);
-        let ctx = TickContext { tick, fix: &fix, visibility, truth: &users, links: &links, world };
+        room.advance(world, tick).context("moved user position")?;
+        let ctx = TickContext {
+            tick,
+            fix: room.fix(),
+            visibility: room.visibility(world),
+            truth: room.users(),
+            links: room.links(),
+            world,
+        };
         commander.command(&ctx, &mut command);
 
         // Device invariants on what was commanded.
@@ -234,15 +204,15 @@ pub fn run(
             violations.angle += u64::from(!limits[i].contains(*a));
             *e = if servos.is_alive(i) { *a } else { DEAD_TILE };
         }
-        world.received_power(&links, &effective, &mut report)?;
-        let rssi_dbm = (0..users.len())
+        world.received_power(room.links(), &effective, &mut report)?;
+        let rssi_dbm = (0..room.users().len())
             .map(
                 |k| if command.reflectors { report.power_dbm[k] } else { report.wall_power_dbm(k) },
             )
             .collect();
         records.push(TickRecord {
             tick,
-            users: users.clone(),
+            users: room.users().to_vec(),
             rssi_dbm,
             allocation: command.allocation.clone(),
             focal_points: command.focal_points.clone(),
