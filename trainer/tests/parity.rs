@@ -31,11 +31,14 @@ use tessera_trainer::env::segments;
 use tessera_trainer::nets::tensor_to_vec;
 
 fn trained_run(dir: &std::path::Path) -> TrainedRun {
+    trained_run_with(dir, &["--episodes", "8"])
+}
+
+/// [`trained_run`] with other or further training flags.
+fn trained_run_with(dir: &std::path::Path, extra: &[&str]) -> TrainedRun {
     let argv: Vec<String> = [
         "tessera-train",
         "train",
-        "--episodes",
-        "8",
         "--num-envs",
         "2",
         "--num-steps",
@@ -47,9 +50,10 @@ fn trained_run(dir: &std::path::Path) -> TrainedRun {
         "--tile-model",
         "go",
         "--quiet",
-        "--out",
     ]
     .iter()
+    .chain(extra)
+    .chain(&["--out"])
     .map(|s| s.to_string())
     .chain([dir.display().to_string()])
     .collect();
@@ -230,6 +234,54 @@ fn train_export_deploy_boot_from_flash_and_run_reproduce_the_trainers_evaluation
         let (m_ours, m_dev) = (ours.mean_std_dbm().0, theirs.mean_std_dbm().0);
         assert!((m_ours - m_dev).abs() < 0.01, "seed {seed}: {m_ours} vs {m_dev}");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A policy trained to track noisy fixes (`--track-fixes true --loc-sigma 0.5`) learned
+/// with the tracking gain of σ = 0.5 m; on a σ = 0 scenario the device would run gain 1.
+/// Its exported image is refused there — at deploy and at boot — naming σ, and boots on
+/// the scenario it was trained for.
+#[test]
+fn a_fix_tracking_image_is_refused_on_a_scenario_without_localization_error() {
+    use tessera_controller::BootOutcome;
+    use tessera_firmware_sim::session::{PolicySource, boot_policy};
+    use tessera_shared::image::{ControlSetting, ImageError};
+    use tessera_shared::{Preset, Scenario};
+    let dir = std::env::temp_dir().join(format!("tessera-tracked-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let trained =
+        trained_run_with(&dir, &["--episodes", "2", "--track-fixes", "true", "--loc-sigma", "0.5"]);
+    assert_eq!(trained.scenario.localization.sigma_m, 0.5);
+    let image = dir.join("tracked.tsrf");
+    let export = cli::ExportArgs {
+        run: dir.clone(),
+        out: Some(image.clone()),
+        int8: true,
+        signing: Default::default(),
+    };
+    cli::export(&export).expect("export");
+    let untracked = Scenario::preset(Preset::Conference2Ue);
+    assert_eq!(untracked.localization.sigma_m, 0.0);
+    let device = dir.join("device");
+    std::fs::create_dir_all(&device).unwrap();
+    let refused = boot_policy(&PolicySource::Image(image.clone()), &untracked, None, &device)
+        .map(|_| ())
+        .expect_err("deploying a σ = 0.5 image for a σ = 0 scenario");
+    let why = format!("{refused:#}");
+    assert!(why.contains("localization σ") && why.contains("0.5 m"), "{why}");
+    assert!(!device.join("flash.bin").exists(), "nothing was written");
+    let bytes: &'static [u8] = Box::leak(std::fs::read(&image).unwrap().into_boxed_slice());
+    let (_, outcome) = Controller::boot(bytes, &untracked, None);
+    assert_eq!(
+        outcome,
+        BootOutcome::Fallback(ImageError::ControlMismatch {
+            setting: ControlSetting::LocalizationSigma,
+            image: 0.5f32.to_bits(),
+            scenario: 0.0f32.to_bits(),
+        })
+    );
+    let (_, outcome) = Controller::boot(bytes, &trained.scenario, None);
+    assert!(matches!(outcome, BootOutcome::Policy { .. }), "{outcome:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -37,11 +37,13 @@ use crate::scenario::Scenario;
 
 /// The first four bytes of every image.
 pub const MAGIC: [u8; 4] = *b"TSRF";
-/// The format version this parser reads (and the writer writes). Version 3: the header
-/// ends with the anti-rollback [`ImageHeader::security_counter`]. Version 2 (same
-/// networks and observations, no counter) and version 1 (absolute low-level
-/// observations) are refused with [`ImageError::UnsupportedVersion`].
-pub const VERSION: u16 = 3;
+/// The format version this parser reads (and the writer writes). Version 4: the header
+/// also carries the user tracking the policy was trained with (localization σ and the
+/// users' mobility, [`ImageHeader::loc_sigma_m`]). Versions 3 (no tracking settings) and
+/// 2 (no security counter either) have the same networks and observations; version 1
+/// (absolute low-level observations) does not. All are refused with
+/// [`ImageError::UnsupportedVersion`].
+pub const VERSION: u16 = 4;
 /// The first version whose networks read the current observation layout: older images
 /// need a retraining, newer ones below [`VERSION`] only a re-export.
 const FIRST_RELATIVE_OBS_VERSION: u16 = 2;
@@ -49,7 +51,7 @@ const FIRST_RELATIVE_OBS_VERSION: u16 = 2;
 pub const DIGEST_LEN: usize = 32;
 /// Bytes of an Ed25519 signature.
 pub const SIGNATURE_LEN: usize = 64;
-/// Most bytes the postcard header may take (its v3 encoding needs at most 44).
+/// Most bytes the postcard header may take (its v4 encoding needs at most 55).
 pub const MAX_HEADER_LEN: usize = 64;
 
 /// Named byte ranges of the fixed prefix (little-endian integers), and the variable
@@ -124,13 +126,26 @@ pub struct ImageHeader {
     /// booted last ([`Image::check_security_counter`]). Covered by the digest, so by the
     /// signature.
     pub security_counter: u32,
+    /// σ of the localization error the device's user tracking assumes, metres per
+    /// horizontal axis (the scenario's `localization.sigma_m`; 0: a held position is the
+    /// last fix). With the two mobility fields it fixes the tracking gain
+    /// (`tessera_shared::tracking::gain_for`).
+    pub loc_sigma_m: f32,
+    /// The users' random-walk step the tracking assumes, metres (`mobility.step_m`).
+    pub mobility_step_m: f32,
+    /// Ticks between two user steps the tracking assumes (`mobility.every_ticks`).
+    pub mobility_every_ticks: u16,
 }
 
 impl ImageHeader {
-    /// Whether the header's own numbers are usable: α and g finite and ≥ 0.
+    /// Whether the header's own numbers are usable: α, g, σ and the mobility step finite
+    /// and ≥ 0.
     pub fn values_are_valid(&self) -> bool {
         let ok = |x: f32| x.is_finite() && x >= 0.0;
-        ok(self.compat_alpha) && ok(self.tracking_step_m)
+        ok(self.compat_alpha)
+            && ok(self.tracking_step_m)
+            && ok(self.loc_sigma_m)
+            && ok(self.mobility_step_m)
     }
 
     /// Bytes the weights section must have for this header's shapes.
@@ -163,6 +178,37 @@ pub enum ControlSetting {
     AllocationPeriod,
     /// δmax, the largest focal move per tick, metres.
     MaxFocalStep,
+    /// σ of the localization error the user tracking assumes, metres.
+    LocalizationSigma,
+    /// The users' step the tracking assumes, metres (compared when σ > 0).
+    MobilityStep,
+    /// Ticks between two user steps the tracking assumes (compared when σ > 0).
+    MobilityEvery,
+}
+
+impl ControlSetting {
+    /// The setting as a reader knows it, and its unit.
+    fn name_and_unit(self) -> (&'static str, &'static str) {
+        match self {
+            ControlSetting::Users => ("K (users)", ""),
+            ControlSetting::Segments => ("L (segments)", ""),
+            ControlSetting::AllocationPeriod => ("T (allocation period)", " ticks"),
+            ControlSetting::MaxFocalStep => ("δmax (max focal step)", " m"),
+            ControlSetting::LocalizationSigma => ("localization σ (localization.sigma_m)", " m"),
+            ControlSetting::MobilityStep => ("the users' step (mobility.step_m)", " m"),
+            ControlSetting::MobilityEvery => ("ticks per user step (mobility.every_ticks)", ""),
+        }
+    }
+
+    /// Whether the values are f32 bit patterns.
+    fn is_real(self) -> bool {
+        matches!(
+            self,
+            ControlSetting::MaxFocalStep
+                | ControlSetting::LocalizationSigma
+                | ControlSetting::MobilityStep
+        )
+    }
 }
 
 /// Why an image was refused: one variant per check of [`Image::new_checked`] (in
@@ -197,13 +243,14 @@ pub enum ImageError {
         scenario: u64,
     },
     /// The fingerprints agree but one of the control settings the image was trained
-    /// with (K, L, T or δmax) differs from the scenario's.
+    /// with (K, L, T, δmax, or the user tracking's σ and mobility) differs from the
+    /// scenario's.
     ControlMismatch {
         /// Which setting.
         setting: ControlSetting,
-        /// The image's value (δmax as its f32 bits).
+        /// The image's value (metres as f32 bits).
         image: u32,
-        /// The scenario's value (δmax as its f32 bits).
+        /// The scenario's value (metres as f32 bits).
         scenario: u32,
     },
     /// A network shape differs from the scenario or from [`nets`].
@@ -245,8 +292,10 @@ impl fmt::Display for ImageError {
             }
             ImageError::UnsupportedVersion { found } if found < VERSION => write!(
                 f,
-                "image format version {found} is older than this build's {VERSION} (it has \
-                 no security counter): re-export the policy with `tessera-train export`"
+                "image format version {found} is older than this build's {VERSION} (its \
+                 header lacks the user tracking settings{}): re-export the policy with \
+                 `tessera-train export`",
+                if found < 3 { " and the security counter" } else { "" }
             ),
             ImageError::UnsupportedVersion { found } => {
                 write!(
@@ -266,22 +315,14 @@ impl fmt::Display for ImageError {
                 "image was trained for scenario {image:016x}, this one is {scenario:016x}"
             ),
             ImageError::ControlMismatch { setting, image, scenario } => {
-                let (what, unit) = match setting {
-                    ControlSetting::Users => ("K (users)", ""),
-                    ControlSetting::Segments => ("L (segments)", ""),
-                    ControlSetting::AllocationPeriod => ("T (allocation period)", " ticks"),
-                    ControlSetting::MaxFocalStep => {
-                        let (i, s) = (f32::from_bits(image), f32::from_bits(scenario));
-                        return write!(
-                            f,
-                            "image was trained with δmax (max focal step) {i} m, this scenario has {s} m"
-                        );
-                    }
-                };
-                write!(
-                    f,
-                    "image was trained with {what} {image}{unit}, this scenario has {scenario}{unit}"
-                )
+                let (what, unit) = setting.name_and_unit();
+                write!(f, "image was trained with {what} ")?;
+                if setting.is_real() {
+                    let (i, s) = (f32::from_bits(image), f32::from_bits(scenario));
+                    write!(f, "{i}{unit}, this scenario has {s}{unit}")
+                } else {
+                    write!(f, "{image}{unit}, this scenario has {scenario}{unit}")
+                }
             }
             ImageError::ShapeMismatch(shape) => {
                 write!(f, "image network shape mismatch: {shape:?}")
@@ -526,8 +567,24 @@ fn check_scenario(h: &ImageHeader, s: &Scenario) -> Result<(), ImageError> {
             u32::from(c.allocation_period_ticks),
         ),
         (ControlSetting::MaxFocalStep, h.max_focal_step_m.to_bits(), c.max_focal_step_m.to_bits()),
+        (
+            ControlSetting::LocalizationSigma,
+            h.loc_sigma_m.to_bits(),
+            s.localization.sigma_m.to_bits(),
+        ),
     ];
-    match settings.into_iter().find(|(_, image, scenario)| image != scenario) {
+    // The mobility only enters the tracking gain when fixes are noisy (σ > 0).
+    let tracked = [
+        (ControlSetting::MobilityStep, h.mobility_step_m.to_bits(), s.mobility.step_m.to_bits()),
+        (
+            ControlSetting::MobilityEvery,
+            u32::from(h.mobility_every_ticks),
+            u32::from(s.mobility.every_ticks),
+        ),
+    ];
+    let tracked = if h.loc_sigma_m > 0.0 { &tracked[..] } else { &[] };
+    let mut settings = settings.iter().chain(tracked).copied();
+    match settings.find(|(_, image, scenario)| image != scenario) {
         Some((setting, image, scenario)) => {
             Err(ImageError::ControlMismatch { setting, image, scenario })
         }

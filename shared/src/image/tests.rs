@@ -59,7 +59,9 @@ fn with_header(bytes: &[u8], header: &ImageHeader) -> Vec<u8> {
 
 const WEIGHTS_LEN_2UE_F32: u32 = 170_028 + 4 * 276_492;
 /// Bytes of the conference-2ue postcard header with security counter 0.
-const HEADER_LEN_2UE: usize = 33;
+const HEADER_LEN_2UE: usize = 42;
+/// Bytes of the header after the security counter (σ, mobility step, ticks per step).
+const TRACKING_LEN_2UE: usize = 9;
 
 /// Prefix and postcard header of the conference-2ue f32 image, unsigned: the byte
 /// layout of shared/README.md written out by hand (a format pin, not copied from output).
@@ -67,8 +69,8 @@ const GOLDEN_HEAD: [u8; PREFIX_LEN + HEADER_LEN_2UE] = {
     let w = WEIGHTS_LEN_2UE_F32.to_le_bytes();
     [
         b'T', b'S', b'R', b'F', // magic
-        0x03, 0x00, // version 3
-        33, 0x00, // header length
+        0x04, 0x00, // version 4
+        42, 0x00, // header length
         w[0], w[1], w[2], w[3], // weights length
         0x00, 0x00, // signature length
         // postcard header:
@@ -80,6 +82,9 @@ const GOLDEN_HEAD: [u8; PREFIX_LEN + HEADER_LEN_2UE] = {
         0x00, // quantization F32
         0x40, 0x04, 0x80, 0x01, 0x80, 0x02, // D = 64, H = 4, P = 128, hidden 256
         0x00, // security counter 0 (varint)
+        0x00, 0x00, 0x00, 0x00, // localization σ = 0 (f32 LE)
+        0x9a, 0x99, 0x99, 0x3e, // mobility step 0.3 m (f32 LE)
+        0x02, // every 2 ticks (varint)
     ]
 };
 
@@ -170,10 +175,10 @@ fn test_parse_bad_magic() {
 #[test]
 fn test_parse_bad_version() {
     let mut b = f32_image().to_vec();
-    b[field::VERSION].copy_from_slice(&4u16.to_le_bytes());
+    b[field::VERSION].copy_from_slice(&5u16.to_le_bytes());
     assert_eq!(
         Image::new_checked(&b[..], &scenario()),
-        Err(ImageError::UnsupportedVersion { found: 4 })
+        Err(ImageError::UnsupportedVersion { found: 5 })
     );
     // A version-1 image (absolute observations, no tracking step) is refused with why.
     b[field::VERSION].copy_from_slice(&1u16.to_le_bytes());
@@ -184,17 +189,23 @@ fn test_parse_bad_version() {
 }
 
 #[test]
-fn test_parse_v2_image_refused_naming_the_version() {
-    // A version-2 image (same networks, no security counter) is refused before its
-    // digest is read, and the reason names both versions and the fix.
-    let mut b = f32_image().to_vec();
-    b[field::VERSION].copy_from_slice(&2u16.to_le_bytes());
-    redigest(&mut b);
-    let e = Image::new_checked(&b[..], &scenario()).unwrap_err();
-    assert_eq!(e, ImageError::UnsupportedVersion { found: 2 });
-    let why = std::format!("{e}");
-    assert!(why.contains("version 2") && why.contains("this build's 3"), "{why}");
-    assert!(why.contains("re-export") && !why.contains("retrain"), "{why}");
+fn test_parse_v2_and_v3_images_refused_naming_the_version() {
+    // Version-2 and -3 images (same networks, no tracking settings; v2 no security
+    // counter either) are refused before their digest is read, and the reason names
+    // both versions, what the header lacks and the fix.
+    for (old, lacks) in [(2u16, "security counter"), (3, "user tracking settings")] {
+        let mut b = f32_image().to_vec();
+        b[field::VERSION].copy_from_slice(&old.to_le_bytes());
+        redigest(&mut b);
+        let e = Image::new_checked(&b[..], &scenario()).unwrap_err();
+        assert_eq!(e, ImageError::UnsupportedVersion { found: old });
+        let why = std::format!("{e}");
+        assert!(why.contains(&format!("version {old}")) && why.contains("this build's 4"), "{why}");
+        assert!(
+            why.contains(lacks) && why.contains("re-export") && !why.contains("retrain"),
+            "{why}"
+        );
+    }
 }
 
 #[test]
@@ -208,10 +219,11 @@ fn test_security_counter_is_in_the_signed_header_and_checked() {
         ..options(Quantization::Int8)
     };
     let signed = write_image(&s, &w, &opts).unwrap();
-    // The counter is the header's last field: varint 300 = ac 02, one byte longer.
+    // The counter comes before the tracking settings: varint 300 = ac 02, one byte longer.
     let h = usize::from(le_u16(&signed, field::HEADER_LEN));
     assert_eq!(h, HEADER_LEN_2UE + 1);
-    assert_eq!(&signed[field::header(h)][h - 2..], &[0xac, 0x02]);
+    let counter_end = h - TRACKING_LEN_2UE;
+    assert_eq!(&signed[field::header(h)][counter_end - 2..counter_end], &[0xac, 0x02]);
     let img = Image::new_checked(&signed[..], &s).unwrap();
     assert_eq!(img.header().security_counter, 300);
     assert_eq!(img.check_security_counter(0), Ok(()));
@@ -321,6 +333,42 @@ fn test_parse_fingerprint_mismatch() {
 }
 
 #[test]
+fn test_tracking_settings_must_match_the_scenario() {
+    // An image trained to track fixes with σ = 0.5 m is refused on a σ = 0 scenario (its
+    // device would run gain 1 instead of the gain it learned with), naming σ.
+    let mut tracked = scenario();
+    tracked.localization.sigma_m = 0.5;
+    let w = NetworkWeights::random(4, 5);
+    let img = write_image(&tracked, &w, &options(Quantization::Int8)).unwrap();
+    assert_eq!(Image::new_checked(&img[..], &tracked).unwrap().header().loc_sigma_m, 0.5);
+    let err = Image::new_checked(&img[..], &scenario()).unwrap_err();
+    let want = ImageError::ControlMismatch {
+        setting: ControlSetting::LocalizationSigma,
+        image: 0.5f32.to_bits(),
+        scenario: 0.0f32.to_bits(),
+    };
+    assert_eq!(err, want);
+    let text = format!("{err}");
+    assert!(text.contains("localization σ (localization.sigma_m) 0.5 m"), "{text}");
+    // With σ > 0 the mobility enters the gain, so it must match too …
+    let mut faster = tracked.clone();
+    faster.mobility.every_ticks = 1;
+    let err = Image::new_checked(&img[..], &faster).unwrap_err();
+    assert!(
+        matches!(err, ImageError::ControlMismatch { setting: ControlSetting::MobilityEvery, .. }),
+        "{err}"
+    );
+    let mut farther = tracked.clone();
+    farther.mobility.step_m = 0.6;
+    let text = format!("{}", Image::new_checked(&img[..], &farther).unwrap_err());
+    assert!(text.contains("mobility.step_m) 0.3 m, this scenario has 0.6 m"), "{text}");
+    // … while a σ = 0 image (gain 1 whatever the mobility) runs under any mobility.
+    let mut moving = scenario();
+    moving.mobility.step_m = 0.6;
+    assert!(Image::new_checked(f32_image(), &moving).is_ok());
+}
+
+#[test]
 fn test_parse_shape_mismatch() {
     let img = Image::new_checked(f32_image(), &scenario()).unwrap();
     let h = ImageHeader { model_dim: 32, ..*img.header() };
@@ -425,7 +473,7 @@ fn test_writer_refuses_bad_input() {
 #[test]
 fn test_errors_display_their_cause() {
     let e = ImageError::UnsupportedVersion { found: 9 };
-    assert_eq!(std::format!("{e}"), "image format version 9 is not supported (this build reads 3)");
+    assert_eq!(std::format!("{e}"), "image format version 9 is not supported (this build reads 4)");
     let e: &dyn core::error::Error = &ImageError::DigestMismatch;
     assert!(std::format!("{e}").contains("digest"));
 }
@@ -496,11 +544,11 @@ fn test_checks_run_in_the_documented_order() {
     other.users.height_m = 1.2;
     // Version before digest: a bumped version with corrupt weights reports the version.
     let mut b = f32_image().to_vec();
-    b[field::VERSION].copy_from_slice(&4u16.to_le_bytes());
+    b[field::VERSION].copy_from_slice(&5u16.to_le_bytes());
     b[9000] ^= 0xff;
     assert_eq!(
         Image::new_checked(&b[..], &other),
-        Err(ImageError::UnsupportedVersion { found: 4 })
+        Err(ImageError::UnsupportedVersion { found: 5 })
     );
     // Digest before fingerprint: corruption on the wrong scenario reports the digest.
     let mut b = f32_image().to_vec();

@@ -372,6 +372,9 @@ pub(crate) fn header_for(
         pair_hidden: nets::PAIR_HIDDEN as u16,
         policy_hidden: nets::POLICY_HIDDEN as u16,
         security_counter: options.security_counter,
+        loc_sigma_m: scenario.localization.sigma_m,
+        mobility_step_m: scenario.mobility.step_m,
+        mobility_every_ticks: scenario.mobility.every_ticks,
     })
 }
 
