@@ -3,7 +3,7 @@
 //! returned [`AllocatorOutput`] then scores any allocation in O(L + K)
 //! ([`AllocatorOutput::q_value`]), which is what lets one pass serve every candidate.
 
-use tessera_shared::allocation::{BestCandidate, Candidates};
+use tessera_shared::allocation::{BestCandidate, Candidates, proposal_mode};
 use tessera_shared::compat::CompatMatrix;
 use tessera_shared::image::AllocatorView;
 use tessera_shared::limits::{MAX_ENTITIES, MAX_SEGMENTS, MAX_USERS};
@@ -96,25 +96,11 @@ impl AllocatorOutput {
     }
 
     /// The proposal's mode: per segment the user with the largest logit (lowest index on
-    /// ties or NaN).
+    /// ties or NaN, `tessera_shared::allocation::proposal_mode`).
     pub fn proposal_mode(&self) -> [u8; MAX_SEGMENTS] {
-        let mut b = [0u8; MAX_SEGMENTS];
-        for (bl, row) in b.iter_mut().zip(&self.logits).take(self.segments) {
-            *bl = argmax(row.get(..self.users).unwrap_or_default()) as u8;
-        }
-        b
+        let rows = self.logits.iter().take(self.segments);
+        proposal_mode(rows.map(|row| row.get(..self.users).unwrap_or_default()))
     }
-}
-
-/// Index of the largest value (first on ties; NaN never wins).
-fn argmax(v: &[f32]) -> usize {
-    let mut best = (0, f32::NEG_INFINITY);
-    for (i, &x) in v.iter().enumerate() {
-        if x > best.1 {
-            best = (i, x);
-        }
-    }
-    best.0
 }
 
 /// Runs the allocator on `state` (K users then L segments). Work is bounded by

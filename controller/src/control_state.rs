@@ -119,24 +119,12 @@ impl ControlState {
         let mut s = Self::empty();
         s.tracks = UserTracks::new(scenario);
         s.tracking_step_m = tracking_step_m;
+        s.frame = ServoFrame::new(scenario);
         let init = vec3(scenario.control.focal_init_mean);
-        let mut tile_end = 0;
-        for a in 0..scenario.arrays.len() {
-            tile_end += scenario.array_geometry(a).map_or(0, |g| g.tile_count());
-            if let Some(limits) = scenario.servo_limits(a) {
-                let _ = s.frame.arrays.push((tile_end, limits));
-            }
-        }
-        s.frame.tiles = scenario.tile_count();
         for l in 0..scenario.segment_count() {
             let Some(seg) = scenario.segment(l) else { continue };
             if let Some(f) = s.frame.focal_points.get_mut(l) {
                 *f = seg.focal_box.clamp_point(&init);
-            }
-            for i in seg.tiles.clone() {
-                if let Some(a) = s.frame.angles.get_mut(i) {
-                    *a = seg.limits.rest();
-                }
             }
             let _ = s.segments.push(SegmentState {
                 centroid: seg.centroid,

@@ -2,12 +2,12 @@
 //! `embedded-hal`). Thin by design: the board's HAL sets the 50 Hz period
 //! ([`SERVO_PERIOD_US`]); this module only converts pulse widths into duty fractions.
 
-pub use embedded_hal::pwm::SetDutyCycle;
+pub use embedded_hal::pwm::{ErrorType, SetDutyCycle};
 
 use crate::servo::{SERVO_PERIOD_US, ServoFrame};
 
 /// The two PWM channels of one tile.
-#[derive(Debug)]
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct TileServos<P> {
     /// The θ (elevation) servo's channel.
     pub theta: P,

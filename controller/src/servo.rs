@@ -8,6 +8,7 @@
 use tessera_shared::angles::{ServoLimits, TileAngles};
 use tessera_shared::geometry::Vec3;
 use tessera_shared::limits::{MAX_ARRAYS, MAX_SEGMENTS, MAX_TILES};
+use tessera_shared::scenario::Scenario;
 
 /// Period of a 50 Hz servo signal, µs.
 pub const SERVO_PERIOD_US: u16 = 20_000;
@@ -103,7 +104,7 @@ pub struct ServoCommand {
 
 /// Everything one tick commands: the angles of every tile (global tile order), the
 /// focal points and the allocation behind them. Pulse widths are derived on read.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ServoFrame {
     pub(crate) angles: [TileAngles; MAX_TILES],
     pub(crate) tiles: usize,
@@ -116,6 +117,37 @@ pub struct ServoFrame {
 }
 
 impl ServoFrame {
+    /// Every tile of `scenario` at rest (θ = 90°, φ = φ0), default pulse ranges, no focal
+    /// point or allocation: the frame a commander without a controller fills with
+    /// [`ServoFrame::set_angles`].
+    pub fn new(scenario: &Scenario) -> Self {
+        let mut frame = Self::empty();
+        let mut tile_end = 0;
+        for a in 0..scenario.arrays.len() {
+            tile_end += scenario.array_geometry(a).map_or(0, |g| g.tile_count());
+            if let Some(limits) = scenario.servo_limits(a) {
+                let _ = frame.arrays.push((tile_end, limits));
+            }
+        }
+        frame.tiles = scenario.tile_count().min(MAX_TILES);
+        for i in 0..frame.tiles {
+            if let (Some(limits), Some(a)) = (frame.limits(i), frame.angles.get_mut(i)) {
+                *a = limits.rest();
+            }
+        }
+        frame
+    }
+
+    /// Commands `angles[i]` on tile i, clamped into its servo limits
+    /// ([`ServoLimits::clamp`]); tiles past the end of `angles` keep theirs.
+    pub fn set_angles(&mut self, angles: &[TileAngles]) {
+        for (i, a) in angles.iter().enumerate().take(self.tiles) {
+            if let (Some(limits), Some(out)) = (self.limits(i), self.angles.get_mut(i)) {
+                *out = limits.clamp(*a);
+            }
+        }
+    }
+
     /// An empty frame (no tiles).
     pub(crate) const fn empty() -> Self {
         Self {

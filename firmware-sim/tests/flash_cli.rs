@@ -197,7 +197,7 @@ fn a_provisioned_deploy_refuses_bad_images_and_the_old_slot_keeps_booting() {
         (&wrong, "image signature does not verify"),
         (&tampered, "image digest mismatch"),
         (&rolled_back, "security counter 1 is below the device's anti-rollback floor 2"),
-        (&old_format, "format version 2 is older than this build's 3"),
+        (&old_format, "format version 2 is older than this build's 4"),
     ] {
         let out = deploy(image, &flash, &pk);
         let e = String::from_utf8(out.stderr).unwrap();

@@ -32,6 +32,28 @@ pub fn allocation_from_index(index: usize, users: usize, segments: usize) -> All
     b
 }
 
+/// Index of the largest value: the first on ties, NaN never wins (index 0 when nothing
+/// beats −∞).
+pub fn argmax_first(values: &[f32]) -> usize {
+    let mut best = (0, f32::NEG_INFINITY);
+    for (i, &x) in values.iter().enumerate() {
+        if x > best.1 {
+            best = (i, x);
+        }
+    }
+    best.0
+}
+
+/// The proposal's mode: segment l serves the user with the largest logit of its row
+/// (`rows[l]` over the K users, [`argmax_first`]); segments past the rows serve user 0.
+pub fn proposal_mode<'a>(rows: impl IntoIterator<Item = &'a [f32]>) -> Allocation {
+    let mut b = [0u8; MAX_SEGMENTS];
+    for (bl, row) in b.iter_mut().zip(rows) {
+        *bl = argmax_first(row) as u8;
+    }
+    b
+}
+
 /// The running choice of a decision over candidates scored in order: the best score
 /// among the candidates the compatibility prior admits (its coverage rule,
 /// `CompatMatrix::coverage_floor`), or among all of them when it admits none. Ties and
@@ -133,6 +155,15 @@ impl Iterator for Candidates {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn argmax_keeps_the_first_best_and_nan_never_wins() {
+        assert_eq!(argmax_first(&[1.0, 3.0, 3.0]), 1);
+        assert_eq!(argmax_first(&[f32::NAN, 0.5, f32::NAN]), 1);
+        assert_eq!(argmax_first(&[f32::NAN, f32::NEG_INFINITY]), 0);
+        let rows: [&[f32]; 3] = [&[0.0, 2.0], &[f32::NAN, -1.0], &[5.0, 5.0]];
+        assert_eq!(proposal_mode(rows)[..4], [1, 1, 0, 0]);
+    }
 
     #[test]
     fn best_candidate_prefers_admitted_then_any_ties_keep_the_first() {

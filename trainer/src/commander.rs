@@ -174,6 +174,7 @@ fn command_from(frame: &ServoFrame, allocation: bool, out: &mut Command) {
         out.allocation.extend_from_slice(frame.allocation());
     }
     out.reflectors = true;
+    out.frame = Some(frame.clone());
 }
 
 impl Commander for TrainedCommander {

@@ -1,23 +1,12 @@
 use std::vec::Vec;
 
-use tessera_shared::image::{
-    DenseView, Image, ImageOptions, NetworkWeights, Quantization, write_image,
-};
-use tessera_shared::nets::{HEAD_DIM, HEADS};
+use tessera_shared::image::{Image, ImageOptions, NetworkWeights, Quantization, write_image};
 use tessera_shared::scenario::{Preset, Scenario};
 
 use super::*;
+use crate::kernels::attention::tests::attention_f64;
 use crate::kernels::dense::tests::{Lcg, reference};
 use crate::policy::{policy_action, policy_mean};
-
-fn lin(d: &DenseView<'_>, x: &[f64]) -> Vec<f64> {
-    (0..d.outputs())
-        .map(|r| {
-            (0..d.inputs()).map(|c| f64::from(d.weight_at(r, c).unwrap()) * x[c]).sum::<f64>()
-                + f64::from(d.bias().get(r).unwrap())
-        })
-        .collect()
-}
 
 fn relu64(v: Vec<f64>) -> Vec<f64> {
     v.into_iter().map(|x| x.max(0.0)).collect()
@@ -31,30 +20,11 @@ fn allocator_f64(
 ) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, f64) {
     let rows: Vec<Vec<f64>> =
         state.rows().iter().map(|r| r.iter().map(|&x| f64::from(x)).collect()).collect();
-    let e: Vec<Vec<f64>> = rows.iter().map(|x| relu64(lin(&net.embed, x))).collect();
-    let (q, k, v): (Vec<_>, Vec<_>, Vec<_>) = (
-        e.iter().map(|x| lin(&net.q, x)).collect(),
-        e.iter().map(|x| lin(&net.k, x)).collect(),
-        e.iter().map(|x| lin(&net.v, x)).collect(),
-    );
-    let n = e.len();
-    let h: Vec<Vec<f64>> = (0..n)
-        .map(|i| {
-            let mut heads = std::vec![0.0; MODEL_DIM];
-            for hd in 0..HEADS {
-                let c = hd * HEAD_DIM..(hd + 1) * HEAD_DIM;
-                let s: Vec<f64> = (0..n)
-                    .map(|j| {
-                        c.clone().map(|x| q[i][x] * k[j][x]).sum::<f64>() / (HEAD_DIM as f64).sqrt()
-                    })
-                    .collect();
-                let m = s.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-                let total: f64 = s.iter().map(|x| (x - m).exp()).sum();
-                for x in c {
-                    heads[x] = (0..n).map(|j| (s[j] - m).exp() / total * v[j][x]).sum();
-                }
-            }
-            let z: Vec<f64> = lin(&net.o, &heads).iter().zip(&e[i]).map(|(a, b)| a + b).collect();
+    let e: Vec<Vec<f64>> = rows.iter().map(|x| relu64(reference(&net.embed, x))).collect();
+    let layers = AttentionLayers { q: net.q, k: net.k, v: net.v, o: net.o };
+    let h: Vec<Vec<f64>> = attention_f64(&layers, &e)
+        .into_iter()
+        .map(|z| {
             let mean = z.iter().sum::<f64>() / MODEL_DIM as f64;
             let var = z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / MODEL_DIM as f64;
             z.iter()
@@ -69,10 +39,10 @@ fn allocator_f64(
     let (ku, ls) = (state.users, state.segments);
     let logits = (0..ls)
         .map(|l| {
-            let ps = lin(&net.ps, &h[ku + l]);
+            let ps = reference(&net.ps, &h[ku + l]);
             (0..ku)
                 .map(|kk| {
-                    let pu = lin(&net.pu, &h[kk]);
+                    let pu = reference(&net.pu, &h[kk]);
                     ps.iter().zip(&pu).map(|(a, b)| a * b).sum::<f64>() / (MODEL_DIM as f64).sqrt()
                 })
                 .collect()
@@ -80,20 +50,20 @@ fn allocator_f64(
         .collect();
     let pairs = (0..ls)
         .map(|l| {
-            let qs = lin(&net.qs, &h[ku + l]);
+            let qs = reference(&net.qs, &h[ku + l]);
             (0..ku)
                 .map(|kk| {
-                    let qu = lin(&net.qu, &h[kk]);
+                    let qu = reference(&net.qu, &h[kk]);
                     let hidden: Vec<f64> =
                         qs.iter().zip(&qu).map(|(a, b)| (a + b).max(0.0)).collect();
-                    lin(&net.pair, &hidden)[0]
+                    reference(&net.pair, &hidden)[0]
                 })
                 .collect()
         })
         .collect();
     let mean: Vec<f64> =
-        (0..MODEL_DIM).map(|c| h.iter().map(|r| r[c]).sum::<f64>() / n as f64).collect();
-    (logits, pairs, lin(&net.v0, &mean)[0])
+        (0..MODEL_DIM).map(|c| h.iter().map(|r| r[c]).sum::<f64>() / h.len() as f64).collect();
+    (logits, pairs, reference(&net.v0, &mean)[0])
 }
 
 fn random_state(r: &mut Lcg, users: usize, segments: usize) -> GlobalState {
@@ -154,7 +124,8 @@ fn policy_matches_the_f64_reference() {
             let obs: [f32; 9] = core::array::from_fn(|_| r.unit() * 2.0);
             let mu = policy_mean(&net, &obs, &mut Scratch::new());
             let x: Vec<f64> = obs.iter().map(|&v| f64::from(v)).collect();
-            let want = lin(&net.l3, &relu64(lin(&net.l2, &relu64(lin(&net.l1, &x)))));
+            let want =
+                reference(&net.l3, &relu64(reference(&net.l2, &relu64(reference(&net.l1, &x)))));
             for (g, w) in mu.iter().zip(&want) {
                 assert!((f64::from(*g) - w).abs() < 1e-5, "{g} vs {w}");
             }
@@ -163,9 +134,6 @@ fn policy_matches_the_f64_reference() {
                 assert!((f64::from(*g) - w.tanh() * 0.3).abs() < 1e-5);
             }
         }
-        // `reference` of the kernel tests agrees with this file's `lin`.
-        let l1 = img.policy(0).unwrap().l1;
-        assert_eq!(reference(&l1, &[0.5; 9]), lin(&l1, &[0.5; 9]));
     }
 }
 

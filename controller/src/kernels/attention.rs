@@ -100,14 +100,15 @@ pub fn self_attention(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use std::vec::Vec;
 
     use super::*;
-    use crate::kernels::dense::tests::{Layer, Lcg, reference};
+    use crate::kernels::dense::tests::{Layer, Lcg, reference, widen};
 
-    /// Textbook attention in f64 with materialized keys and values.
-    fn attention_f64(l: &AttentionLayers<'_>, e: &[Row]) -> Vec<Vec<f64>> {
+    /// Textbook attention in f64 with materialized keys and values, with the residual:
+    /// `e_i + O(heads_i)` (the allocator's reference uses it too).
+    pub(crate) fn attention_f64(l: &AttentionLayers<'_>, e: &[Vec<f64>]) -> Vec<Vec<f64>> {
         let proj = |d: &DenseView<'_>| e.iter().map(|r| reference(d, r)).collect::<Vec<_>>();
         let (q, k, v) = (proj(&l.q), proj(&l.k), proj(&l.v));
         e.iter()
@@ -129,16 +130,8 @@ mod tests {
                         heads[x] = (0..e.len()).map(|j| w[j] / sum * v[j][x]).sum();
                     }
                 }
-                // The output projection in f64 on the f64 heads.
-                (0..MODEL_DIM)
-                    .map(|r| {
-                        f64::from(e_i[r])
-                            + f64::from(l.o.bias().get(r).unwrap())
-                            + (0..MODEL_DIM)
-                                .map(|c| f64::from(l.o.weight_at(r, c).unwrap()) * heads[c])
-                                .sum::<f64>()
-                    })
-                    .collect()
+                // The output projection in f64 on the f64 heads, plus the residual.
+                reference(&l.o, &heads).iter().zip(e_i).map(|(o, x)| o + x).collect()
             })
             .collect()
     }
@@ -155,7 +148,8 @@ mod tests {
                 let l = AttentionLayers { q: v(0), k: v(1), v: v(2), o: v(3) };
                 let mut z = std::vec![[0.0f32; MODEL_DIM]; n];
                 self_attention(&l, &e, &mut z, &mut AttentionScratch::new());
-                let want = attention_f64(&l, &e);
+                let wide: Vec<Vec<f64>> = e.iter().map(|r| widen(r)).collect();
+                let want = attention_f64(&l, &wide);
                 for (zr, wr) in z.iter().zip(&want) {
                     for (got, w) in zr.iter().zip(wr) {
                         assert!((f64::from(*got) - w).abs() < 1e-5, "n={n} {got} vs {w}");

@@ -193,16 +193,22 @@ pub(crate) mod tests {
         }
     }
 
-    /// W x + b in f64 with the weights `view` holds (dequantized for int8).
-    pub(crate) fn reference(view: &DenseView<'_>, x: &[f32]) -> Vec<f64> {
+    /// W x + b in f64 with the weights `view` holds (dequantized for int8): the one f64
+    /// dense layer every reference of the kernels and networks is built from.
+    pub(crate) fn reference(view: &DenseView<'_>, x: &[f64]) -> Vec<f64> {
         (0..view.outputs())
             .map(|r| {
                 (0..view.inputs())
-                    .map(|c| f64::from(view.weight_at(r, c).unwrap()) * f64::from(x[c]))
+                    .map(|c| f64::from(view.weight_at(r, c).unwrap()) * x[c])
                     .sum::<f64>()
                     + f64::from(view.bias().get(r).unwrap())
             })
             .collect()
+    }
+
+    /// `x` widened to f64.
+    pub(crate) fn widen(x: &[f32]) -> Vec<f64> {
+        x.iter().map(|&v| f64::from(v)).collect()
     }
 
     #[test]
@@ -214,7 +220,7 @@ pub(crate) mod tests {
             for view in [layer.f32(), layer.int8()] {
                 let mut y = std::vec![0.0f32; outputs];
                 dense(&view, &x, &mut y);
-                for (got, want) in y.iter().zip(reference(&view, &x)) {
+                for (got, want) in y.iter().zip(reference(&view, &widen(&x))) {
                     assert!((f64::from(*got) - want).abs() < 1e-5, "{got} vs {want}");
                 }
             }

@@ -2,7 +2,7 @@
 //! heuristic fallback), the rest pose, no reflector at all, or the full-knowledge
 //! oracle (`oracle.rs`). Every commander answers through the same [`Command`].
 
-use tessera_controller::{Controller, Fix};
+use tessera_controller::{Controller, Fix, ServoFrame};
 use tessera_shared::compat::VisibilityMask;
 use tessera_shared::{TileAngles, Vec3};
 
@@ -36,6 +36,10 @@ pub struct Command {
     pub allocation: Vec<u8>,
     /// False when the reflectors are absent (the `none` reference): only wall paths count.
     pub reflectors: bool,
+    /// The controller's frame behind `angles`, for commanders that run one: the control
+    /// loop writes it to the servos' PWM channels as the board would. `None`: the loop
+    /// writes a frame of `angles` with the controller's default pulse ranges.
+    pub frame: Option<ServoFrame>,
 }
 
 /// Decides the tile angles every tick.
@@ -81,6 +85,7 @@ impl Commander for DeviceCommander<'_> {
         out.allocation.clear();
         out.allocation.extend_from_slice(frame.allocation());
         out.reflectors = true;
+        out.frame = Some(frame.clone());
     }
 }
 
@@ -107,5 +112,6 @@ impl Commander for RestCommander {
         out.focal_points.clear();
         out.allocation.clear();
         out.reflectors = self.reflectors;
+        out.frame = None;
     }
 }

@@ -12,7 +12,7 @@ pub mod method;
 pub mod oracle;
 
 use anyhow::Context;
-use tessera_controller::servo::PulseConfig;
+use tessera_controller::ServoFrame;
 use tessera_shared::{ServoLimits, TileAngles, Vec3};
 
 pub use commander::{Command, Commander, DeviceCommander, RestCommander, TickContext};
@@ -20,7 +20,6 @@ pub use method::{Method, commander_for};
 pub use oracle::OracleCommander;
 
 use crate::rt::{PowerReport, World};
-use crate::world::servos::decode_pulses;
 use crate::world::{Localizer, Room, ServoBank, ServoFault, ServoModel};
 /// Angle given to a dead tile: the tracer skips non-finite angles, so it reflects nothing.
 const DEAD_TILE: TileAngles = TileAngles::new(f32::NAN, f32::NAN);
@@ -40,8 +39,6 @@ pub struct RunConfig {
     pub dropout_probability: f32,
     /// Servo dynamics.
     pub servo: ServoModel,
-    /// PWM pulse ranges of the servos (must match the controller's).
-    pub pulses: PulseConfig,
     /// Faulty tiles (global index) and their fault.
     pub faults: Vec<(usize, ServoFault)>,
 }
@@ -58,7 +55,6 @@ impl RunConfig {
             loc_sigma_m: s.localization.sigma_m,
             dropout_probability: 0.0,
             servo: ServoModel::default(),
-            pulses: PulseConfig::default(),
             faults: Vec::new(),
         }
     }
@@ -166,9 +162,10 @@ pub fn run(
         focal_points: Vec::new(),
         allocation: Vec::new(),
         reflectors: true,
+        frame: None,
     };
-    let mut targets = world.rest_angles();
-    let mut effective = targets.clone();
+    let mut angles_frame = ServoFrame::new(scenario);
+    let mut effective = world.rest_angles();
     let mut report = PowerReport::default();
     let mut violations = Violations::default();
     let mut records = Vec::with_capacity(config.ticks as usize);
@@ -193,13 +190,17 @@ pub fn run(
             let inside = scenario.segment(l).is_some_and(|s| s.focal_box.contains(f));
             violations.focal += u64::from(!inside);
         }
-        // PWM out, servos in: what the servos turn to is the decoded pulse.
-        for (i, (t, lim)) in targets.iter_mut().zip(&limits).enumerate() {
-            if let Some(a) = command.angles.get(i) {
-                *t = decode_pulses(&config.pulses, config.pulses.pulses(*a, lim), lim);
+        // PWM out, servos in: the device's frame (or, for commanders without a
+        // controller, a frame of their angles) is written to the servos' channels, and
+        // they turn to what their pulses decode to.
+        let frame = match &command.frame {
+            Some(frame) => frame,
+            None => {
+                angles_frame.set_angles(&command.angles);
+                &angles_frame
             }
-        }
-        servos.advance(&targets, &limits, config.tick_s);
+        };
+        servos.drive(frame, &limits, config.tick_s);
         for (i, (e, a)) in effective.iter_mut().zip(servos.actual()).enumerate() {
             violations.angle += u64::from(!limits[i].contains(*a));
             *e = if servos.is_alive(i) { *a } else { DEAD_TILE };

@@ -1,8 +1,15 @@
-//! Servo dynamics: each servo decodes its PWM pulse (1 µs resolution, so the angle is
-//! quantized as on real hardware) and moves towards it at a limited slew rate; tiles can
-//! be stuck or dead.
+//! Servo dynamics: each servo is an embedded-hal PWM channel ([`PwmChannel`]) that the
+//! controller's frame is written to (`tessera_controller::pwm::write_frame`, as on the
+//! board); it decodes the pulse it received (1 µs resolution, so the angle is quantized
+//! as on real hardware) and moves towards it at a limited slew rate; tiles can be stuck
+//! or dead.
 
-use tessera_controller::servo::{PulseConfig, PulseRange, PulseWidths};
+use core::convert::Infallible;
+
+use tessera_controller::pwm::{ErrorType, SetDutyCycle, TileServos, write_frame};
+use tessera_controller::servo::{
+    PulseConfig, PulseRange, PulseWidths, SERVO_PERIOD_US, ServoFrame,
+};
 use tessera_shared::{ServoLimits, TileAngles};
 
 /// How a standard hobby servo moves.
@@ -38,6 +45,35 @@ pub fn decode_pulses(
     )
 }
 
+/// One simulated 50 Hz PWM channel with 1 µs resolution (its full duty is the
+/// [`SERVO_PERIOD_US`] period): it holds the duty last written.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PwmChannel {
+    duty: u16,
+}
+
+impl PwmChannel {
+    /// The pulse width the channel outputs, µs.
+    pub fn pulse_us(&self) -> u16 {
+        self.duty
+    }
+}
+
+impl ErrorType for PwmChannel {
+    type Error = Infallible;
+}
+
+impl SetDutyCycle for PwmChannel {
+    fn max_duty_cycle(&self) -> u16 {
+        SERVO_PERIOD_US
+    }
+
+    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
+        self.duty = duty.min(SERVO_PERIOD_US);
+        Ok(())
+    }
+}
+
 /// A fault of one tile.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ServoFault {
@@ -53,13 +89,38 @@ pub struct ServoBank {
     model: ServoModel,
     actual: Vec<TileAngles>,
     faults: Vec<Option<ServoFault>>,
+    channels: Vec<TileServos<PwmChannel>>,
+    targets: Vec<TileAngles>,
 }
 
 impl ServoBank {
     /// Servos starting at `start` (e.g. the rest angles), no faults.
     pub fn new(model: ServoModel, start: Vec<TileAngles>) -> Self {
         let faults = vec![None; start.len()];
-        Self { model, actual: start, faults }
+        let channel = || TileServos { theta: PwmChannel::default(), phi: PwmChannel::default() };
+        let channels = (0..start.len()).map(|_| channel()).collect();
+        Self { model, targets: start.clone(), actual: start, faults, channels }
+    }
+
+    /// One tick of the servos: `frame` is written to their PWM channels
+    /// (`tessera_controller::pwm::write_frame`), each tile turns toward the angles its
+    /// channels' pulses decode to under the frame's pulse ranges for `dt_s` seconds
+    /// ([`ServoBank::advance`]). Tiles the frame does not command keep their target.
+    pub fn drive(&mut self, frame: &ServoFrame, limits: &[ServoLimits], dt_s: f32) {
+        let Ok(written) = write_frame(frame, &mut self.channels);
+        let config = frame.pulse_config();
+        for (i, (target, lim)) in self.targets.iter_mut().zip(limits).enumerate().take(written) {
+            if let Some(pulses) = self
+                .channels
+                .get(i)
+                .map(|c| PulseWidths { theta_us: c.theta.pulse_us(), phi_us: c.phi.pulse_us() })
+            {
+                *target = decode_pulses(&config, pulses, lim);
+            }
+        }
+        let targets = core::mem::take(&mut self.targets);
+        self.advance(&targets, limits, dt_s);
+        self.targets = targets;
     }
 
     /// Sets (or clears) the fault of tile `tile`; out-of-range tiles are ignored.
@@ -67,6 +128,12 @@ impl ServoBank {
         if let Some(f) = self.faults.get_mut(tile) {
             *f = fault;
         }
+    }
+
+    /// The pulses tile `tile`'s channels output now, µs.
+    pub fn received(&self, tile: usize) -> Option<PulseWidths> {
+        let c = self.channels.get(tile)?;
+        Some(PulseWidths { theta_us: c.theta.pulse_us(), phi_us: c.phi.pulse_us() })
     }
 
     /// The tiles' actual angles.
@@ -134,6 +201,36 @@ mod tests {
         }
         // A pulse beyond the span drives the servo to its end stop.
         assert_eq!(decode_pulse(PulseRange::DEFAULT, 2500, -1.0, 1.0), 1.0);
+    }
+
+    #[test]
+    fn the_servos_turn_to_what_the_controllers_pulses_say() {
+        use tessera_controller::{Controller, Fix};
+        use tessera_shared::{Preset, Scenario, Vec3};
+        // A board with reversed and widened pulse ranges: the servos must decode the
+        // pulses the controller wrote under the controller's own ranges.
+        let s = Scenario::preset(Preset::Conference2Ue);
+        let (mut c, _) = Controller::boot(&[], &s, None);
+        let theta = PulseRange::new(2100, 900).unwrap();
+        let phi = PulseRange::new(600, 2400).unwrap();
+        c.set_pulse_config(PulseConfig { theta, phi });
+        let frame = c.step(0, &Fix::from_positions(&[Vec3::new(1.0, 1.0, 1.5)])).clone();
+        let limits: Vec<ServoLimits> = (0..frame.len()).map(|i| frame.limits(i).unwrap()).collect();
+        let rest: Vec<TileAngles> = limits.iter().map(|l| l.rest()).collect();
+        let mut bank = ServoBank::new(ServoModel { max_slew_deg_per_s: 1e9 }, rest);
+        bank.drive(&frame, &limits, 0.1);
+        for (i, lim) in limits.iter().enumerate() {
+            let cmd = frame.command(i).unwrap();
+            assert_eq!(bank.received(i), Some(cmd.pulses), "tile {i}");
+            let got = bank.actual()[i];
+            let us = |span: f32, range: PulseRange| {
+                span / f32::from(range.at_min_us().abs_diff(range.at_max_us()))
+            };
+            let (dt, dp) =
+                (us(lim.theta_max - lim.theta_min, theta), us(lim.phi_max - lim.phi_min, phi));
+            assert!((got.theta - cmd.angles.theta).abs() <= 0.5 * dt + 1e-6, "tile {i}");
+            assert!((got.phi - cmd.angles.phi).abs() <= 0.5 * dp + 1e-6, "tile {i}");
+        }
     }
 
     #[test]

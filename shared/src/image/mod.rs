@@ -1,4 +1,4 @@
-//! The flash image of a trained policy (format v3): the allocator and the L low-level
+//! The flash image of a trained policy (format v4): the allocator and the L low-level
 //! policies with their scenario fingerprint, an anti-rollback security counter, an
 //! integrity digest and an optional Ed25519 signature. The byte table and the
 //! versioning rule are in the crate README.

@@ -307,7 +307,7 @@ fn quantize(w: f32, scale: f32) -> u8 {
     (q as i8) as u8
 }
 
-/// Writes the image of `weights` trained for `scenario` (format v3, README byte
+/// Writes the image of `weights` trained for `scenario` (format v4, README byte
 /// table): prefix, postcard header, weights, SHA-256 digest, optional signature.
 pub fn write_image(
     scenario: &Scenario,

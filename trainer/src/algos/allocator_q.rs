@@ -34,7 +34,7 @@ use crate::env::{AllocationRequest, HighLevel, write_state};
 use crate::nets::allocator::{Allocator, AllocatorConfig, AllocatorHeads};
 use crate::nets::tensor_to_vec;
 use tessera_shared::allocation::{
-    Allocation as SharedAllocation, BestCandidate, Candidates, enumerable_count,
+    Allocation as SharedAllocation, BestCandidate, Candidates, enumerable_count, proposal_mode,
 };
 use tessera_shared::compat::CompatMatrix;
 use tessera_shared::limits::MAX_SEGMENTS;
@@ -113,33 +113,12 @@ fn device_order(users: usize, segments: usize, base: SharedAllocation) -> Vec<Ve
     Candidates::new(users, segments, base).map(|b| b[..segments].to_vec()).collect()
 }
 
-/// The proposal's mode: per segment the user with the largest logit (lowest index on
-/// ties, NaN never wins). `logits` is `[L][K]` flat.
-pub fn proposal_mode(logits: &[f32], users: usize, segments: usize) -> SharedAllocation {
-    let mut b = [0u8; MAX_SEGMENTS];
-    for (l, bl) in b.iter_mut().enumerate().take(segments) {
-        *bl = argmax_first(&logits[l * users..(l + 1) * users]) as u8;
-    }
-    b
-}
-
 /// The candidates the device scores for one state (`tessera_shared::allocation::Candidates`
 /// with the proposal's mode as the base): all allocations when K^L ≤ 256, else the mode
 /// and its single-segment changes.
 pub fn device_candidates(logits: &[f32], users: usize, segments: usize) -> Vec<Vec<u8>> {
-    device_order(users, segments, proposal_mode(logits, users, segments))
-}
-
-/// Index of the best score; ties keep the earlier candidate and NaN never wins (index 0,
-/// the first candidate, when nothing beats −∞).
-pub fn argmax_first(scores: &[f32]) -> usize {
-    let mut best = (0, f32::NEG_INFINITY);
-    for (i, &s) in scores.iter().enumerate() {
-        if s > best.1 {
-            best = (i, s);
-        }
-    }
-    best.0
+    let rows = logits.chunks_exact(users.max(1)).take(segments);
+    device_order(users, segments, proposal_mode(rows))
 }
 
 /// `[states][candidates][L]` as an Int tensor.
@@ -424,7 +403,5 @@ mod tests {
         assert_eq!(c.len(), 1 + 4 * 7);
         assert_eq!(c[0], [3, 0, 0, 0]);
         assert_eq!(c[1], [0, 0, 0, 0]);
-        assert_eq!(argmax_first(&[1.0, 3.0, 3.0]), 1);
-        assert_eq!(argmax_first(&[f32::NAN, 0.5, f32::NAN]), 1);
     }
 }
