@@ -18,6 +18,8 @@ pub mod limits;
 pub mod material;
 pub mod nets;
 pub mod obs;
+#[cfg(feature = "std")]
+pub mod reference;
 pub mod scenario;
 pub mod steering;
 pub mod tracking;

@@ -1,70 +1,14 @@
 use std::vec::Vec;
 
-use tessera_shared::image::{Image, ImageOptions, NetworkWeights, Quantization, write_image};
+use tessera_shared::image::{
+    AllocatorWeights, Image, ImageOptions, NetworkWeights, PolicyWeights, Quantization, write_image,
+};
+use tessera_shared::reference;
 use tessera_shared::scenario::{Preset, Scenario};
 
 use super::*;
-use crate::kernels::attention::tests::attention_f64;
-use crate::kernels::dense::tests::{Lcg, reference};
+use crate::kernels::dense::tests::Lcg;
 use crate::policy::{policy_action, policy_mean};
-
-fn relu64(v: Vec<f64>) -> Vec<f64> {
-    v.into_iter().map(|x| x.max(0.0)).collect()
-}
-
-/// The allocator written out in f64 exactly as `docs/NETWORKS.md` states it, with
-/// materialized keys and values: (logits, pair scores, value).
-fn allocator_f64(
-    net: &AllocatorView<'_>,
-    state: &GlobalState,
-) -> (Vec<Vec<f64>>, Vec<Vec<f64>>, f64) {
-    let rows: Vec<Vec<f64>> =
-        state.rows().iter().map(|r| r.iter().map(|&x| f64::from(x)).collect()).collect();
-    let e: Vec<Vec<f64>> = rows.iter().map(|x| relu64(reference(&net.embed, x))).collect();
-    let layers = AttentionLayers { q: net.q, k: net.k, v: net.v, o: net.o };
-    let h: Vec<Vec<f64>> = attention_f64(&layers, &e)
-        .into_iter()
-        .map(|z| {
-            let mean = z.iter().sum::<f64>() / MODEL_DIM as f64;
-            let var = z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / MODEL_DIM as f64;
-            z.iter()
-                .enumerate()
-                .map(|(c, x)| {
-                    (x - mean) / (var + 1e-5).sqrt() * f64::from(net.ln_gamma.get(c).unwrap())
-                        + f64::from(net.ln_beta.get(c).unwrap())
-                })
-                .collect()
-        })
-        .collect();
-    let (ku, ls) = (state.users, state.segments);
-    let logits = (0..ls)
-        .map(|l| {
-            let ps = reference(&net.ps, &h[ku + l]);
-            (0..ku)
-                .map(|kk| {
-                    let pu = reference(&net.pu, &h[kk]);
-                    ps.iter().zip(&pu).map(|(a, b)| a * b).sum::<f64>() / (MODEL_DIM as f64).sqrt()
-                })
-                .collect()
-        })
-        .collect();
-    let pairs = (0..ls)
-        .map(|l| {
-            let qs = reference(&net.qs, &h[ku + l]);
-            (0..ku)
-                .map(|kk| {
-                    let qu = reference(&net.qu, &h[kk]);
-                    let hidden: Vec<f64> =
-                        qs.iter().zip(&qu).map(|(a, b)| (a + b).max(0.0)).collect();
-                    reference(&net.pair, &hidden)[0]
-                })
-                .collect()
-        })
-        .collect();
-    let mean: Vec<f64> =
-        (0..MODEL_DIM).map(|c| h.iter().map(|r| r[c]).sum::<f64>() / h.len() as f64).collect();
-    (logits, pairs, reference(&net.v0, &mean)[0])
-}
 
 fn random_state(r: &mut Lcg, users: usize, segments: usize) -> GlobalState {
     let s = Scenario::preset(Preset::Conference4Ue);
@@ -97,7 +41,9 @@ fn allocator_matches_the_f64_reference() {
         for (users, segments) in [(4, 4), (2, 4), (8, 8), (1, 1)] {
             let state = random_state(&mut r, users, segments);
             let out = allocator_forward(&net, &state, &mut Scratch::new());
-            let (logits, pairs, value) = allocator_f64(&net, &state);
+            let rows: Vec<&[f32]> = state.rows().iter().map(|r| &r[..]).collect();
+            let want = reference::allocator(&AllocatorWeights::from_view(&net), &rows, users);
+            let (logits, pairs, value) = (want.logits, want.pair, want.value);
             assert!((f64::from(out.value) - value).abs() < 1e-5, "{} vs {value}", out.value);
             for l in 0..segments {
                 for k in 0..users {
@@ -123,9 +69,7 @@ fn policy_matches_the_f64_reference() {
             let net = img.policy(l).unwrap();
             let obs: [f32; 9] = core::array::from_fn(|_| r.unit() * 2.0);
             let mu = policy_mean(&net, &obs, &mut Scratch::new());
-            let x: Vec<f64> = obs.iter().map(|&v| f64::from(v)).collect();
-            let want =
-                reference(&net.l3, &relu64(reference(&net.l2, &relu64(reference(&net.l1, &x)))));
+            let want = reference::mlp(&PolicyWeights::from_view(&net), &obs);
             for (g, w) in mu.iter().zip(&want) {
                 assert!((f64::from(*g) - w).abs() < 1e-5, "{g} vs {w}");
             }

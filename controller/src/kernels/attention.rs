@@ -100,40 +100,25 @@ pub fn self_attention(
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use std::vec::Vec;
 
-    use super::*;
-    use crate::kernels::dense::tests::{Layer, Lcg, reference, widen};
+    use tessera_shared::image::DenseWeights;
+    use tessera_shared::reference::{self, widen};
 
-    /// Textbook attention in f64 with materialized keys and values, with the residual:
-    /// `e_i + O(heads_i)` (the allocator's reference uses it too).
-    pub(crate) fn attention_f64(l: &AttentionLayers<'_>, e: &[Vec<f64>]) -> Vec<Vec<f64>> {
-        let proj = |d: &DenseView<'_>| e.iter().map(|r| reference(d, r)).collect::<Vec<_>>();
-        let (q, k, v) = (proj(&l.q), proj(&l.k), proj(&l.v));
-        e.iter()
-            .enumerate()
-            .map(|(i, e_i)| {
-                let mut heads = std::vec![0.0f64; MODEL_DIM];
-                for h in 0..HEADS {
-                    let c = h * HEAD_DIM..(h + 1) * HEAD_DIM;
-                    let s: Vec<f64> = (0..e.len())
-                        .map(|j| {
-                            c.clone().map(|x| q[i][x] * k[j][x]).sum::<f64>()
-                                / (HEAD_DIM as f64).sqrt()
-                        })
-                        .collect();
-                    let m = s.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-                    let w: Vec<f64> = s.iter().map(|x| (x - m).exp()).collect();
-                    let sum: f64 = w.iter().sum();
-                    for x in c {
-                        heads[x] = (0..e.len()).map(|j| w[j] / sum * v[j][x]).sum();
-                    }
-                }
-                // The output projection in f64 on the f64 heads, plus the residual.
-                reference(&l.o, &heads).iter().zip(e_i).map(|(o, x)| o + x).collect()
-            })
-            .collect()
+    use super::*;
+    use crate::kernels::dense::tests::{Layer, Lcg};
+
+    /// Textbook attention in f64 with materialized keys and values, with the residual
+    /// (`tessera_shared::reference::attention` on the weights the views hold).
+    fn attention_f64(l: &AttentionLayers<'_>, e: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        let (q, k, v, o) = (
+            DenseWeights::from_view(&l.q),
+            DenseWeights::from_view(&l.k),
+            DenseWeights::from_view(&l.v),
+            DenseWeights::from_view(&l.o),
+        );
+        reference::attention(&reference::AttentionWeights { q: &q, k: &k, v: &v, o: &o }, e)
     }
 
     #[test]

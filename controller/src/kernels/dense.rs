@@ -122,6 +122,9 @@ pub fn dense_transposed_rows(layer: &DenseView<'_>, rows: Range<usize>, x: &[f32
 pub(crate) mod tests {
     use std::vec::Vec;
 
+    use tessera_shared::image::DenseWeights;
+    use tessera_shared::reference::widen;
+
     use super::*;
 
     /// A small deterministic generator for test data.
@@ -193,22 +196,10 @@ pub(crate) mod tests {
         }
     }
 
-    /// W x + b in f64 with the weights `view` holds (dequantized for int8): the one f64
-    /// dense layer every reference of the kernels and networks is built from.
+    /// W x + b in f64 with the weights `view` holds (dequantized for int8), by the one f64
+    /// reference (`tessera_shared::reference::dense`).
     pub(crate) fn reference(view: &DenseView<'_>, x: &[f64]) -> Vec<f64> {
-        (0..view.outputs())
-            .map(|r| {
-                (0..view.inputs())
-                    .map(|c| f64::from(view.weight_at(r, c).unwrap()) * x[c])
-                    .sum::<f64>()
-                    + f64::from(view.bias().get(r).unwrap())
-            })
-            .collect()
-    }
-
-    /// `x` widened to f64.
-    pub(crate) fn widen(x: &[f32]) -> Vec<f64> {
-        x.iter().map(|&v| f64::from(v)).collect()
+        tessera_shared::reference::dense(&DenseWeights::from_view(view), x)
     }
 
     #[test]

@@ -143,6 +143,11 @@ fn test_round_trip_weights_f32_exact() {
         assert_eq!(p.l2.weight_at(i / 256, i % 256), Some(*want));
     }
     assert!(p.l3.bias().iter().eq(w.policies[2].l3.bias.iter().copied()));
+    // Read back whole, an f32 image gives exactly the weights it was written from.
+    assert_eq!(AllocatorWeights::from_view(&a), w.allocator);
+    for (l, want) in w.policies.iter().enumerate() {
+        assert_eq!(&PolicyWeights::from_view(&img.policy(l).unwrap()), want, "policy {l}");
+    }
 }
 
 #[test]

@@ -6,7 +6,10 @@ use std::vec::Vec;
 use ed25519_dalek::{Signer, SigningKey};
 use sha2::{Digest, Sha256};
 
-use super::{DIGEST_LEN, MAGIC, MAX_HEADER_LEN, PREFIX_LEN, Quantization, SIGNATURE_LEN, VERSION};
+use super::{
+    AllocatorView, DIGEST_LEN, DenseView, MAGIC, MAX_HEADER_LEN, PREFIX_LEN, PolicyView,
+    Quantization, SIGNATURE_LEN, VERSION,
+};
 use crate::nets::{self, Param};
 use crate::scenario::Scenario;
 
@@ -50,6 +53,48 @@ pub struct PolicyWeights {
     pub l2: DenseWeights,
     /// `Dense(256→3)`, the mean head.
     pub l3: DenseWeights,
+}
+
+impl DenseWeights {
+    /// The layer an image stores, read back (int8 weights dequantized).
+    pub fn from_view(view: &DenseView<'_>) -> Self {
+        let (rows, cols) = (view.outputs(), view.inputs());
+        let weight = (0..rows)
+            .flat_map(|r| (0..cols).map(move |c| view.weight_at(r, c).unwrap_or(0.0)))
+            .collect();
+        Self { weight, bias: view.bias().iter().collect() }
+    }
+}
+
+impl AllocatorWeights {
+    /// The allocator an image stores, read back (int8 weights dequantized).
+    pub fn from_view(v: &AllocatorView<'_>) -> Self {
+        let dense = DenseWeights::from_view;
+        Self {
+            embed: dense(&v.embed),
+            q: dense(&v.q),
+            k: dense(&v.k),
+            v: dense(&v.v),
+            o: dense(&v.o),
+            ln_gamma: v.ln_gamma.iter().collect(),
+            ln_beta: v.ln_beta.iter().collect(),
+            ps: dense(&v.ps),
+            pu: dense(&v.pu),
+            qs: dense(&v.qs),
+            qu: dense(&v.qu),
+            pair: dense(&v.pair),
+            v0: dense(&v.v0),
+            count_table: v.count_table.iter().collect(),
+        }
+    }
+}
+
+impl PolicyWeights {
+    /// A low-level policy an image stores, read back (int8 weights dequantized).
+    pub fn from_view(v: &PolicyView<'_>) -> Self {
+        let dense = DenseWeights::from_view;
+        Self { l1: dense(&v.l1), l2: dense(&v.l2), l3: dense(&v.l3) }
+    }
 }
 
 /// Everything an image stores: the allocator and one policy per segment, in order.

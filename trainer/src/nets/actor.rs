@@ -163,7 +163,7 @@ pub fn squashed_gaussian_log_prob(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nets::reference;
+    use tessera_shared::reference;
 
     fn device() -> Device {
         Device::flex()

@@ -167,8 +167,8 @@ impl Allocator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nets::reference;
     use burn::tensor::Distribution;
+    use tessera_shared::reference;
 
     /// Every allocation of `segments` segments to `users` users, `b_0` slowest.
     fn all_allocations(users: usize, segments: usize) -> Vec<Vec<i64>> {

@@ -19,8 +19,6 @@ pub mod allocator;
 pub mod critic;
 pub mod encoder;
 pub mod mlp;
-#[cfg(test)]
-mod reference;
 
 use burn::nn::{Initializer, Linear};
 use burn::prelude::*;
