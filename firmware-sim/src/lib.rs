@@ -1,11 +1,13 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod control_loop;
 pub mod deploy;
 pub mod flags;
 pub mod flash;
 pub mod keys;
+pub mod probe;
 pub mod report;
 pub mod rt;
 pub mod scene_export;

@@ -165,7 +165,7 @@ pub fn export_scene(
 /// one per segment or one for all, the focal points also written as receivers; empty for
 /// rest angles), exported into `dir`.
 pub fn export_scene_command(scenario: &Scenario, focus: &str, dir: &Path) -> anyhow::Result<()> {
-    let points = crate::rt::probe::parse_points(focus, scenario.users.height_m)?;
+    let points = crate::probe::parse_points(focus, scenario.users.height_m)?;
     let l = scenario.segment_count();
     if !points.is_empty() && points.len() != 1 && points.len() != l {
         anyhow::bail!(

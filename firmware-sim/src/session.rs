@@ -22,8 +22,8 @@ use crate::report::radio_map::plot_radio_map;
 use crate::report::readme::Block;
 use crate::report::rssi_plot::{RssiSeries, plot_rssi_comparison, plot_rssi_per_user};
 use crate::report::run_report::{summary_json, write_ticks_csv};
-use crate::rt::World;
 use crate::rt::radio_map::compute_radio_map;
+use crate::rt::{TileModel, World};
 
 /// The folder of the policy images shipped with the simulator, one `{scenario}.tsrf` per
 /// preset that has one (`conference-2ue`, `conference-4ue`; regenerate them with the
@@ -310,8 +310,8 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     pub seed: u64,
     /// Tile model of the tracer: po (physical optics) or go (geometric optics).
-    #[arg(long, default_value = "po")]
-    pub tile_model: String,
+    #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
+    pub tile_model: TileModel,
     /// Servo slew limit, degrees per second, 0.001–1,000,000.
     #[arg(
         long,
@@ -348,7 +348,7 @@ pub struct Session {
 /// Runs `tessera-sim run`'s session: boots the policy when it is among the methods, runs
 /// every method on the same seed and writes their files under `args.out`.
 pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
-    use crate::rt::{TileModel, TracerOptions};
+    use crate::rt::TracerOptions;
     use crate::world::{ServoFault, ServoModel};
 
     let scenario = Scenario::from_name_or_path(&args.scenario)?;
@@ -358,10 +358,7 @@ pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
             bail!("{flag} {t}: {} has tiles 0–{}", scenario.name, tiles - 1);
         }
     }
-    let tile_model = TileModel::from_name(&args.tile_model).ok_or_else(|| {
-        anyhow::anyhow!("unknown tile model `{}` (expected po or go)", args.tile_model)
-    })?;
-    let world = World::new(&scenario, TracerOptions::with_tile_model(tile_model))?;
+    let world = World::new(&scenario, TracerOptions::with_tile_model(args.tile_model))?;
     let methods: Vec<Method> =
         if args.compare.is_empty() { vec![args.method] } else { args.compare.clone() };
     let needs_policy = methods.contains(&Method::Policy);
@@ -447,7 +444,7 @@ pub fn main_job_args(scenario: &str) -> RunArgs {
         loc_sigma: None,
         dropout: 0.0,
         seed: 0,
-        tile_model: "po".into(),
+        tile_model: TileModel::PhysicalOptics,
         slew_deg_per_s: 600.0,
         stuck_tile: Vec::new(),
         dead_tile: Vec::new(),
@@ -482,7 +479,7 @@ pub fn main_job_block(args: &RunArgs, session: &Session) -> Block {
         "| method (seed {}, {ticks} ticks, {} tracer) | mean ± std RSSI (dBm) | invariant violations |\n\
          |---|---|---|\n",
         args.seed,
-        args.tile_model.to_uppercase()
+        args.tile_model.to_string().to_uppercase()
     );
     for r in &session.runs {
         let (mean, std) = r.result.mean_std_dbm();

@@ -171,7 +171,7 @@ fn reference_levels() {
         let (focused, at_rest, none) = (focused / n, at_rest / n, none / n);
         println!(
             "conference-2ue {}: focused {focused:.1} dBm, rest {at_rest:.1} dBm, no reflectors {none:.1} dBm",
-            model.name()
+            model
         );
         assert!(focused > at_rest + 10.0 && at_rest > none, "{model:?}");
     }

@@ -94,24 +94,6 @@ impl TrainMethod {
     }
 }
 
-/// The tracer's tile model.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum TileModelArg {
-    /// Physical optics (the evaluation's model).
-    Po,
-    /// Geometric optics (≈ 5× faster, coarser).
-    Go,
-}
-
-impl TileModelArg {
-    fn model(self) -> TileModel {
-        match self {
-            Self::Po => TileModel::PhysicalOptics,
-            Self::Go => TileModel::GeometricOptics,
-        }
-    }
-}
-
 /// `train`'s settings. Every flag can also come from `--config FILE.toml`
 /// (`key = value` with the flag's name); flags given on the command line win.
 #[derive(Args, Clone, Debug)]
@@ -138,8 +120,8 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
     pub track_fixes: bool,
     /// Tile model of the training tracer.
-    #[arg(long, value_enum, default_value_t = TileModelArg::Po)]
-    pub tile_model: TileModelArg,
+    #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
+    pub tile_model: TileModel,
     /// Hidden width of the centralized critic's value MLP.
     #[arg(long, default_value_t = 128)]
     pub critic_hidden: usize,
@@ -236,8 +218,8 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
     pub track_fixes: bool,
     /// Tile model of the evaluation tracer.
-    #[arg(long, value_enum, default_value_t = TileModelArg::Po)]
-    pub tile_model: TileModelArg,
+    #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
+    pub tile_model: TileModel,
     /// Output folder (default `RUN/eval` or `runs/eval`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -281,8 +263,8 @@ pub struct BenchArgs {
     #[arg(long, default_value = "conference-2ue")]
     pub scenario: String,
     /// Tile model.
-    #[arg(long, value_enum, default_value_t = TileModelArg::Po)]
-    pub tile_model: TileModelArg,
+    #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
+    pub tile_model: TileModel,
     /// Environment steps (per environment) to time.
     #[arg(long, default_value_t = 200)]
     pub steps: usize,
@@ -411,7 +393,7 @@ pub(crate) fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
             "reward_exponent" => args.reward_exponent.to_string(),
             "loc_sigma" => args.loc_sigma?.to_string(),
             "track_fixes" => args.track_fixes.to_string(),
-            "tile_model" => format!("{:?}", format!("{:?}", args.tile_model).to_lowercase()),
+            "tile_model" => format!("{:?}", args.tile_model.to_string()),
             "critic_hidden" => args.critic_hidden.to_string(),
             "init_log_std" => args.init_log_std.to_string(),
             "out" => format!("{:?}", args.out.as_ref()?.display().to_string()),
@@ -497,8 +479,8 @@ pub fn load_run_args(run: &Path) -> anyhow::Result<TrainArgs> {
     }
 }
 
-fn world_for(scenario: &Scenario, model: TileModelArg) -> anyhow::Result<World> {
-    World::new(scenario, TracerOptions::with_tile_model(model.model()))
+fn world_for(scenario: &Scenario, model: TileModel) -> anyhow::Result<World> {
+    World::new(scenario, TracerOptions::with_tile_model(model))
         .map_err(|e| anyhow::anyhow!("scenario `{}`: {e:?}", scenario.name.as_str()))
 }
 
@@ -1160,7 +1142,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
     let iteration_s = t.elapsed().as_secs_f64();
     let rollout_s = ppo.batch_size() as f64 / sps;
     Ok(format!(
-        "scenario {}  tile model {:?}  envs {n}\n\
+        "scenario {}  tile model {}  envs {n}\n\
          env steps/s (random actions, incl. allocation requests): {sps:.0}\n\
          one iteration ({} steps, {} epochs x {} minibatches, critic hidden {}): {iteration_s:.2} s\n\
          of which updates ≈ {:.2} s (iteration minus {rollout_s:.2} s of env steps)\n\

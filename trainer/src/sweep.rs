@@ -36,11 +36,10 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use serde_json::json;
 use tessera_firmware_sim::control_loop::Method;
+use tessera_firmware_sim::rt::TileModel;
 use tessera_shared::{Preset, Scenario};
 
-use crate::cli::{
-    Command, TRAINED_MARKER, TileModelArg, TrainArgs, TrainMethod, load_run_args, parse,
-};
+use crate::cli::{Command, TRAINED_MARKER, TrainArgs, TrainMethod, load_run_args, parse};
 
 /// `sweep`'s settings.
 #[derive(Args, Clone, Debug)]
@@ -325,7 +324,7 @@ pub struct Plan {
     /// Evaluation seeds.
     pub eval_seeds: Vec<u64>,
     /// Tile model of training and evaluation.
-    pub tile_model: TileModelArg,
+    pub tile_model: TileModel,
     /// Extra `train` flags of every run (before the job's own).
     pub train_flags: Vec<String>,
 }
@@ -416,7 +415,7 @@ impl Plan {
             jobs: Vec::new(),
             rows: Vec::new(),
             eval_seeds: PAPER_EVAL_SEEDS.to_vec(),
-            tile_model: TileModelArg::Po,
+            tile_model: TileModel::PhysicalOptics,
             train_flags: Vec::new(),
         };
         let n = train_defaults().reward_exponent;
@@ -438,7 +437,7 @@ impl Plan {
             SweepPreset::Smoke => {
                 plan.episodes = Some(options.episodes.unwrap_or(2));
                 plan.eval_seeds = vec![0];
-                plan.tile_model = TileModelArg::Go;
+                plan.tile_model = TileModel::GeometricOptics;
                 plan.train_flags = ["--num-envs=1", "--num-steps=100", "--update-epochs=1"]
                     .map(String::from)
                     .to_vec();

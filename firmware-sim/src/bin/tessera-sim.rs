@@ -2,6 +2,7 @@
 //! calls into the `tessera_firmware_sim` library.
 
 use clap::{Parser, Subcommand};
+use tessera_firmware_sim::rt::TileModel;
 use tessera_shared::Scenario;
 
 /// Tessera firmware simulator: the simulated 60 GHz room, its reflectors and the
@@ -62,8 +63,8 @@ enum Command {
         #[arg(long, value_name = "X,Y[,Z]", allow_hyphen_values = true)]
         focus: Vec<String>,
         /// Tile model: po (physical optics) or go (geometric optics).
-        #[arg(long, default_value = "po", value_parser = ["po", "go"])]
-        tile_model: String,
+        #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
+        tile_model: TileModel,
         /// Output file (.png, or .svg).
         #[arg(long, default_value = "radiomap.png")]
         out: std::path::PathBuf,
@@ -104,8 +105,8 @@ enum Command {
         #[arg(long)]
         no_reflectors: bool,
         /// Tile model: po (physical optics) or go (geometric optics).
-        #[arg(long, default_value = "po", value_parser = ["po", "go"])]
-        tile_model: String,
+        #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
+        tile_model: TileModel,
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
@@ -159,10 +160,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let scenario = Scenario::from_name_or_path(&scenario)?;
             let focus = focus.join(";");
             tessera_firmware_sim::report::radio_map::radio_map_command(
-                &scenario,
-                &focus,
-                &tile_model,
-                &out,
+                &scenario, &focus, tile_model, &out,
             )?;
             println!("wrote {}", out.display());
         }
@@ -173,7 +171,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             println!("wrote {}", out.join("scene.xml").display());
         }
         Command::Power { scenario, users, focus, rest: _, no_reflectors, tile_model, json } => {
-            use tessera_firmware_sim::rt::probe::{Reflectors, parse_points, probe_power};
+            use tessera_firmware_sim::probe::{Reflectors, parse_points, probe_power};
             let scenario = Scenario::from_name_or_path(&scenario)?;
             let h = scenario.users.height_m;
             let reflectors = match (focus, no_reflectors) {
@@ -181,13 +179,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 (None, true) => Reflectors::Absent,
                 (None, false) => Reflectors::Rest,
             };
-            let model =
-                tessera_firmware_sim::rt::TileModel::from_name(&tile_model).unwrap_or_default();
             let users = parse_points(&users, h)?;
             if users.is_empty() {
                 anyhow::bail!("--users: give at least one position X,Y[,Z]");
             }
-            let probe = probe_power(&scenario, &users, &reflectors, model)?;
+            let probe = probe_power(&scenario, &users, &reflectors, tile_model)?;
             if json {
                 println!("{}", probe.to_json());
             } else {
@@ -195,7 +191,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Bench { json } => {
-            for r in tessera_firmware_sim::rt::bench::bench_all()? {
+            for r in tessera_firmware_sim::bench::bench_all()? {
                 println!("{}", if json { r.to_json() } else { r.to_text() });
             }
         }

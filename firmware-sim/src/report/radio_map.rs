@@ -9,7 +9,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use tessera_shared::geometry::Vec3;
 
-use crate::rt::probe::{Reflectors, parse_points};
+use crate::probe::{Reflectors, parse_points};
 use crate::rt::radio_map::{RadioMap, compute_radio_map};
 use crate::rt::{TileModel, TracerOptions, World};
 
@@ -20,15 +20,13 @@ const CELL_M: f64 = 0.1;
 
 /// `tessera-sim radiomap`: traces `scenario` with the tiles focused on `focus`
 /// (`X,Y[,Z];…`, one per segment or one for all; empty for rest angles) using tile model
-/// `tile_model` (`po` or `go`) and writes the figure to `out`.
+/// `tile_model` and writes the figure to `out`.
 pub fn radio_map_command(
     scenario: &tessera_shared::Scenario,
     focus: &str,
-    tile_model: &str,
+    tile_model: TileModel,
     out: &Path,
 ) -> anyhow::Result<()> {
-    let model = TileModel::from_name(tile_model)
-        .ok_or_else(|| anyhow!("unknown tile model `{tile_model}` (po or go)"))?;
     let writable = out
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("png") || e.eq_ignore_ascii_case("svg"));
@@ -38,7 +36,7 @@ pub fn radio_map_command(
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty() && !d.is_dir()) {
         bail!("--out {}: the folder {} does not exist", out.display(), dir.display());
     }
-    let world = World::new(scenario, TracerOptions::with_tile_model(model))?;
+    let world = World::new(scenario, TracerOptions::with_tile_model(tile_model))?;
     let height = scenario.users.height_m;
     let points = parse_points(focus, height)?;
     let reflectors =
@@ -58,7 +56,7 @@ pub fn radio_map_command(
             marked.iter().map(|p| format!("({:.1}, {:.1})", p.x, p.y)).collect();
         format!("focused on {}", list.join(", "))
     };
-    let title = format!("{}, {}, z = {height} m, {focus_text}", scenario.name, model.name());
+    let title = format!("{}, {}, z = {height} m, {focus_text}", scenario.name, tile_model);
     plot_radio_map(out, &title, &world, &map, &marked)
 }
 

@@ -11,20 +11,20 @@
 //! - [`world`]: the caches and the API the simulator and the trainer call
 //!   ([`World::new`], [`World::link`], [`World::received_power`],
 //!   [`World::received_power_batch`], [`World::visibility`]);
-//! - [`radio_map`]: coverage on a grid; [`probe`]: the `power` what-if query;
-//!   [`bench`](mod@bench): the `bench` measurement.
+//! - [`radio_map`]: coverage on a grid.
+//!
+//! The `power` what-if query and the `bench` measurement are CLI features and sit beside
+//! the CLI (`crate::probe`, `crate::bench`).
 //!
 //! The field is scalar; there is no tile-to-tile shadowing (tiles are not in the BVH
 //! and do not block wall paths), no diffraction and no diffuse scattering.
 
 pub mod antenna;
-pub mod bench;
 pub mod direct;
 pub mod fresnel;
 pub mod image_method;
 pub mod material;
 pub mod path;
-pub mod probe;
 pub mod radio_map;
 pub mod scene;
 pub mod tile_go;

@@ -162,9 +162,7 @@ impl PowerProbe {
     pub fn to_text(&self) -> String {
         let mut out = format!(
             "{}: tile model {}, reflectors {}\n",
-            self.scenario,
-            self.tile_model.name(),
-            self.reflectors
+            self.scenario, self.tile_model, self.reflectors
         );
         for (k, u) in self.users.iter().enumerate() {
             out += &format!(
@@ -199,7 +197,7 @@ impl PowerProbe {
             .collect();
         serde_json::json!({
             "scenario": self.scenario,
-            "tile_model": self.tile_model.name(),
+            "tile_model": self.tile_model.to_string(),
             "reflectors": self.reflectors,
             "users": users,
         })

@@ -53,7 +53,7 @@ impl BenchResult {
     /// `evals_per_s_all_cores`, `env_steps_per_s`, `speedup_vs_uncached`, `threads`.
     pub fn to_json(&self) -> String {
         serde_json::json!({
-            "tile_model": self.tile_model.name(),
+            "tile_model": self.tile_model.to_string(),
             "evals_per_s_per_core": self.evals_per_s_per_core,
             "evals_per_s_all_cores": self.evals_per_s_all_cores,
             "env_steps_per_s": self.env_steps_per_s,
@@ -67,7 +67,7 @@ impl BenchResult {
     pub fn to_text(&self) -> String {
         format!(
             "{:>2}  {:>12.0} evals/s/core  {:>12.0} evals/s ({} threads)  {:>10.0} env steps/s  {:>8.1}× vs uncached",
-            self.tile_model.name(),
+            self.tile_model,
             self.evals_per_s_per_core,
             self.evals_per_s_all_cores,
             self.threads,

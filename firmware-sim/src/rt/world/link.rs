@@ -1,0 +1,244 @@
+//! The per-user cache (DESIGN.md §4, second level): which positions can be traced, the
+//! wall paths and their power, and per tile the tile → user geometry, visibility and PO
+//! subdivision.
+
+use glam::DVec3;
+use tessera_shared::compat::VisibilityMask;
+use tessera_shared::geometry::Vec3;
+
+use super::{World, dvec};
+use crate::rt::direct::direct_path;
+use crate::rt::path::WallPath;
+use crate::rt::tile_po::subdivisions;
+use crate::rt::world::UserPositionError;
+
+/// A user closer than this to the access point (metres) is rejected.
+const MIN_ACCESS_POINT_DISTANCE_M: f64 = 0.01;
+
+/// Static per-tile data: AP → tile geometry and the power radiated towards the tile.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct TileSource {
+    /// Tile centre, metres.
+    pub(super) centre: DVec3,
+    /// Access point − tile centre, metres.
+    pub(super) to_access_point: DVec3,
+    /// |to_access_point|, metres.
+    pub(super) access_point_distance_m: f64,
+    /// Nothing blocks AP → tile centre.
+    pub(super) access_point_visible: bool,
+    /// Σ_sectors P_t·G_t towards the tile centre, mW.
+    pub(super) eirp_mw: f64,
+    /// Global segment index.
+    pub(super) segment: usize,
+}
+
+/// Per-user, per-tile data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct TileReceiver {
+    /// User − tile centre, metres.
+    pub(super) to_user: DVec3,
+    /// Nothing blocks tile centre → user (and the AP sees the tile).
+    pub(super) visible: bool,
+    /// PO subdivision n for this AP–tile–user triple.
+    pub(super) subdivisions: u16,
+}
+
+/// Everything about one user position that does not depend on the tile angles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct UserLink {
+    pub(super) position: DVec3,
+    pub(super) wall_paths: Vec<WallPath>,
+    pub(super) wall_power_mw: f64,
+    pub(super) tiles: Vec<TileReceiver>,
+    pub(super) segments_visible: u16,
+}
+
+impl UserLink {
+    /// The user position, world frame, metres.
+    pub fn position(&self) -> DVec3 {
+        self.position
+    }
+
+    /// The direct path (always present, possibly through walls) and every valid wall
+    /// reflection.
+    pub fn wall_paths(&self) -> &[WallPath] {
+        &self.wall_paths
+    }
+
+    /// Received power over the wall paths, summed over sectors, mW.
+    pub fn wall_power_mw(&self) -> f64 {
+        self.wall_power_mw
+    }
+
+    /// True when the centre of global tile `tile` sees this user and the AP sees it.
+    pub fn tile_visible(&self, tile: usize) -> bool {
+        self.tiles.get(tile).is_some_and(|t| t.visible)
+    }
+
+    /// The PO subdivision n used for global tile `tile`.
+    pub fn tile_subdivisions(&self, tile: usize) -> Option<usize> {
+        self.tiles.get(tile).map(|t| t.subdivisions as usize)
+    }
+}
+
+impl World {
+    /// The static AP → tile data, computed from scratch.
+    pub(super) fn tile_sources(&self) -> Vec<TileSource> {
+        self.layout
+            .iter()
+            .map(|t| {
+                let centre = dvec(&t.centre);
+                let to_access_point = self.access_point - centre;
+                TileSource {
+                    centre,
+                    to_access_point,
+                    access_point_distance_m: to_access_point.length(),
+                    access_point_visible: self.scene.line_of_sight(self.access_point, centre),
+                    eirp_mw: self.sectors.iter().map(|s| s.eirp_mw(centre - s.position)).sum(),
+                    segment: t.segment,
+                }
+            })
+            .collect()
+    }
+
+    /// Why `user` cannot be traced, or `Ok` when it can.
+    pub fn check_position(&self, user: &Vec3) -> Result<DVec3, UserPositionError> {
+        if !(user.x.is_finite() && user.y.is_finite() && user.z.is_finite()) {
+            return Err(UserPositionError::NotFinite);
+        }
+        let p = dvec(user);
+        if !self.scene.contains_point(p) {
+            return Err(UserPositionError::OutsideScene);
+        }
+        if let Some(wall) = self.scene.wall_containing(p) {
+            let material = self.scenario.walls[wall].material;
+            return Err(UserPositionError::InsideWall { wall, material });
+        }
+        if (p - self.access_point).length() < MIN_ACCESS_POINT_DISTANCE_M {
+            return Err(UserPositionError::AtAccessPoint);
+        }
+        if let Some(tile) =
+            self.sources.iter().position(|s| (p - s.centre).length() < self.circumradius_m)
+        {
+            return Err(UserPositionError::AtTile { tile });
+        }
+        Ok(p)
+    }
+
+    /// True when `user` can be traced (inside the scene, not in a wall or on a tile).
+    pub fn is_free(&self, user: &Vec3) -> bool {
+        self.check_position(user).is_ok()
+    }
+
+    /// The per-position cache of a user at `user` (metres).
+    pub fn link(&self, user: &Vec3) -> Result<UserLink, UserPositionError> {
+        let mut link = UserLink {
+            position: DVec3::ZERO,
+            wall_paths: Vec::new(),
+            wall_power_mw: 0.0,
+            tiles: Vec::with_capacity(self.sources.len()),
+            segments_visible: 0,
+        };
+        self.relink(&mut link, user)?;
+        Ok(link)
+    }
+
+    /// Recomputes `link` for a user now at `user`, reusing its buffers. On error the
+    /// link is left unchanged.
+    pub fn relink(&self, link: &mut UserLink, user: &Vec3) -> Result<(), UserPositionError> {
+        let p = self.check_position(user)?;
+        self.fill_link(&self.sources, link, p);
+        Ok(())
+    }
+
+    pub(super) fn fill_link(&self, sources: &[TileSource], link: &mut UserLink, p: DVec3) {
+        link.position = p;
+        link.wall_paths.clear();
+        if let Some(direct) = direct_path(&self.scene, self.wavelength_m, self.access_point, p) {
+            link.wall_paths.push(direct);
+        }
+        self.images.paths_to(&self.scene, self.wavelength_m, p, &mut link.wall_paths);
+        link.wall_power_mw = link
+            .wall_paths
+            .iter()
+            .map(|w| {
+                let eirp: f64 = self.sectors.iter().map(|s| s.eirp_mw(w.departure)).sum();
+                eirp * w.propagation_gain
+            })
+            .sum();
+        link.tiles.clear();
+        link.tiles.extend(sources.iter().map(|s| {
+            let to_user = p - s.centre;
+            let visible = s.access_point_visible && self.scene.line_of_sight(s.centre, p);
+            let n = subdivisions(
+                self.wavenumber_rad_per_m,
+                self.circumradius_m,
+                s.access_point_distance_m,
+                to_user.length(),
+                self.options.phase_tolerance_rad,
+                self.options.max_subdivisions,
+            );
+            TileReceiver { to_user, visible, subdivisions: n as u16 }
+        }));
+        link.segments_visible = 0;
+        for (l, (centroid, ap_sees)) in self.segment_centroids.iter().enumerate() {
+            if *ap_sees && self.scene.line_of_sight(*centroid, p) {
+                link.segments_visible |= 1 << l;
+            }
+        }
+    }
+
+    /// Which segments see which users: segment l sees user k when the AP sees the
+    /// segment centroid and the centroid sees the user (for the compatibility matrix).
+    pub fn visibility(&self, links: &[UserLink]) -> VisibilityMask {
+        let mut mask = VisibilityMask::none_visible();
+        for (k, link) in links.iter().enumerate() {
+            for l in 0..self.segment_count() {
+                mask.set(k, l, link.segments_visible & (1 << l) != 0);
+            }
+        }
+        mask
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use tessera_shared::material::Material;
+
+    use super::*;
+    use crate::rt::world::{TileModel, conference_world};
+
+    #[test]
+    fn bad_positions_are_clear_errors() {
+        let w = conference_world(TileModel::GeometricOptics);
+        assert_eq!(
+            w.link(&Vec3::new(f32::NAN, 0.0, 1.5)).unwrap_err(),
+            UserPositionError::NotFinite
+        );
+        assert_eq!(
+            w.link(&Vec3::new(30.0, 0.0, 1.5)).unwrap_err(),
+            UserPositionError::OutsideScene
+        );
+        // Inside the partition in front of the AP.
+        let e = w.link(&Vec3::new(0.0, 7.5, 1.5)).unwrap_err();
+        assert!(matches!(
+            e,
+            UserPositionError::InsideWall { material: Material::Plasterboard, .. }
+        ));
+        assert!(e.to_string().contains("plasterboard"));
+        let t = w.tiles()[5].centre;
+        assert_eq!(w.link(&t).unwrap_err(), UserPositionError::AtTile { tile: 5 });
+        assert!(w.link(&Vec3::new(1.0, 1.0, 1.5)).is_ok());
+    }
+
+    #[test]
+    fn relink_matches_a_fresh_link() {
+        let w = conference_world(TileModel::GeometricOptics);
+        let mut link = w.link(&Vec3::new(1.0, 1.0, 1.5)).unwrap();
+        let there = Vec3::new(-2.0, -3.0, 1.5);
+        w.relink(&mut link, &there).unwrap();
+        assert_eq!(link, w.link(&there).unwrap());
+        assert!(w.relink(&mut link, &Vec3::new(0.0, 7.5, 1.5)).is_err());
+        assert_eq!(link, w.link(&there).unwrap());
+    }
+}
