@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 #![warn(missing_docs)]
 
+pub mod atomic_write;
 pub mod bench;
 pub mod control_loop;
 pub mod deploy;

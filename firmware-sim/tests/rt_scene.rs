@@ -127,7 +127,8 @@ fn user_pairs(w: &World, count: usize) -> Vec<[Vec3; 2]> {
     let r = w.scenario().users.region;
     let mut state = 0x2545_f491_4f6c_dd1du64;
     let mut uniform = |lo: f32, hi: f32| {
-        // xorshift64*: deterministic and dependency-free for a fixed reference sample.
+        // xorshift64*, pinned: the README's reference levels are means over exactly this
+        // sample, so moving it to `rand` (or to tessera-shared's splitmix64) would change them.
         state ^= state >> 12;
         state ^= state << 25;
         state ^= state >> 27;

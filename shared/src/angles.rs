@@ -3,7 +3,7 @@
 
 use core::f32::consts::{PI, TAU};
 
-use crate::geometry::Vec3;
+use crate::vector::Vec3;
 
 /// The orientation of one tile: its normal is (sinθ cosφ, sinθ sinφ, cosθ).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]

@@ -7,18 +7,11 @@
 
 use core::ops::Range;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 use crate::angles::TileAngles;
-
-/// A point or direction in the world frame, metres, z up.
-pub type Vec3 = Vector3<f32>;
-
-/// Builds a [`Vec3`] from an `[x, y, z]` array (the scenario file's form).
-pub fn vec3(p: [f32; 3]) -> Vec3 {
-    Vec3::new(p[0], p[1], p[2])
-}
+pub use crate::vector::{Vec3, vec3};
 
 /// An axis-aligned box in the world frame, metres. `min ≤ max` on every axis once the
 /// scenario has been validated.

@@ -18,11 +18,14 @@ pub mod limits;
 pub mod material;
 pub mod nets;
 pub mod obs;
+pub mod rng;
 pub mod scenario;
 pub mod steering;
 pub mod tracking;
+pub mod vector;
 
 pub use angles::{ServoLimits, TileAngles};
 pub use fingerprint::Fingerprint;
-pub use geometry::{Aabb, Vec3};
+pub use geometry::Aabb;
 pub use scenario::{Preset, Scenario, ScenarioError};
+pub use vector::Vec3;

@@ -135,14 +135,9 @@ mod tests {
         s.localization.sigma_m = 0.5;
         s.users.region.x = [-100.0, 100.0];
         s.users.region.y = [-100.0, 100.0];
-        // A small deterministic generator: uniform by xorshift, normal by Box–Muller.
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut uniform = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            ((state >> 40) as f32 + 0.5) / (1u64 << 24) as f32
-        };
+        // Uniform in (0, 1] from the shared seeded generator, normal by Box–Muller.
+        let mut rng = crate::rng::SplitMix64::new(0x2545_f491_4f6c_dd1d);
+        let mut uniform = move || 1.0 - rng.next_unit_f32();
         let normal = |u: &mut dyn FnMut() -> f32| {
             let (a, b) = (u(), u());
             libm::sqrtf(-2.0 * libm::logf(a)) * libm::cosf(core::f32::consts::TAU * b)

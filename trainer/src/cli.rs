@@ -699,19 +699,12 @@ fn write_atomic_checkpoint<C: Critic, E>(
     env: &E,
     train_s: f64,
 ) -> anyhow::Result<()> {
-    let tmp = out.join("checkpoint.tmp");
-    if tmp.exists() {
-        fs::remove_dir_all(&tmp)?;
-    }
-    checkpoint::save(learner, &tmp).map_err(|e| anyhow::anyhow!("checkpoint: {e}"))?;
-    save_env(env, &tmp)?;
-    write_seconds(&tmp.join(CHECKPOINT_TRAIN_SECONDS), train_s)?;
-    let dst = out.join("checkpoint");
-    if dst.exists() {
-        fs::remove_dir_all(&dst)?;
-    }
-    fs::rename(&tmp, &dst)?;
-    Ok(())
+    tessera_firmware_sim::atomic_write::replace_dir(&out.join("checkpoint"), |tmp| {
+        checkpoint::save(learner, tmp).map_err(|e| anyhow::anyhow!("checkpoint: {e}"))?;
+        save_env(env, tmp)?;
+        write_seconds(&tmp.join(CHECKPOINT_TRAIN_SECONDS), train_s)?;
+        Ok(())
+    })
 }
 
 /// The file `train` writes last: the training wall time in seconds, summed over every

@@ -10,5 +10,6 @@ pub mod envs;
 pub mod metrics;
 pub mod nets;
 pub mod report;
+pub mod seeds;
 pub mod sweep;
 pub mod validate;

@@ -35,6 +35,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use serde_json::json;
+use tessera_firmware_sim::atomic_write;
 use tessera_firmware_sim::control_loop::Method;
 use tessera_firmware_sim::rt::TileModel;
 use tessera_shared::{Preset, Scenario};
@@ -820,15 +821,11 @@ impl SessionLog {
     }
 }
 
-/// Writes `text` to `path` through a temporary file renamed over it, so readers and other
-/// writers (shards, threads) only ever see a whole file.
+/// Writes `text` to `path` atomically ([`atomic_write::write_file`]), so readers and
+/// other writers (shards, threads) only ever see a whole file.
 fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
-    static NEXT_TMP: AtomicUsize = AtomicUsize::new(0);
-    let n = NEXT_TMP.fetch_add(1, Ordering::Relaxed);
-    let tmp = path.with_extension(format!("tmp{}-{n}", std::process::id()));
-    fs::write(&tmp, text)?;
-    fs::rename(&tmp, path)?;
-    Ok(())
+    atomic_write::write_file(path, text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Settings of a run folder that do not change what it trains: where it is and how it

@@ -4,10 +4,11 @@ use tessera_shared::image::{
     DenseView, Image, ImageOptions, NetworkWeights, Quantization, write_image,
 };
 use tessera_shared::nets::{HEAD_DIM, HEADS};
+use tessera_shared::rng::SplitMix64;
 use tessera_shared::scenario::{Preset, Scenario};
 
 use super::*;
-use crate::kernels::dense::tests::{Lcg, reference};
+use crate::kernels::dense::tests::reference;
 use crate::policy::{policy_action, policy_mean};
 
 fn lin(d: &DenseView<'_>, x: &[f64]) -> Vec<f64> {
@@ -96,16 +97,21 @@ fn allocator_f64(
     (logits, pairs, lin(&net.v0, &mean)[0])
 }
 
-fn random_state(r: &mut Lcg, users: usize, segments: usize) -> GlobalState {
+fn random_state(r: &mut SplitMix64, users: usize, segments: usize) -> GlobalState {
     let s = Scenario::preset(Preset::Conference4Ue);
     let n = &s.normalization;
     let u: Vec<_> = (0..users)
-        .map(|_| tessera_shared::Vec3::new(4.0 * r.unit(), 5.0 * r.unit(), 1.5))
+        .map(|_| {
+            tessera_shared::Vec3::new(4.0 * r.next_signed_f32(), 5.0 * r.next_signed_f32(), 1.5)
+        })
         .collect();
-    let c: Vec<_> =
-        (0..segments).map(|_| tessera_shared::Vec3::new(7.0 * r.unit(), 9.5, 2.9)).collect();
+    let c: Vec<_> = (0..segments)
+        .map(|_| tessera_shared::Vec3::new(7.0 * r.next_signed_f32(), 9.5, 2.9))
+        .collect();
     let f: Vec<_> = (0..segments)
-        .map(|_| tessera_shared::Vec3::new(3.0 * r.unit(), 3.0 * r.unit(), 1.0))
+        .map(|_| {
+            tessera_shared::Vec3::new(3.0 * r.next_signed_f32(), 3.0 * r.next_signed_f32(), 1.0)
+        })
         .collect();
     GlobalState::encode(n, &u, &c, &f)
 }
@@ -119,7 +125,7 @@ fn image(preset: Preset, quantization: Quantization, seed: u64) -> Vec<u8> {
 #[test]
 fn allocator_matches_the_f64_reference() {
     let s = Scenario::preset(Preset::Conference4Ue);
-    let mut r = Lcg(21);
+    let mut r = SplitMix64::new(21);
     for q in [Quantization::F32, Quantization::Int8] {
         let bytes = image(Preset::Conference4Ue, q, 5);
         let img = Image::new_checked(&bytes[..], &s).unwrap();
@@ -145,13 +151,13 @@ fn allocator_matches_the_f64_reference() {
 #[test]
 fn policy_matches_the_f64_reference() {
     let s = Scenario::preset(Preset::Conference2Ue);
-    let mut r = Lcg(22);
+    let mut r = SplitMix64::new(22);
     for q in [Quantization::F32, Quantization::Int8] {
         let bytes = image(Preset::Conference2Ue, q, 6);
         let img = Image::new_checked(&bytes[..], &s).unwrap();
         for l in 0..4 {
             let net = img.policy(l).unwrap();
-            let obs: [f32; 9] = core::array::from_fn(|_| r.unit() * 2.0);
+            let obs: [f32; 9] = core::array::from_fn(|_| r.next_signed_f32() * 2.0);
             let mu = policy_mean(&net, &obs, &mut Scratch::new());
             let x: Vec<f64> = obs.iter().map(|&v| f64::from(v)).collect();
             let want = lin(&net.l3, &relu64(lin(&net.l2, &relu64(lin(&net.l1, &x)))));
@@ -169,12 +175,12 @@ fn policy_matches_the_f64_reference() {
     }
 }
 
-fn output(users: usize, segments: usize, r: &mut Lcg) -> AllocatorOutput {
+fn output(users: usize, segments: usize, r: &mut SplitMix64) -> AllocatorOutput {
     AllocatorOutput {
-        logits: core::array::from_fn(|_| core::array::from_fn(|_| r.unit())),
-        pair_scores: core::array::from_fn(|_| core::array::from_fn(|_| r.unit())),
-        value: r.unit(),
-        count_table: core::array::from_fn(|_| r.unit()),
+        logits: core::array::from_fn(|_| core::array::from_fn(|_| r.next_signed_f32())),
+        pair_scores: core::array::from_fn(|_| core::array::from_fn(|_| r.next_signed_f32())),
+        value: r.next_signed_f32(),
+        count_table: core::array::from_fn(|_| r.next_signed_f32()),
         users,
         segments,
     }
@@ -182,7 +188,7 @@ fn output(users: usize, segments: usize, r: &mut Lcg) -> AllocatorOutput {
 
 #[test]
 fn q_value_follows_the_formula() {
-    let mut r = Lcg(3);
+    let mut r = SplitMix64::new(3);
     let out = output(2, 4, &mut r);
     let b = [1u8, 0, 1, 1, 0, 0, 0, 0];
     let want = out.value
@@ -200,7 +206,7 @@ fn q_value_follows_the_formula() {
 /// that serve as many users as the greedy allocation does.
 #[test]
 fn enumeration_finds_the_brute_force_argmax_with_the_prior() {
-    let mut r = Lcg(4);
+    let mut r = SplitMix64::new(4);
     let s = Scenario::preset(Preset::Conference4Ue);
     let users = [
         tessera_shared::Vec3::new(-3.0, 2.0, 1.5),
@@ -243,7 +249,7 @@ fn enumeration_finds_the_brute_force_argmax_with_the_prior() {
 #[test]
 fn large_problems_score_the_proposal_neighbourhood() {
     // K^L = 8^4 > 256: the mode and its single-segment changes are scored.
-    let mut r = Lcg(5);
+    let mut r = SplitMix64::new(5);
     let mut out = output(8, 4, &mut r);
     out.pair_scores = [[0.0; MAX_USERS]; MAX_SEGMENTS];
     out.count_table = [0.0; COUNT_TABLE_LEN];
@@ -266,7 +272,7 @@ fn large_problems_score_the_proposal_neighbourhood() {
 
 #[test]
 fn non_finite_scores_never_panic_and_stay_in_range() {
-    let mut r = Lcg(6);
+    let mut r = SplitMix64::new(6);
     let mut out = output(3, 5, &mut r);
     out.value = f32::NAN;
     out.logits[0][0] = f32::INFINITY;

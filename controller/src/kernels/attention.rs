@@ -103,8 +103,10 @@ pub fn self_attention(
 mod tests {
     use std::vec::Vec;
 
+    use tessera_shared::rng::SplitMix64;
+
     use super::*;
-    use crate::kernels::dense::tests::{Layer, Lcg, reference};
+    use crate::kernels::dense::tests::{Layer, reference};
 
     /// Textbook attention in f64 with materialized keys and values.
     fn attention_f64(l: &AttentionLayers<'_>, e: &[Row]) -> Vec<Vec<f64>> {
@@ -145,11 +147,12 @@ mod tests {
 
     #[test]
     fn attention_matches_the_f64_reference() {
-        let mut r = Lcg(11);
+        let mut r = SplitMix64::new(11);
         let layers: Vec<Layer> =
             (0..4).map(|_| Layer::random(&mut r, MODEL_DIM, MODEL_DIM)).collect();
         for n in [1usize, 6, MAX_ENTITIES] {
-            let e: Vec<Row> = (0..n).map(|_| core::array::from_fn(|_| r.unit() * 2.0)).collect();
+            let e: Vec<Row> =
+                (0..n).map(|_| core::array::from_fn(|_| r.next_signed_f32() * 2.0)).collect();
             for int8 in [false, true] {
                 let v = |i: usize| if int8 { layers[i].int8() } else { layers[i].f32() };
                 let l = AttentionLayers { q: v(0), k: v(1), v: v(2), o: v(3) };

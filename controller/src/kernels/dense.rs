@@ -122,24 +122,13 @@ pub fn dense_transposed_rows(layer: &DenseView<'_>, rows: Range<usize>, x: &[f32
 pub(crate) mod tests {
     use std::vec::Vec;
 
+    use tessera_shared::rng::SplitMix64;
+
     use super::*;
 
-    /// A small deterministic generator for test data.
-    pub(crate) struct Lcg(pub u64);
-
-    impl Lcg {
-        /// Uniform in [−1, 1).
-        pub(crate) fn unit(&mut self) -> f32 {
-            self.0 = self
-                .0
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            ((self.0 >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
-        }
-
-        pub(crate) fn vec(&mut self, n: usize, scale: f32) -> Vec<f32> {
-            (0..n).map(|_| self.unit() * scale).collect()
-        }
+    /// `n` values uniform in [−scale, scale) from the shared seeded generator.
+    pub(crate) fn random_vec(r: &mut SplitMix64, n: usize, scale: f32) -> Vec<f32> {
+        (0..n).map(|_| r.next_signed_f32() * scale).collect()
     }
 
     pub(crate) fn le_bytes(v: &[f32]) -> Vec<u8> {
@@ -159,10 +148,10 @@ pub(crate) mod tests {
     }
 
     impl Layer {
-        pub(crate) fn random(r: &mut Lcg, inputs: usize, outputs: usize) -> Self {
+        pub(crate) fn random(r: &mut SplitMix64, inputs: usize, outputs: usize) -> Self {
             let bound = 1.0 / (inputs as f32).sqrt();
-            let weight = r.vec(inputs * outputs, bound);
-            let bias = r.vec(outputs, bound);
+            let weight = random_vec(r, inputs * outputs, bound);
+            let bias = random_vec(r, outputs, bound);
             // Reference quantization: scale = max|w_r| / 127, q = round(w / scale).
             let mut scales = Vec::new();
             let mut q = Vec::new();
@@ -207,10 +196,10 @@ pub(crate) mod tests {
 
     #[test]
     fn f32_and_int8_match_the_f64_reference_of_their_weights() {
-        let mut r = Lcg(1);
+        let mut r = SplitMix64::new(1);
         for (inputs, outputs) in [(9, 256), (256, 256), (256, 3), (64, 64), (13, 5)] {
             let layer = Layer::random(&mut r, inputs, outputs);
-            let x = r.vec(inputs, 1.0);
+            let x = random_vec(&mut r, inputs, 1.0);
             for view in [layer.f32(), layer.int8()] {
                 let mut y = std::vec![0.0f32; outputs];
                 dense(&view, &x, &mut y);
@@ -226,10 +215,10 @@ pub(crate) mod tests {
     /// (plus f32 rounding, 1e-5).
     #[test]
     fn int8_error_is_within_the_stated_bound() {
-        let mut r = Lcg(2);
+        let mut r = SplitMix64::new(2);
         for (inputs, outputs) in [(9, 256), (256, 256), (64, 128)] {
             let layer = Layer::random(&mut r, inputs, outputs);
-            let x = r.vec(inputs, 1.0);
+            let x = random_vec(&mut r, inputs, 1.0);
             let exact: Vec<f64> = (0..outputs)
                 .map(|o| {
                     (0..inputs)
@@ -253,9 +242,9 @@ pub(crate) mod tests {
 
     #[test]
     fn transposed_rows_match_the_reference() {
-        let mut r = Lcg(3);
+        let mut r = SplitMix64::new(3);
         let layer = Layer::random(&mut r, 64, 64);
-        let x = r.vec(16, 1.0);
+        let x = random_vec(&mut r, 16, 1.0);
         for view in [layer.f32(), layer.int8()] {
             let mut y = [0.0f32; 64];
             dense_transposed_rows(&view, 16..32, &x, &mut y);
@@ -270,7 +259,7 @@ pub(crate) mod tests {
 
     #[test]
     fn short_slices_never_panic() {
-        let mut r = Lcg(4);
+        let mut r = SplitMix64::new(4);
         let layer = Layer::random(&mut r, 9, 4);
         let mut y = [7.0f32; 2];
         dense(&layer.f32(), &[1.0, 2.0], &mut y);

@@ -22,16 +22,18 @@ pub fn layer_norm(x: &mut [f32], gamma: LeF32s<'_>, beta: LeF32s<'_>, eps: f32) 
 
 #[cfg(test)]
 mod tests {
+    use tessera_shared::rng::SplitMix64;
+
     use super::*;
-    use crate::kernels::dense::tests::{Lcg, le_bytes};
+    use crate::kernels::dense::tests::le_bytes;
 
     #[test]
     fn layer_norm_matches_an_f64_reference() {
-        let mut r = Lcg(5);
+        let mut r = SplitMix64::new(5);
         for n in [1usize, 7, 64] {
-            let x: std::vec::Vec<f32> = (0..n).map(|_| 3.0 * r.unit() + 1.0).collect();
-            let g: std::vec::Vec<f32> = (0..n).map(|_| 1.0 + 0.2 * r.unit()).collect();
-            let b: std::vec::Vec<f32> = (0..n).map(|_| 0.2 * r.unit()).collect();
+            let x: std::vec::Vec<f32> = (0..n).map(|_| 3.0 * r.next_signed_f32() + 1.0).collect();
+            let g: std::vec::Vec<f32> = (0..n).map(|_| 1.0 + 0.2 * r.next_signed_f32()).collect();
+            let b: std::vec::Vec<f32> = (0..n).map(|_| 0.2 * r.next_signed_f32()).collect();
             let (gb, bb) = (le_bytes(&g), le_bytes(&b));
             let mut got = x.clone();
             layer_norm(&mut got, LeF32s::new(&gb).unwrap(), LeF32s::new(&bb).unwrap(), 1e-5);

@@ -4,12 +4,14 @@
 pub mod nor;
 pub mod slots;
 
-use std::io::{Read as _, Write as _};
+use std::io::Read as _;
 use std::path::Path;
 
 use anyhow::{Context, bail};
 use tessera_shared::Scenario;
 use tessera_shared::image::{Image, ImageError, VerifyingKey};
+
+use crate::atomic_write;
 
 pub use nor::{FlashError, NorFlash};
 pub use slots::{
@@ -103,22 +105,12 @@ pub fn load_flash_file(path: &Path, requested: Option<FlashLayout>) -> anyhow::R
     Ok(Slots::new(NorFlash::from_bytes(bytes, layout.sector_size), layout))
 }
 
-/// Writes the raw flash bytes to `path` via a uniquely named temporary file in the same
-/// directory, synced and then renamed over `path`: a crash of the host never leaves a
-/// half-written flash file, and no other file (say `flash.tmp`) is touched.
+/// Writes the raw flash bytes to `path` atomically ([`atomic_write::write_file`]): a
+/// crash of the host never leaves a half-written flash file, and no other file (say
+/// `flash.tmp`) is touched.
 pub fn save_flash_file(path: &Path, slots: &Slots) -> anyhow::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let write = || -> std::io::Result<()> {
-        let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
-        tmp.write_all(slots.flash.bytes())?;
-        tmp.as_file().sync_all()?;
-        tmp.persist(path).map_err(|e| e.error)?;
-        Ok(())
-    };
-    write().with_context(|| format!("cannot write {}", path.display()))
+    atomic_write::write_file(path, slots.flash.bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 #[cfg(test)]

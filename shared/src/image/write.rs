@@ -8,6 +8,7 @@ use sha2::{Digest, Sha256};
 
 use super::{DIGEST_LEN, MAGIC, MAX_HEADER_LEN, PREFIX_LEN, Quantization, SIGNATURE_LEN, VERSION};
 use crate::nets::{self, Param};
+use crate::rng::SplitMix64;
 use crate::scenario::Scenario;
 
 /// One dense layer `y = W x + b`: `weight` row-major `[outputs][inputs]`, `bias`
@@ -91,8 +92,9 @@ impl AllocatorWeights {
     /// Seeded random parameters (uniform ±1/√inputs, layer-norm γ near 1): for tests
     /// and benchmarks until a trained policy exists.
     pub fn random(seed: u64) -> Self {
-        let mut r = Rng(seed ^ 0xa11c_a70e);
-        let mut p = nets::ALLOCATOR_PARAMS.iter().map(|(name, param)| r.param(name, *param));
+        let mut r = SplitMix64::new(seed ^ 0xa11c_a70e);
+        let mut p =
+            nets::ALLOCATOR_PARAMS.iter().map(|(name, param)| random_param(&mut r, name, *param));
         let mut d = || p.next().unwrap_or_default();
         let (embed, q, k, v, o) = (d(), d(), d(), d(), d());
         let (ln_gamma, ln_beta) = (d().bias, d().bias);
@@ -109,8 +111,9 @@ impl PolicyWeights {
 
     /// Seeded random parameters (uniform ±1/√inputs).
     pub fn random(seed: u64) -> Self {
-        let mut r = Rng(seed ^ 0x9017_c1e5);
-        let mut p = nets::POLICY_PARAMS.iter().map(|(name, param)| r.param(name, *param));
+        let mut r = SplitMix64::new(seed ^ 0x9017_c1e5);
+        let mut p =
+            nets::POLICY_PARAMS.iter().map(|(name, param)| random_param(&mut r, name, *param));
         let mut d = || p.next().unwrap_or_default();
         Self { l1: d(), l2: d(), l3: d() }
     }
@@ -128,39 +131,21 @@ impl NetworkWeights {
     }
 }
 
-/// splitmix64: a tiny deterministic generator, enough for test weights.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [−1, 1).
-    fn unit(&mut self) -> f32 {
-        ((self.next_u64() >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
-    }
-
-    /// A random parameter; vectors come back in `bias` (γ near 1, others small).
-    fn param(&mut self, name: &str, param: Param) -> DenseWeights {
-        match param {
-            Param::Dense { inputs, outputs } => {
-                let bound = 1.0 / (inputs as f32).sqrt();
-                DenseWeights {
-                    weight: (0..inputs * outputs).map(|_| self.unit() * bound).collect(),
-                    bias: (0..outputs).map(|_| self.unit() * bound).collect(),
-                }
+/// A seeded random parameter; vectors come back in `bias` (γ near 1, others small).
+fn random_param(r: &mut SplitMix64, name: &str, param: Param) -> DenseWeights {
+    match param {
+        Param::Dense { inputs, outputs } => {
+            let bound = 1.0 / (inputs as f32).sqrt();
+            DenseWeights {
+                weight: (0..inputs * outputs).map(|_| r.next_signed_f32() * bound).collect(),
+                bias: (0..outputs).map(|_| r.next_signed_f32() * bound).collect(),
             }
-            Param::Vector { len } => {
-                let centre = if name == "ln.gamma" { 1.0 } else { 0.0 };
-                DenseWeights {
-                    weight: Vec::new(),
-                    bias: (0..len).map(|_| centre + 0.1 * self.unit()).collect(),
-                }
+        }
+        Param::Vector { len } => {
+            let centre = if name == "ln.gamma" { 1.0 } else { 0.0 };
+            DenseWeights {
+                weight: Vec::new(),
+                bias: (0..len).map(|_| centre + 0.1 * r.next_signed_f32()).collect(),
             }
         }
     }

@@ -20,6 +20,7 @@ use crate::metrics::Metrics;
 use crate::nets::actor::ActorConfig;
 use crate::nets::critic::{EntityCritic, EntityCriticConfig};
 use crate::nets::encoder::EncoderConfig;
+use crate::seeds;
 use tessera_shared::Scenario;
 
 /// The low-level learner of `scenario`: one focal-point actor per segment (initial
@@ -48,11 +49,6 @@ pub fn learner(
     Learner::new(actors, critic.init(device))
 }
 
-/// The seed of the high level for the interval starting after `iteration`.
-pub fn interval_seed(seed: u64, iteration: u64) -> u64 {
-    seed.wrapping_mul(0xD6E8_FEB8_6659_FD93) ^ iteration.wrapping_add(1)
-}
-
 /// Trains from `learner.iteration` to the end of the run in checkpoint intervals
 /// ([`ppo::train_in_intervals`]), reseeding the high level at every interval start;
 /// `boundary` gets the learner and the environment (whose high level a checkpoint keeps).
@@ -76,7 +72,7 @@ pub fn train<H: HighLevel>(
         learner,
         device,
         (interval, episode),
-        |env, iteration| env.high_level.reseed(interval_seed(args.seed, iteration)),
+        |env, iteration| env.high_level.reseed(seeds::interval_seed(args.seed, iteration)),
         log,
         boundary,
     )

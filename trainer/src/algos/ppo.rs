@@ -14,9 +14,8 @@ use std::time::Instant;
 use burn::optim::ModuleOptimizer;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
-use rand::rngs::StdRng;
+use rand::RngExt;
 use rand::seq::SliceRandom;
-use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 
 use super::common::{
@@ -28,6 +27,7 @@ use crate::metrics::Metrics;
 use crate::nets::actor::Actor;
 use crate::nets::critic::Critic;
 use crate::nets::tensor_to_vec;
+use crate::seeds;
 
 /// PPO's hyper-parameters; defaults are the paper's (`DESIGN.md` §5).
 #[derive(clap::Args, Clone, Debug, PartialEq)]
@@ -264,9 +264,7 @@ pub fn train_until<E: VecEnv, C: Critic>(
 
     while learner.iteration < stop.min(args.num_iterations()) {
         learner.iteration += 1;
-        let mut rng = StdRng::seed_from_u64(
-            args.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ learner.iteration,
-        );
+        let mut rng = seeds::iteration_rng(args.seed, learner.iteration);
         let lr = if args.anneal_lr {
             let frac = 1.0 - (learner.iteration - 1) as f64 / args.num_iterations() as f64;
             frac * args.learning_rate
@@ -530,6 +528,9 @@ pub(crate) mod smoke {
 
 #[cfg(test)]
 mod tests {
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
     use super::*;
     use crate::nets::tensor_to_vec;
 
