@@ -105,36 +105,34 @@ mod tests {
 
     use tessera_shared::image::DenseWeights;
     use tessera_shared::reference::{self, widen};
+    use tessera_shared::rng::SplitMix64;
 
     use super::*;
-    use crate::kernels::dense::tests::{Layer, Lcg};
+    use crate::kernels::dense::tests::Layer;
 
     /// Textbook attention in f64 with materialized keys and values, with the residual
     /// (`tessera_shared::reference::attention` on the weights the views hold).
-    fn attention_f64(l: &AttentionLayers<'_>, e: &[Vec<f64>]) -> Vec<Vec<f64>> {
-        let (q, k, v, o) = (
-            DenseWeights::from_view(&l.q),
-            DenseWeights::from_view(&l.k),
-            DenseWeights::from_view(&l.v),
-            DenseWeights::from_view(&l.o),
-        );
-        reference::attention(&reference::AttentionWeights { q: &q, k: &k, v: &v, o: &o }, e)
+    fn attention_f64(l: &AttentionLayers<'_>, e: &[Row]) -> Vec<Vec<f64>> {
+        let w = |d: &DenseView<'_>| DenseWeights::from_view(d);
+        let (q, k, v, o) = (w(&l.q), w(&l.k), w(&l.v), w(&l.o));
+        let rows: Vec<Vec<f64>> = e.iter().map(|r| widen(r)).collect();
+        reference::attention(&reference::AttentionWeights { q: &q, k: &k, v: &v, o: &o }, &rows)
     }
 
     #[test]
     fn attention_matches_the_f64_reference() {
-        let mut r = Lcg(11);
+        let mut r = SplitMix64::new(11);
         let layers: Vec<Layer> =
             (0..4).map(|_| Layer::random(&mut r, MODEL_DIM, MODEL_DIM)).collect();
         for n in [1usize, 6, MAX_ENTITIES] {
-            let e: Vec<Row> = (0..n).map(|_| core::array::from_fn(|_| r.unit() * 2.0)).collect();
+            let e: Vec<Row> =
+                (0..n).map(|_| core::array::from_fn(|_| r.next_signed_f32() * 2.0)).collect();
             for int8 in [false, true] {
                 let v = |i: usize| if int8 { layers[i].int8() } else { layers[i].f32() };
                 let l = AttentionLayers { q: v(0), k: v(1), v: v(2), o: v(3) };
                 let mut z = std::vec![[0.0f32; MODEL_DIM]; n];
                 self_attention(&l, &e, &mut z, &mut AttentionScratch::new());
-                let wide: Vec<Vec<f64>> = e.iter().map(|r| widen(r)).collect();
-                let want = attention_f64(&l, &wide);
+                let want = attention_f64(&l, &e);
                 for (zr, wr) in z.iter().zip(&want) {
                     for (got, w) in zr.iter().zip(wr) {
                         assert!((f64::from(*got) - w).abs() < 1e-5, "n={n} {got} vs {w}");
