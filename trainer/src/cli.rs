@@ -37,8 +37,8 @@ use crate::algos::mappo;
 use crate::algos::ppo::{Learner, PpoArgs};
 use crate::checkpoint;
 use crate::commander::{Allocation, CentralCommander, LowLevel, TrainedCommander};
-use crate::env::{EnvConfig, LowLevelArgs, RandomAllocation, ReflectorEnv};
 use crate::envs::VecEnv;
+use crate::envs::reflector::{EnvConfig, LowLevelArgs, RandomAllocation, ReflectorEnv};
 use crate::metrics::Metrics;
 use crate::nets::critic::{Critic, EntityCritic, MlpCritic};
 

@@ -18,7 +18,7 @@ use tessera_shared::scenario::Scenario;
 
 use crate::algos::allocator_q::{device_candidates, entity_tensor, greedy};
 use crate::algos::central_ppo::CentralArgs;
-use crate::env::{AllocationRequest, write_state};
+use crate::envs::reflector::{AllocationRequest, write_state};
 use crate::nets::actor::Actor;
 use crate::nets::allocator::Allocator;
 use crate::nets::tensor_to_vec;

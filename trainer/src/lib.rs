@@ -5,7 +5,6 @@ pub mod algos;
 pub mod checkpoint;
 pub mod cli;
 pub mod commander;
-pub mod env;
 pub mod envs;
 pub mod metrics;
 pub mod nets;

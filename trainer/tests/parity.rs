@@ -27,7 +27,7 @@ use tessera_shared::image::{Image, Quantization};
 use tessera_shared::obs::{GlobalState, low_level_observation};
 use tessera_trainer::algos::allocator_q::{allocation_tensor, enumerate_allocations};
 use tessera_trainer::cli::{self, TrainedRun};
-use tessera_trainer::env::segments;
+use tessera_trainer::envs::reflector::segments;
 use tessera_trainer::nets::tensor_to_vec;
 
 fn trained_run(dir: &std::path::Path) -> TrainedRun {

@@ -30,7 +30,7 @@ use std::path::Path;
 
 use super::common::{clip_grad_norm, scalar};
 use crate::checkpoint::CheckpointError;
-use crate::env::{AllocationRequest, HighLevel, write_state};
+use crate::envs::reflector::{AllocationRequest, HighLevel, write_state};
 use crate::nets::allocator::{Allocator, AllocatorConfig, AllocatorHeads};
 use crate::nets::tensor_to_vec;
 use tessera_shared::allocation::{

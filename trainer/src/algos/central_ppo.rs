@@ -24,7 +24,7 @@ use core::cmp::Ordering::Equal;
 use burn::prelude::*;
 
 use super::ppo::{self, Learner, PpoArgs};
-use crate::env::{AllocationRequest, HighLevel, ReflectorEnv};
+use crate::envs::reflector::{AllocationRequest, HighLevel, ReflectorEnv};
 use crate::envs::{EnvSpec, EpisodeStats, VecEnv, VecStep};
 use crate::metrics::Metrics;
 use crate::nets::actor::ActorConfig;
@@ -105,7 +105,7 @@ impl CentralArgs {
     }
 
     /// Writes the agent's input from the flat global state `global` (K user rows, then L
-    /// segment rows, [`ENTITY_FEATURES`] each, as [`write_state`](crate::env::write_state)
+    /// segment rows, [`ENTITY_FEATURES`] each, as [`write_state`](crate::envs::reflector::write_state)
     /// lays them) and the compatibility `compat` (read by `relative-compat` only) into
     /// `out` (`input_dim` values). Offsets are recovered in metres from the normalization;
     /// every value is finite and bounded.
@@ -362,7 +362,7 @@ pub fn train(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::{EnvConfig, REWARD_CENTRE_DBM, REWARD_SCALE_DB, write_state};
+    use crate::envs::reflector::{EnvConfig, REWARD_CENTRE_DBM, REWARD_SCALE_DB, write_state};
     use crate::nets::tensor_to_vec;
     use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
     use tessera_shared::compat::VisibilityMask;
@@ -394,7 +394,7 @@ mod tests {
         assert_eq!(central.step_m(&s), 0.5);
         assert_eq!(CentralArgs::default().step_m(&s), s.control.max_focal_step_m);
         let n = &s.normalization;
-        let segments = crate::env::segments(&s);
+        let segments = crate::envs::reflector::segments(&s);
         let centroids: Vec<Vec3> = segments.iter().map(|g| g.centroid).collect();
         let users = [Vec3::new(1.0, -6.0, 1.5), Vec3::new(-2.0, -5.0, 1.5)];
         let mut focal = vec![Vec3::new(0.0, -6.0, 1.5); 4];
@@ -444,7 +444,7 @@ mod tests {
     #[test]
     fn the_expert_moves_each_focal_point_toward_its_greedy_user_within_the_step() {
         let s = Scenario::preset(Preset::Conference2Ue);
-        let segments = crate::env::segments(&s);
+        let segments = crate::envs::reflector::segments(&s);
         let centroids: Vec<Vec3> = segments.iter().map(|g| g.centroid).collect();
         let users = [Vec3::new(1.0, -6.0, 1.5), Vec3::new(-2.0, -4.0, 1.2)];
         let focal = vec![Vec3::new(0.5, -5.0, 1.5); 4];

@@ -14,8 +14,8 @@
 use burn::prelude::*;
 
 use super::ppo::{self, Learner, PpoArgs};
-use crate::env::{HighLevel, ReflectorEnv};
 use crate::envs::EpisodeStats;
+use crate::envs::reflector::{HighLevel, ReflectorEnv};
 use crate::metrics::Metrics;
 use crate::nets::actor::ActorConfig;
 use crate::nets::critic::{EntityCritic, EntityCriticConfig};
@@ -26,7 +26,7 @@ use tessera_shared::Scenario;
 /// The low-level learner of `scenario`: one focal-point actor per segment (initial
 /// log-std `init_log_std` of the pre-tanh Gaussian) and the entity critic with a value MLP
 /// `critic_hidden` wide over `critic_features` per entity (8, or
-/// [`CRITIC_ALLOCATION_FEATURES`](crate::env::CRITIC_ALLOCATION_FEATURES) when it sees
+/// [`CRITIC_ALLOCATION_FEATURES`](crate::envs::reflector::CRITIC_ALLOCATION_FEATURES) when it sees
 /// the allocation); initialised from `device.seed(seed)`.
 pub fn learner(
     scenario: &Scenario,
@@ -81,7 +81,7 @@ pub fn train<H: HighLevel>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::{EnvConfig, RandomAllocation};
+    use crate::envs::reflector::{EnvConfig, RandomAllocation};
     use crate::nets::tensor_to_vec;
     use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
     use tessera_shared::obs::ENTITY_FEATURES;

@@ -3,8 +3,8 @@
 //! A [`VecEnv`] is N environments × A agents stepped together: every agent has its own
 //! observation and reward and a continuous action in `[-bound, bound]^action_dim`; every
 //! environment has one global state for the centralized critic. One agent is plain PPO
-//! (Pendulum); L agents with per-segment rewards is MAPPO on the reflector world, whose
-//! environment (`envs/reflector.rs`, over the firmware-sim world) lands with the ray tracer.
+//! (Pendulum, [`pendulum`]); L agents with per-segment rewards is MAPPO on the reflector
+//! world ([`reflector`], over the firmware-sim world and the controller's state machine).
 //! There the high-level allocation, decided every T ticks, is part of the environment step
 //! from the low-level agents' point of view.
 //!
@@ -12,6 +12,7 @@
 //! Finished environments reset themselves inside [`VecEnv::step`].
 
 pub mod pendulum;
+pub mod reflector;
 
 /// The sizes of a [`VecEnv`].
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -48,7 +48,7 @@ use tessera_shared::limits::MAX_SEGMENTS;
 use tessera_shared::obs::{ENTITY_FEATURES, GlobalState, LOW_LEVEL_OBS_LEN};
 use tessera_shared::scenario::{Scenario, Segment};
 
-use crate::envs::{EnvSpec, EpisodeStats, VecEnv, VecStep};
+use super::{EnvSpec, EpisodeStats, VecEnv, VecStep};
 
 /// Reward normalization: a segment's shaped reward is
 /// `(RSSI_dBm + 10·n·log10(d) − (REWARD_CENTRE_DBM + 10·n·log10(REWARD_REF_DISTANCE_M))) / REWARD_SCALE_DB`,
