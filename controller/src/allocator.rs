@@ -12,6 +12,7 @@ use tessera_shared::obs::GlobalState;
 
 use crate::kernels::activation::relu;
 use crate::kernels::attention::{AttentionLayers, AttentionScratch, Row, self_attention};
+use crate::kernels::contract::{present, span, span_mut};
 use crate::kernels::dense::{dense, dense_scalar, dot};
 use crate::kernels::layer_norm::layer_norm;
 use crate::kernels::softmax::softmax;
@@ -74,7 +75,7 @@ impl AllocatorOutput {
         for (l, &k) in allocation.iter().take(self.segments).enumerate() {
             let k = usize::from(k);
             if k < self.users {
-                pairs += self.pair_scores.get(l).and_then(|row| row.get(k)).copied().unwrap_or(0.0);
+                pairs += present(self.pair_scores.get(l).and_then(|row| row.get(k)).copied());
                 if let Some(c) = counts.get_mut(k) {
                     *c += 1;
                 }
@@ -83,7 +84,7 @@ impl AllocatorOutput {
         let count_term: f32 = counts
             .iter()
             .take(self.users)
-            .map(|&n| self.count_table.get(n).copied().unwrap_or(0.0))
+            .map(|&n| present(self.count_table.get(n).copied()))
             .sum();
         self.value + pairs / self.segments.max(1) as f32 + count_term
     }
@@ -91,7 +92,7 @@ impl AllocatorOutput {
     /// `π_H(· | s)` for segment `l`: softmax of its logits over the K users.
     pub fn proposal(&self, l: usize) -> [f32; MAX_USERS] {
         let mut p = self.logits.get(l).copied().unwrap_or_default();
-        softmax(p.get_mut(..self.users).unwrap_or_default());
+        softmax(span_mut(&mut p, 0..self.users));
         p
     }
 
@@ -99,7 +100,7 @@ impl AllocatorOutput {
     /// ties or NaN, `tessera_shared::allocation::proposal_mode`).
     pub fn proposal_mode(&self) -> [u8; MAX_SEGMENTS] {
         let rows = self.logits.iter().take(self.segments);
-        proposal_mode(rows.map(|row| row.get(..self.users).unwrap_or_default()))
+        proposal_mode(rows.map(|row| span(row, 0..self.users)))
     }
 }
 
@@ -120,8 +121,8 @@ pub fn allocator_forward(
     }
     // 2. Attention with residual, 3. layer norm.
     let layers = AttentionLayers { q: net.q, k: net.k, v: net.v, o: net.o };
-    let h = b.get_mut(..n).unwrap_or_default();
-    self_attention(&layers, a.get(..n).unwrap_or_default(), h, attention);
+    let h = span_mut(b, 0..n);
+    self_attention(&layers, span(a, 0..n), h, attention);
     for row in h.iter_mut() {
         layer_norm(row, net.ln_gamma, net.ln_beta, LAYER_NORM_EPS);
     }
@@ -131,12 +132,12 @@ pub fn allocator_forward(
         logits: [[0.0; MAX_USERS]; MAX_SEGMENTS],
         pair_scores: [[0.0; MAX_USERS]; MAX_SEGMENTS],
         value: 0.0,
-        count_table: core::array::from_fn(|i| net.count_table.get(i).unwrap_or(0.0)),
+        count_table: core::array::from_fn(|i| present(net.count_table.get(i))),
         users: k_n,
         segments: l_n,
     };
     // 4. Proposal head: logit_lk = ps(h_l) · pu(h_k) / √D. The embedding buffer is free.
-    let pu = a.get_mut(..k_n).unwrap_or_default();
+    let pu = span_mut(a, 0..k_n);
     for (p, hk) in pu.iter_mut().zip(users_h) {
         dense(&net.pu, hk, p);
     }
@@ -152,13 +153,13 @@ pub fn allocator_forward(
     let (qs, hidden) = attention.rows.as_flattened_mut().split_at_mut(PAIR_HIDDEN);
     let qu_all = a.as_flattened_mut();
     for (k, hk) in users_h.iter().enumerate() {
-        let qu = qu_all.get_mut(k * PAIR_HIDDEN..(k + 1) * PAIR_HIDDEN).unwrap_or_default();
+        let qu = span_mut(qu_all, k * PAIR_HIDDEN..(k + 1) * PAIR_HIDDEN);
         dense(&net.qu, hk, qu);
     }
     for (scores, hl) in out.pair_scores.iter_mut().zip(segments_h) {
         dense(&net.qs, hl, qs);
         for (k, s) in scores.iter_mut().enumerate().take(k_n) {
-            let qu = qu_all.get(k * PAIR_HIDDEN..(k + 1) * PAIR_HIDDEN).unwrap_or_default();
+            let qu = span(qu_all, k * PAIR_HIDDEN..(k + 1) * PAIR_HIDDEN);
             for ((x, a), b) in hidden.iter_mut().zip(qs.iter()).zip(qu) {
                 *x = a + b;
             }
@@ -166,7 +167,7 @@ pub fn allocator_forward(
             *s = dense_scalar(&net.pair, hidden);
         }
     }
-    let mean = hidden.get_mut(..MODEL_DIM).unwrap_or_default();
+    let mean = span_mut(hidden, 0..MODEL_DIM);
     mean.fill(0.0);
     for row in h.iter() {
         for (m, x) in mean.iter_mut().zip(row) {

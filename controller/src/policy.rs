@@ -7,6 +7,7 @@ use tessera_shared::nets::{POLICY_HIDDEN, POLICY_INPUT, POLICY_OUTPUT};
 
 use crate::allocator::Scratch;
 use crate::kernels::activation::{relu, tanh};
+use crate::kernels::contract::span_mut;
 use crate::kernels::dense::dense;
 
 /// The mean μ of the policy for observation `obs` (normalized, see
@@ -17,7 +18,7 @@ pub fn policy_mean(
     scratch: &mut Scratch,
 ) -> [f32; POLICY_OUTPUT] {
     let (h1, rest) = scratch.a.as_flattened_mut().split_at_mut(POLICY_HIDDEN.min(MAX_LEN));
-    let h2 = rest.get_mut(..POLICY_HIDDEN).unwrap_or_default();
+    let h2 = span_mut(rest, 0..POLICY_HIDDEN);
     dense(&net.l1, obs, h1);
     relu(h1);
     dense(&net.l2, h1, h2);

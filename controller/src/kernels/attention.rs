@@ -11,6 +11,7 @@ use tessera_shared::image::DenseView;
 use tessera_shared::limits::MAX_ENTITIES;
 use tessera_shared::nets::{HEAD_DIM, HEADS, MODEL_DIM};
 
+use super::contract::{present, span, span_mut};
 use super::dense::{dense, dense_rows, dense_transposed_rows, dot};
 use super::softmax::softmax;
 
@@ -55,8 +56,8 @@ impl Default for AttentionScratch {
 /// `z_i = e_i + Dense_o(concat_h Σ_j a^h_ij v^h_j)` with
 /// `a^h_ij = softmax_j(q^h_i · k^h_j / √HEAD_DIM)`, `q = Dense_q e`, `k = Dense_k e`,
 /// `v = Dense_v e`, heads `h` on columns `16h..16h+16`. Shapes: `e` and `z` are `[n][D]`
-/// with n = `e.len()` ≤ [`MAX_ENTITIES`] (extra rows are ignored); `z` rows past
-/// `e.len()` are left alone.
+/// with n = `e.len()` ≤ [`MAX_ENTITIES`] (extra rows are ignored); contract: `z` has at
+/// least n rows (rows past n are left alone).
 pub fn self_attention(
     layers: &AttentionLayers<'_>,
     e: &[Row],
@@ -64,6 +65,7 @@ pub fn self_attention(
     scratch: &mut AttentionScratch,
 ) {
     let e = e.get(..e.len().min(MAX_ENTITIES)).unwrap_or_default();
+    let z = span_mut(z, 0..e.len());
     let scale = 1.0 / libm::sqrtf(HEAD_DIM as f32);
     let key_bias = layers.k.bias();
     let [q, key_query, mix, heads_out] = &mut scratch.rows;
@@ -71,14 +73,11 @@ pub fn self_attention(
         dense(&layers.q, e_i, q);
         for h in 0..HEADS {
             let cols = h * HEAD_DIM..(h + 1) * HEAD_DIM;
-            let q_h = q.get(cols.clone()).unwrap_or_default();
+            let q_h = span(q, cols.clone());
             dense_transposed_rows(&layers.k, cols.clone(), q_h, key_query);
-            let bias_term: f32 = q_h
-                .iter()
-                .zip(cols.clone())
-                .map(|(qv, r)| qv * key_bias.get(r).unwrap_or(0.0))
-                .sum();
-            let scores = scratch.scores.get_mut(..e.len()).unwrap_or_default();
+            let bias_term: f32 =
+                q_h.iter().zip(cols.clone()).map(|(qv, r)| qv * present(key_bias.get(r))).sum();
+            let scores = span_mut(&mut scratch.scores, 0..e.len());
             for (s, e_j) in scores.iter_mut().zip(e) {
                 *s = (dot(key_query, e_j) + bias_term) * scale;
             }
@@ -89,7 +88,7 @@ pub fn self_attention(
                     *m += a * x;
                 }
             }
-            let out = heads_out.get_mut(cols.clone()).unwrap_or_default();
+            let out = span_mut(heads_out, cols.clone());
             dense_rows(&layers.v, cols, mix, out);
         }
         dense(&layers.o, heads_out, z_i);

@@ -9,6 +9,8 @@ use core::ops::Range;
 
 use tessera_shared::image::{DenseView, Matrix};
 
+use super::contract::{present, span, span_mut};
+
 /// Interleaved partial sums per dot product (a fixed order, so results are
 /// reproducible, and wide enough for the compiler to use SIMD lanes).
 const LANES: usize = 8;
@@ -64,17 +66,19 @@ fn dot_i8(q: &[u8], x: &[f32]) -> f32 {
 }
 
 /// Rows `rows` of `W x + b` into `y[0..rows.len()]` (rows past `outputs` are skipped).
+/// Contract: `x` has at least `inputs` entries, `y` at least `rows.len()`.
 pub fn dense_rows(layer: &DenseView<'_>, rows: Range<usize>, x: &[f32], y: &mut [f32]) {
     let n = layer.inputs();
     let rows = rows.start..rows.end.min(layer.outputs());
+    let (x, y) = (span(x, 0..n), span_mut(y, 0..rows.len()));
     let bias = layer.bias();
     for (r, out) in rows.zip(y.iter_mut()) {
-        let b = bias.get(r).unwrap_or(0.0);
-        let span = r * n..r * n + n;
+        let b = present(bias.get(r));
+        let row = r * n..r * n + n;
         *out = b + match layer.weight() {
-            Matrix::F32(w) => dot_f32(w.chunks().get(span).unwrap_or_default(), x),
+            Matrix::F32(w) => dot_f32(span(w.chunks(), row), x),
             Matrix::Int8 { scales, values } => {
-                scales.get(r).unwrap_or(0.0) * dot_i8(values.get(span).unwrap_or_default(), x)
+                present(scales.get(r)) * dot_i8(span(values, row), x)
             }
         };
     }
@@ -93,24 +97,24 @@ pub fn dense_scalar(layer: &DenseView<'_>, x: &[f32]) -> f32 {
 }
 
 /// `y[c] = Σ_{r ∈ rows} W[r][c] · x[r − rows.start]` for `c < inputs`: the product with
-/// the transpose of the selected rows (no bias). `y` is overwritten.
+/// the transpose of the selected rows (no bias). `y` is overwritten. Contract: `x` has at
+/// least `rows.len()` entries, `y` at least `inputs`.
 pub fn dense_transposed_rows(layer: &DenseView<'_>, rows: Range<usize>, x: &[f32], y: &mut [f32]) {
     let n = layer.inputs();
     let rows = rows.start..rows.end.min(layer.outputs());
-    let len = n.min(y.len());
-    let y = y.get_mut(..len).unwrap_or_default();
+    let (x, y) = (span(x, 0..rows.len()), span_mut(y, 0..n));
     y.fill(0.0);
     for (r, &xr) in rows.zip(x) {
-        let span = r * n..r * n + n;
+        let row = r * n..r * n + n;
         match layer.weight() {
             Matrix::F32(w) => {
-                for (yc, wb) in y.iter_mut().zip(w.chunks().get(span).unwrap_or_default()) {
+                for (yc, wb) in y.iter_mut().zip(span(w.chunks(), row)) {
                     *yc += f32::from_le_bytes(*wb) * xr;
                 }
             }
             Matrix::Int8 { scales, values } => {
-                let sx = scales.get(r).unwrap_or(0.0) * xr;
-                for (yc, qb) in y.iter_mut().zip(values.get(span).unwrap_or_default()) {
+                let sx = present(scales.get(r)) * xr;
+                for (yc, qb) in y.iter_mut().zip(span(values, row)) {
                     *yc += f32::from(*qb as i8) * sx;
                 }
             }
@@ -253,8 +257,11 @@ pub(crate) mod tests {
         }
     }
 
+    /// Short slices break the contract: tests (debug builds) stop on them, release builds
+    /// read what is there, missing inputs counting as 0, and never panic.
     #[test]
-    fn short_slices_never_panic() {
+    #[cfg_attr(debug_assertions, should_panic(expected = "kernel contract"))]
+    fn short_slices_stop_debug_builds_and_never_panic_in_release() {
         let mut r = SplitMix64::new(4);
         let layer = Layer::random(&mut r, 9, 4);
         let mut y = [7.0f32; 2];

@@ -2,9 +2,11 @@
 
 use tessera_shared::image::LeF32s;
 
+use super::contract::present;
+
 /// `x = (x − mean) / √(var + eps) · γ + β` over the whole slice, biased variance
-/// (divide by n). `gamma` and `beta` have `x.len()` entries; missing ones read as
-/// γ = 1, β = 0. Empty input is left alone.
+/// (divide by n). Contract: `gamma` and `beta` have `x.len()` entries. Empty input is
+/// left alone.
 pub fn layer_norm(x: &mut [f32], gamma: LeF32s<'_>, beta: LeF32s<'_>, eps: f32) {
     if x.is_empty() {
         return;
@@ -14,8 +16,7 @@ pub fn layer_norm(x: &mut [f32], gamma: LeF32s<'_>, beta: LeF32s<'_>, eps: f32) 
     let var = x.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
     let inv = 1.0 / libm::sqrtf(var + eps);
     for (i, v) in x.iter_mut().enumerate() {
-        let g = gamma.get(i).unwrap_or(1.0);
-        let b = beta.get(i).unwrap_or(0.0);
+        let (g, b) = (present(gamma.get(i)), present(beta.get(i)));
         *v = (*v - mean) * inv * g + b;
     }
 }
