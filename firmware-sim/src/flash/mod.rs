@@ -1,7 +1,9 @@
 //! The simulated flash: a NOR device ([`nor`]) holding two policy-image slots and a
 //! boot record ([`slots`]), stored on the host as a plain file of the raw flash bytes.
 
+pub mod layout;
 pub mod nor;
+pub mod record;
 pub mod slots;
 
 use std::io::Read as _;
@@ -13,11 +15,10 @@ use tessera_shared::image::{Image, ImageError, VerifyingKey};
 
 use crate::atomic_write;
 
+pub use layout::{FlashLayout, LayoutError, MAX_FLASH_SIZE, MAX_SECTOR_SIZE, MIN_SECTOR_SIZE};
 pub use nor::{FlashError, NorFlash};
-pub use slots::{
-    BootChoice, BootReport, DeployError, FlashLayout, LayoutError, MAX_FLASH_SIZE, MAX_SECTOR_SIZE,
-    MIN_SECTOR_SIZE, Rejection, Slots, recorded_layout, serial_newer,
-};
+pub use record::{recorded_layout, serial_newer};
+pub use slots::{BootChoice, BootReport, DeployError, Rejection, Slots};
 
 /// The check a slot's bytes must pass to boot or to complete a deploy: a valid policy
 /// image for `scenario` (digest, fingerprint, shapes, finite weights) and, when a key
