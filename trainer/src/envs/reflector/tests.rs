@@ -1,0 +1,132 @@
+use super::*;
+use tessera_firmware_sim::rt::{TileModel, TracerOptions};
+use tessera_shared::scenario::Preset;
+
+fn world() -> World {
+    let s = Scenario::preset(Preset::Conference2Ue);
+    World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).expect("world")
+}
+
+#[test]
+fn reward_is_normalized_and_compensates_path_loss() {
+    assert!((reward(-70.0, REWARD_REF_DISTANCE_M, 2.0)).abs() < 1e-6);
+    assert!((reward(-60.0, REWARD_REF_DISTANCE_M, 0.0) - 1.0).abs() < 1e-6);
+    // 10 m instead of 5 m with n = 2: +6.02 dB of compensation.
+    assert!((reward(-70.0, 10.0, 2.0) - 0.60206).abs() < 1e-4);
+    assert_eq!(reward(-70.0, 10.0, 0.0), reward(-70.0, 1.0, 0.0));
+}
+
+#[test]
+fn episodes_truncate_reset_and_are_reproducible() {
+    let cfg = EnvConfig {
+        num_envs: 2,
+        reward_exponent: 2.0,
+        loc_sigma_m: 0.1,
+        low_level: LowLevelArgs::default(),
+    };
+    let run = || {
+        let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(3));
+        let spec = env.spec();
+        assert_eq!((spec.num_agents, spec.obs_dim, spec.state_dim), (4, 9, 6 * 8));
+        let mut obs = vec![0.0; 2 * 4 * 9];
+        let mut states = vec![0.0; 2 * 48];
+        env.reset(5, &mut obs, &mut states);
+        let mut out = VecStep::new(&spec);
+        let actions = vec![0.1f32; 2 * 4 * 3];
+        let mut returns = Vec::new();
+        for t in 0..100 {
+            env.step(&actions, &mut out);
+            assert!(out.rewards.iter().all(|r| r.is_finite()));
+            assert_eq!(out.truncated, vec![t == 99; 2]);
+            returns.extend(out.episodes.iter().map(|e| e.episodic_return));
+        }
+        assert_eq!(returns.len(), 2);
+        // Focal points stay in their boxes; the new episode restarted at tick 0.
+        for slot in &env.slots {
+            assert_eq!(slot.tick, 0);
+            for (f, seg) in slot.device.frame().focal_points().iter().zip(&env.inner.segments) {
+                assert!(seg.focal_box.contains(f));
+            }
+        }
+        (returns, obs, out.obs.clone())
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn the_env_step_matches_the_device_heuristic_geometry() {
+    // With the focal points on the users (the heuristic's rule) the reward must be far
+    // above the rest pose's: checks that actions move the tiles the device's way.
+    let cfg = EnvConfig {
+        num_envs: 1,
+        reward_exponent: 0.0,
+        loc_sigma_m: 0.0,
+        low_level: LowLevelArgs::default(),
+    };
+    let mut env = ReflectorEnv::new(physical_optics_world(), cfg, GreedyAllocation);
+    let spec = env.spec();
+    let (mut obs, mut states) = (vec![0.0; 36], vec![0.0; 48]);
+    env.reset(2, &mut obs, &mut states);
+    let mut out = VecStep::new(&spec);
+    let rest_angles = env.world().rest_angles();
+    let mut rest_report = [PowerReport::default()];
+    let (mut focused, mut rest) = (0.0, 0.0);
+    for _ in 0..20 {
+        // Δf toward the assigned user, as far as δmax allows.
+        let slot = &env.slots[0];
+        let segments = &env.inner.segments;
+        let (frame, held) = (slot.device.frame(), slot.device.users(env.world().scenario()));
+        let actions: Vec<f32> = (0..4)
+            .flat_map(|l| {
+                let d = held[usize::from(frame.allocation()[l])] - frame.focal_points()[l];
+                [d.x, d.y, d.z].map(|v| v.clamp(-0.3, 0.3))
+            })
+            .collect();
+        // The rest pose, scored on what this step scores: the same true positions and
+        // allocation, each segment rewarded with its user's RSSI.
+        let at_rest = Environment { links: slot.room.links(), angles: &rest_angles };
+        env.world().received_power_batch(&[at_rest], &mut rest_report).expect("rest pose");
+        rest = (0..4)
+            .map(|l| {
+                let k = usize::from(frame.allocation()[l]);
+                let d = f64::from((slot.room.users()[k] - segments[l].centroid).norm());
+                reward(rest_report[0].power_dbm[k], d, 0.0)
+            })
+            .sum::<f32>()
+            / 4.0;
+        env.step(&actions, &mut out);
+        focused = out.rewards.iter().sum::<f32>() / 4.0;
+    }
+    // n = 0: a unit of reward is REWARD_SCALE_DB of RSSI.
+    let gain_db = f64::from(focused - rest) * REWARD_SCALE_DB;
+    assert!(gain_db > FOCUS_GAIN_DB, "focused {focused}, rest {rest}: {gain_db:.1} dB");
+}
+
+/// What aiming every segment at its user gains over the rest pose at least, dB. Tiles
+/// focused on a user they can serve add tens of dB (compare `heuristic` and `static`
+/// in docs/RESULTS.md); a step that ignored the actions, or aimed the tiles anywhere
+/// else, gains a few dB or loses.
+const FOCUS_GAIN_DB: f64 = 15.0;
+
+/// The evaluation's tile model: GO tiles reflect all or nothing, so a focal point a
+/// step behind a moving user can miss it entirely.
+fn physical_optics_world() -> World {
+    let s = Scenario::preset(Preset::Conference2Ue);
+    World::new(&s, TracerOptions::with_tile_model(TileModel::PhysicalOptics)).expect("world")
+}
+
+/// The heuristic's allocation: compatibility-greedy, so every segment serves a user it
+/// can see and reach.
+struct GreedyAllocation;
+
+impl HighLevel for GreedyAllocation {
+    fn allocate(&mut self, requests: &[AllocationRequest], out: &mut [Vec<u8>]) {
+        for (r, b) in requests.iter().zip(out) {
+            *b = r.compat.greedy_allocation()[..r.state.segments].to_vec();
+        }
+    }
+
+    fn record(&mut self, _system_rewards: &[f32]) {}
+
+    fn reseed(&mut self, _seed: u64) {}
+}
