@@ -132,6 +132,7 @@ mod tests {
 
     #[test]
     fn round_trip_restores_networks_optimizer_state_and_progress() {
+        let _rng = crate::nets::burn_rng_lock();
         let device = Device::flex().autodiff();
         let (trained, _) = smoke::run(smoke::learner(&device, 2), &device);
         let dir = std::env::temp_dir().join(format!("tessera-ckpt-{}", std::process::id()));

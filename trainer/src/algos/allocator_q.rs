@@ -390,6 +390,7 @@ mod tests {
 
     #[test]
     fn candidates_are_the_devices_in_its_order() {
+        let _rng = crate::nets::burn_rng_lock();
         let all = enumerate_allocations(2, 3).expect("8 ≤ 256");
         assert_eq!(all.len(), 8);
         assert_eq!((all[1].clone(), all[2].clone()), (vec![1, 0, 0], vec![0, 1, 0]));

@@ -181,6 +181,7 @@ mod tests {
 
     #[test]
     fn gae_by_hand_with_an_episode_end_and_two_columns() {
+        let _rng = crate::nets::burn_rng_lock();
         // Column 0: r = 1, 2, 3; V = .5, 1, 1.5; the step-1 transition ends its episode;
         // V(next) = 2. γ = .9, λ = .8:
         //   A2 = 3 + .9·2 − 1.5 = 3.3;  A1 = 2 − 1 = 1 (no bootstrap);
@@ -196,6 +197,7 @@ mod tests {
 
     #[test]
     fn normalization_uses_the_sample_std() {
+        let _rng = crate::nets::burn_rng_lock();
         let mut a = [1.0, 2.0, 3.0];
         normalize_advantages(&mut a);
         assert!(close(&a, &[-1.0, 0.0, 1.0], 1e-6), "{a:?}");
@@ -206,6 +208,7 @@ mod tests {
 
     #[test]
     fn clipped_surrogate_by_hand_and_its_gradient() {
+        let _rng = crate::nets::burn_rng_lock();
         // r = 1, 1.5, .5 with A = 1, 1, −1, ε = .2:
         //   −A·r = −1, −1.5, .5; −A·clip(r) = −1, −1.2, .8; max = −1, −1.2, .8 → mean −1.4/3.
         //   clipfrac 2/3; approx_kl = mean(0, .5 − ln 1.5, −.5 − ln .5).
@@ -229,6 +232,7 @@ mod tests {
 
     #[test]
     fn value_loss_clipped_and_unclipped_by_hand() {
+        let _rng = crate::nets::burn_rng_lock();
         // V = 1, 2; V_old = .5, 2.5; R = 2, 2; ε = .2.
         //   unclipped: ½·mean(1, 0) = .25;
         //   clipped V = .7, 2.3 → (V_c − R)² = 1.69, .09 → ½·mean(max) = ½·mean(1.69, .09) = .445.
@@ -241,6 +245,7 @@ mod tests {
 
     #[test]
     fn explained_variance_by_hand() {
+        let _rng = crate::nets::burn_rng_lock();
         // y − ŷ = 0, 0, 0, 1: Var = .1875; Var(y) = 1.25 → 1 − .15 = .85.
         let ev = explained_variance(&[1.0, 2.0, 3.0, 3.0], &[1.0, 2.0, 3.0, 4.0]);
         assert!((ev - 0.85).abs() < 1e-12, "{ev}");
@@ -250,6 +255,7 @@ mod tests {
 
     #[test]
     fn gradient_norm_is_clipped_globally() {
+        let _rng = crate::nets::burn_rng_lock();
         // y = W·x + b with x = (3, 4): ∂y/∂W = (3, 4), ∂y/∂b = 1 → global norm √26.
         let d = Device::flex().autodiff();
         let layer = burn::nn::LinearConfig::new(2, 1).init(&d);

@@ -136,6 +136,7 @@ mod tests {
 
     #[test]
     fn mappo_on_the_reflector_resumes_exactly_from_a_checkpoint() {
+        let _rng = crate::nets::burn_rng_lock();
         let device = Device::flex().autodiff();
         let s = Scenario::preset(Preset::Conference2Ue);
         // The networks are initialised once (burn's init RNG is shared by parallel tests).

@@ -183,6 +183,7 @@ mod tests {
 
     #[test]
     fn log_prob_matches_change_of_variables_numerically() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = device();
         let mean = [0.3f32, -1.2];
         let log_std = [-0.4f32, 0.2];
@@ -208,6 +209,7 @@ mod tests {
 
     #[test]
     fn squashed_density_integrates_to_one() {
+        let _rng = crate::nets::burn_rng_lock();
         // ∫ p(a) da over (-scale, scale) by the midpoint rule on a fine grid of a.
         let d = device();
         let (scale, n) = (2.0f64, 20_000usize);
@@ -230,6 +232,7 @@ mod tests {
 
     #[test]
     fn log_prob_stays_finite_for_saturated_samples() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = device();
         let lp = squashed_gaussian_log_prob(
             Tensor::<2>::zeros([1, 2], &d),
@@ -245,6 +248,7 @@ mod tests {
 
     #[test]
     fn shapes_sample_bounds_and_entropy() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = device();
         d.seed(3);
         let actor = ActorConfig::focal_point(0.3).init(&d);
@@ -266,6 +270,7 @@ mod tests {
 
     #[test]
     fn exported_weights_reproduce_the_burn_forward_in_f64() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = device();
         d.seed(11);
         // Gain 1 on the mean head so that the outputs are O(1) and 1e-5 is a real test.

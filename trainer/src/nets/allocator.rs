@@ -206,6 +206,7 @@ mod tests {
 
     #[test]
     fn head_shapes() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = Device::flex();
         let a = allocator(&d, 1);
         let heads = a.forward(states(&d, 3, 6), 2);
@@ -219,6 +220,7 @@ mod tests {
 
     #[test]
     fn q_of_every_allocation_is_the_hand_assembled_formula() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = Device::flex();
         let a = allocator(&d, 2);
         let (batch, users, segments) = (2, 3, 4);
@@ -246,6 +248,7 @@ mod tests {
 
     #[test]
     fn proposal_is_a_distribution_over_allocations() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = Device::flex();
         let a = allocator(&d, 3);
         let heads = a.forward(states(&d, 2, 5), 2);
@@ -259,6 +262,7 @@ mod tests {
 
     #[test]
     fn export_goes_through_the_image_writer_and_parser_unchanged() {
+        let _rng = crate::nets::burn_rng_lock();
         use tessera_shared::image::{Image, ImageOptions, NetworkWeights, write_image};
         use tessera_shared::scenario::{Preset, Scenario};
         let d = Device::flex();
@@ -286,6 +290,7 @@ mod tests {
 
     #[test]
     fn exported_weights_reproduce_the_burn_forward_in_f64() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = Device::flex();
         let a = allocator(&d, 5);
         let (batch, users, segments) = (3, 2, 4);

@@ -131,6 +131,7 @@ mod tests {
 
     #[test]
     fn entity_critic_gives_one_value_per_segment_and_sees_every_entity() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = Device::flex();
         d.seed(5);
         let cfg = EntityCriticConfig::new(2, 4);
@@ -148,6 +149,7 @@ mod tests {
 
     #[test]
     fn mlp_critic_shape() {
+        let _rng = crate::nets::burn_rng_lock();
         let d = Device::flex();
         let critic = MlpCriticConfig { state_dim: 3, hidden: 16, agents: 2 }.init(&d);
         assert_eq!(critic.values(Tensor::zeros([7, 3], &d)).dims(), [7, 2]);

@@ -71,3 +71,12 @@ fn dense(inputs: usize, outputs: usize, init: Init, device: &Device) -> Linear {
         },
     }
 }
+
+/// Serializes the tests that draw from burn's backend RNG. It is one process-wide
+/// generator (`Backend::seed`), so tests running in parallel would interleave their draws
+/// and a seeded network or rollout would depend on the other tests' timing.
+#[cfg(test)]
+pub(crate) fn burn_rng_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}

@@ -25,6 +25,7 @@ fn env_with(num_envs: usize, central: CentralArgs) -> CentralEnv {
 
 #[test]
 fn the_relative_frame_reads_every_user_from_every_focal_point_in_steps() {
+    let _rng = crate::nets::burn_rng_lock();
     let s = Scenario::preset(Preset::Conference2Ue);
     let central = CentralArgs { central_frame: CentralFrame::Relative, central_step_m: 0.5 };
     assert_eq!(central.step_m(&s), 0.5);
@@ -79,6 +80,7 @@ fn the_relative_frame_reads_every_user_from_every_focal_point_in_steps() {
 
 #[test]
 fn the_expert_moves_each_focal_point_toward_its_greedy_user_within_the_step() {
+    let _rng = crate::nets::burn_rng_lock();
     let s = Scenario::preset(Preset::Conference2Ue);
     let segments = crate::envs::reflector::segments(&s);
     let centroids: Vec<Vec3> = segments.iter().map(|g| g.centroid).collect();
@@ -132,6 +134,7 @@ fn the_expert_moves_each_focal_point_toward_its_greedy_user_within_the_step() {
 
 #[test]
 fn the_relative_central_env_acts_with_its_step_and_bootstraps_from_the_same_frame() {
+    let _rng = crate::nets::burn_rng_lock();
     let central = CentralArgs { central_frame: CentralFrame::RelativeCompat, central_step_m: 1.5 };
     let mut env = env_with(1, central);
     let spec = env.spec();
@@ -166,6 +169,7 @@ fn the_relative_central_env_acts_with_its_step_and_bootstraps_from_the_same_fram
 
 #[test]
 fn the_central_agent_sees_the_global_state_acts_on_every_segment_and_earns_the_system_reward() {
+    let _rng = crate::nets::burn_rng_lock();
     let mut env = env(2);
     let spec = env.spec();
     assert_eq!((spec.num_agents, spec.obs_dim, spec.action_dim), (1, 6 * 8, 12));
@@ -194,6 +198,7 @@ fn the_central_agent_sees_the_global_state_acts_on_every_segment_and_earns_the_s
 
 #[test]
 fn episodes_report_the_sum_of_system_rewards() {
+    let _rng = crate::nets::burn_rng_lock();
     let mut env = env(1);
     let spec = env.spec();
     let (mut obs, mut states) = (vec![0.0; spec.obs_dim], vec![0.0; spec.state_dim]);
@@ -217,6 +222,7 @@ fn episodes_report_the_sum_of_system_rewards() {
 
 #[test]
 fn central_training_resumes_exactly_from_a_checkpoint() {
+    let _rng = crate::nets::burn_rng_lock();
     let device = Device::flex().autodiff();
     let s = Scenario::preset(Preset::Conference2Ue);
     let start = learner(&s, &CentralArgs::default(), 32, 0.0, &device, 3);

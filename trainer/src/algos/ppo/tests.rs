@@ -6,6 +6,7 @@ use crate::nets::tensor_to_vec;
 
 #[test]
 fn defaults_are_the_papers() {
+    let _rng = crate::nets::burn_rng_lock();
     let a = PpoArgs::default();
     assert_eq!((a.learning_rate, a.gamma, a.gae_lambda, a.clip_coef), (2e-4, 0.985, 0.9, 0.2));
     assert_eq!((a.ent_coef, a.vf_coef, a.update_epochs, a.num_steps), (1e-4, 1.0, 40, 200));
@@ -14,6 +15,7 @@ fn defaults_are_the_papers() {
 
 #[test]
 fn smoke_training_moves_the_policy_and_logs_finite_losses() {
+    let _rng = crate::nets::burn_rng_lock();
     let device = Device::flex().autodiff();
     let learner = smoke::learner(&device, 1);
     let probe = Tensor::<2>::from_data([[1.0f32, 0.0, 0.5], [0.0, -1.0, -2.0]], &device);
@@ -149,6 +151,7 @@ impl VecEnv for MatchTargets {
 
 #[test]
 fn the_imitation_weight_falls_linearly_to_zero_and_stays_there() {
+    let _rng = crate::nets::burn_rng_lock();
     let args = PpoArgs { imitation_iterations: 4, imitation_coef: 2.0, ..PpoArgs::default() };
     let w: Vec<f32> = (0..7).map(|i| args.imitation_weight(i)).collect();
     assert_eq!(w, [0.0, 2.0, 1.5, 1.0, 0.5, 0.0, 0.0]);
@@ -157,6 +160,7 @@ fn the_imitation_weight_falls_linearly_to_zero_and_stays_there() {
 
 #[test]
 fn imitation_makes_the_actors_follow_the_expert_against_the_reward() {
+    let _rng = crate::nets::burn_rng_lock();
     use crate::nets::critic::{MlpCritic, MlpCriticConfig};
     let device = Device::flex().autodiff();
     device.seed(3);
@@ -187,6 +191,7 @@ fn imitation_makes_the_actors_follow_the_expert_against_the_reward() {
 #[test]
 #[should_panic(expected = "imitation needs an environment with an expert")]
 fn imitation_without_an_expert_is_refused() {
+    let _rng = crate::nets::burn_rng_lock();
     let device = Device::flex().autodiff();
     let args = PpoArgs { imitation_iterations: 1, ..smoke::args() };
     let mut env = crate::envs::pendulum::PendulumVec::new(2);
@@ -195,6 +200,7 @@ fn imitation_without_an_expert_is_refused() {
 
 #[test]
 fn mappo_with_the_entity_critic_trains_each_agent_on_its_own_data() {
+    let _rng = crate::nets::burn_rng_lock();
     use crate::nets::critic::EntityCriticConfig;
     use crate::nets::encoder::EncoderConfig;
     let device = Device::flex().autodiff();
@@ -226,6 +232,7 @@ fn mappo_with_the_entity_critic_trains_each_agent_on_its_own_data() {
 
 #[test]
 fn training_is_deterministic_for_a_seed() {
+    let _rng = crate::nets::burn_rng_lock();
     // The same start trained twice (the initialisation is burn's, seeded by the caller
     // through the device's global RNG, which parallel tests share).
     let device = Device::flex().autodiff();
