@@ -94,8 +94,12 @@ pub struct UserPower {
     pub wall_power_dbm: f64,
     /// Power through each segment's tiles, dBm (floored); empty without reflectors.
     pub segment_power_dbm: Vec<f64>,
-    /// Which segments see the user (centroid ↔ user and AP ↔ centroid).
+    /// Which segments see the user by the compatibility rule (centroid ↔ user and
+    /// AP ↔ centroid).
     pub segment_visible: Vec<bool>,
+    /// Per segment, how many of its tiles see both the AP and the user (tile centres),
+    /// and how many tiles it has: what actually reflects.
+    pub segment_tiles_visible: Vec<(usize, usize)>,
 }
 
 /// The probe's answer.
@@ -146,6 +150,15 @@ pub fn probe_power(
                     Vec::new()
                 },
                 segment_visible: (0..l).map(|s| mask.get(k, s)).collect(),
+                segment_tiles_visible: (0..l)
+                    .map(|s| {
+                        let tiles =
+                            world.tiles().iter().enumerate().filter(|(_, t)| t.segment == s);
+                        tiles.fold((0, 0), |(seen, all), (i, _)| {
+                            (seen + usize::from(link.tile_visible(i)), all + 1)
+                        })
+                    })
+                    .collect(),
             }
         })
         .collect();
@@ -172,15 +185,24 @@ impl PowerProbe {
                 u.wall_power_dbm
             );
             for (l, p) in u.segment_power_dbm.iter().enumerate() {
-                let seen = if u.segment_visible[l] { "" } else { " (no line of sight)" };
-                out += &format!("  segment {l}: {p:.2} dBm{seen}\n");
+                let (seen, all) = u.segment_tiles_visible[l];
+                let sight = match (seen, u.segment_visible[l]) {
+                    (0, _) => " (no tile sees the user)".to_string(),
+                    (s, true) if s == all => String::new(),
+                    (s, true) => format!(" ({s} of {all} tiles see the user)"),
+                    (s, false) => {
+                        format!(" ({s} of {all} tiles see the user; its centroid does not)")
+                    }
+                };
+                out += &format!("  segment {l}: {p:.2} dBm{sight}\n");
             }
         }
         out
     }
 
     /// One JSON object: `scenario`, `tile_model`, `reflectors` and `users`, each with
-    /// `position`, `power_dbm`, `wall_power_dbm`, `segment_power_dbm`, `segment_visible`.
+    /// `position`, `power_dbm`, `wall_power_dbm`, `segment_power_dbm`, `segment_visible`,
+    /// `segment_tiles_visible` (`[seen, of]` per segment).
     pub fn to_json(&self) -> String {
         let users: Vec<serde_json::Value> = self
             .users
@@ -192,6 +214,7 @@ impl PowerProbe {
                     "wall_power_dbm": u.wall_power_dbm,
                     "segment_power_dbm": u.segment_power_dbm,
                     "segment_visible": u.segment_visible,
+                    "segment_tiles_visible": u.segment_tiles_visible,
                 })
             })
             .collect();
@@ -224,5 +247,35 @@ mod tests {
         let e = probe_power(&s, &[Vec3::new(0.0, 0.0, 1.5)], &two, TileModel::GeometricOptics)
             .unwrap_err();
         assert!(e.to_string().contains("one per segment (4)"), "{e}");
+    }
+
+    /// The tile counts say what reflects: every tile is counted once, a segment none of
+    /// whose tiles sees the user delivers nothing through them, and one whose tiles all
+    /// see the user is labelled plainly.
+    #[test]
+    fn tile_visibility_counts_agree_with_the_segment_powers() {
+        let s = Scenario::preset(tessera_shared::Preset::Conference2Ue);
+        let users: Vec<Vec3> =
+            (0..8).map(|i| Vec3::new(-4.0 + 1.1 * i as f32, -5.0 + 1.2 * i as f32, 1.5)).collect();
+        let focus = Reflectors::Focus(vec![Vec3::new(0.0, 0.0, 1.5)]);
+        let probe = probe_power(&s, &users, &focus, TileModel::PhysicalOptics).unwrap();
+        let (mut hidden, mut partial) = (0, 0);
+        for u in &probe.users {
+            let total: usize = u.segment_tiles_visible.iter().map(|&(_, all)| all).sum();
+            assert_eq!(total, s.tile_count());
+            for (&(seen, all), &p) in u.segment_tiles_visible.iter().zip(&u.segment_power_dbm) {
+                assert!(seen <= all);
+                if seen == 0 {
+                    assert!(p <= -149.0, "a hidden segment delivers {p} dBm");
+                    hidden += 1;
+                } else if seen < all {
+                    partial += 1;
+                }
+            }
+        }
+        assert!(hidden > 0, "the sample crosses a shadow (the partition)");
+        let text = probe.to_text();
+        assert_eq!(text.matches("no tile sees the user").count(), hidden, "{text}");
+        assert!(partial == 0 || text.contains("tiles see the user"), "{text}");
     }
 }
