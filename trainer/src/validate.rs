@@ -10,7 +10,7 @@ use anyhow::bail;
 use tessera_shared::scenario::MAX_LENGTH_M;
 
 use crate::algos::ppo::PpoArgs;
-use crate::cli::{BenchArgs, EvalArgs, TrainArgs};
+use crate::args::{BenchArgs, EvalArgs, TrainArgs};
 
 /// Most samples one rollout may hold (`num_envs · num_steps`).
 pub const MAX_BATCH_SAMPLES: usize = 1_000_000;

@@ -15,7 +15,9 @@ use burn::prelude::*;
 use tessera_firmware_sim::control_loop::{RestCommander, RunConfig, RunResult, run};
 use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
 use tessera_trainer::algos::central_ppo;
-use tessera_trainer::cli::{self, Command, TRAINED_MARKER, TrainedPolicy, TrainedRun};
+use tessera_trainer::cli::{self, Command};
+use tessera_trainer::run_dir::{self, TRAINED_MARKER, TrainedPolicy, TrainedRun};
+use tessera_trainer::{eval, export, train};
 
 fn parse(argv: &[&str]) -> Command {
     let argv = core::iter::once("tessera-train").chain(argv.iter().copied()).map(String::from);
@@ -43,7 +45,7 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
         out.as_str(),
     ];
     let Command::Train(args) = parse(&train) else { unreachable!() };
-    cli::train(&args).expect("train");
+    train::train(&args).expect("train");
     for file in ["args.toml", "metrics.csv", "curve.png", TRAINED_MARKER, "checkpoint"] {
         assert!(dir.join(file).exists(), "{file} missing");
     }
@@ -56,7 +58,7 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
     else {
         unreachable!()
     };
-    let json = cli::eval(&eval).expect("eval");
+    let json = eval::eval(&eval).expect("eval");
     let summary = &json[0];
     assert_eq!(summary["method"], "no-allocator");
     assert_eq!(summary["angle_violations"], 0);
@@ -64,12 +66,12 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
 
     // The same evaluation in process, next to the untrained network and the walls alone.
     let device = Device::flex().autodiff();
-    let trained = cli::load_run(&dir, &device).expect("load the run");
+    let trained = run_dir::load_run(&dir, &device).expect("load the run");
     let world =
         World::new(&trained.scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
             .expect("world");
     let evaluate = |r: &TrainedRun| -> RunResult {
-        cli::eval_trained(r, &world, &[0], None).expect("eval").remove(0).0
+        eval::eval_trained(r, &world, &[0], None).expect("eval").remove(0).0
     };
     let ours = evaluate(&trained);
     assert_eq!(summary["mean_rssi_dbm"].as_f64(), Some(ours.mean_std_dbm().0));
@@ -109,7 +111,7 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
     assert!(p > floor, "the tiles sent nothing: {p} dBm, walls alone {floor} dBm");
 
     let Command::Export(export) = parse(&["export", "--run", out.as_str()]) else { unreachable!() };
-    let err = cli::export(&export).expect_err("no image for a central actor").to_string();
+    let err = export::export(&export).expect_err("no image for a central actor").to_string();
     assert!(err.contains("no flash image"), "{err}");
     let _ = fs::remove_dir_all(&dir);
 }

@@ -26,9 +26,12 @@ use tessera_shared::geometry::Vec3;
 use tessera_shared::image::{Image, Quantization};
 use tessera_shared::obs::{GlobalState, low_level_observation};
 use tessera_trainer::algos::allocator_q::{allocation_tensor, enumerate_allocations};
-use tessera_trainer::cli::{self, TrainedRun};
+use tessera_trainer::args::ExportArgs;
+use tessera_trainer::cli;
 use tessera_trainer::envs::reflector::segments;
 use tessera_trainer::nets::tensor_to_vec;
+use tessera_trainer::run_dir::{self, TrainedRun};
+use tessera_trainer::{eval, export, train};
 
 fn trained_run(dir: &std::path::Path) -> TrainedRun {
     trained_run_with(dir, &["--episodes", "8"])
@@ -60,8 +63,8 @@ fn trained_run_with(dir: &std::path::Path, extra: &[&str]) -> TrainedRun {
     let cli::Command::Train(args) = cli::parse(argv).expect("parse").command else {
         unreachable!()
     };
-    cli::train(&args).expect("train");
-    cli::load_run(dir, &Device::flex().autodiff()).expect("load")
+    train::train(&args).expect("train");
+    run_dir::load_run(dir, &Device::flex().autodiff()).expect("load")
 }
 
 #[test]
@@ -142,7 +145,7 @@ fn exported_policy_matches_the_controller_forward_and_closed_loop() {
     let world = World::new(&scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
         .expect("world");
     let seeds = [0, 1];
-    let trainer_runs = cli::eval_trained(&trained, &world, &seeds, None).expect("eval");
+    let trainer_runs = eval::eval_trained(&trained, &world, &seeds, None).expect("eval");
     for (&seed, (ours, _)) in seeds.iter().zip(&trainer_runs) {
         let (controller, _) = Controller::boot(bytes, &scenario, None);
         let mut device_commander = DeviceCommander::new("policy", controller);
@@ -197,13 +200,13 @@ fn train_export_deploy_boot_from_flash_and_run_reproduce_the_trainers_evaluation
     let trained = trained_run(&dir);
     let scenario = trained.scenario.clone();
     let image = dir.join("exported.tsrf");
-    let export = cli::ExportArgs {
+    let export = ExportArgs {
         run: dir.clone(),
         out: Some(image.clone()),
         int8: false,
         signing: Default::default(),
     };
-    assert_eq!(cli::export(&export).expect("export"), image);
+    assert_eq!(export::export(&export).expect("export"), image);
     // Deploy into a fresh flash file, then boot from the file as `run --flash` does.
     let device = dir.join("device");
     std::fs::create_dir_all(&device).unwrap();
@@ -215,7 +218,7 @@ fn train_export_deploy_boot_from_flash_and_run_reproduce_the_trainers_evaluation
     let world = World::new(&scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
         .expect("world");
     let seeds = [0, 2];
-    let trainer_runs = cli::eval_trained(&trained, &world, &seeds, None).expect("eval");
+    let trainer_runs = eval::eval_trained(&trained, &world, &seeds, None).expect("eval");
     for (&seed, (ours, _)) in seeds.iter().zip(&trainer_runs) {
         let (mut policy, outcome) = commander_for(Method::Policy, &scenario, boot.image, None);
         assert!(
@@ -253,13 +256,13 @@ fn a_fix_tracking_image_is_refused_on_a_scenario_without_localization_error() {
         trained_run_with(&dir, &["--episodes", "2", "--track-fixes", "true", "--loc-sigma", "0.5"]);
     assert_eq!(trained.scenario.localization.sigma_m, 0.5);
     let image = dir.join("tracked.tsrf");
-    let export = cli::ExportArgs {
+    let export = ExportArgs {
         run: dir.clone(),
         out: Some(image.clone()),
         int8: true,
         signing: Default::default(),
     };
-    cli::export(&export).expect("export");
+    export::export(&export).expect("export");
     let untracked = Scenario::preset(Preset::Conference2Ue);
     assert_eq!(untracked.localization.sigma_m, 0.0);
     let device = dir.join("device");

@@ -7,11 +7,14 @@ use std::path::{Path, PathBuf};
 use clap::ValueEnum;
 use serde_json::{Value, json};
 use tessera_firmware_sim::report::readme::check_blocks;
-use tessera_trainer::cli::TrainMethod;
-use tessera_trainer::report::{
-    Flatness, ReportArgs, entries_from_results, flatness, pooled, readme_blocks, report, sample_std,
+use tessera_trainer::args::TrainMethod;
+use tessera_trainer::study::plan::{Plan, PlanOptions, SweepPreset};
+use tessera_trainer::study::report::results::{
+    Flatness, entries_from_results, flatness, pooled, sample_std,
 };
-use tessera_trainer::sweep::{FINISHED, Plan, PlanOptions, SweepPreset};
+use tessera_trainer::study::report::tables::readme_blocks;
+use tessera_trainer::study::report::{ReportArgs, report};
+use tessera_trainer::study::state::FINISHED;
 
 fn temp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("tessera-report-{name}-{}", std::process::id()));

@@ -6,11 +6,13 @@ use std::path::{Path, PathBuf};
 
 use clap::ValueEnum;
 use tessera_firmware_sim::control_loop::Method;
-use tessera_trainer::cli::{TRAINED_MARKER, TrainMethod};
-use tessera_trainer::sweep::{
-    Experiment, FINISHED, Job, JobState, Plan, PlanOptions, Shard, SweepArgs, SweepPreset,
-    canonical_scenario, job_state, load_plan, session_wall_times, sweep,
+use tessera_trainer::args::TrainMethod;
+use tessera_trainer::run_dir::TRAINED_MARKER;
+use tessera_trainer::study::plan::{
+    Experiment, Job, Plan, PlanOptions, SweepPreset, canonical_scenario,
 };
+use tessera_trainer::study::runner::{Shard, SweepArgs, sweep};
+use tessera_trainer::study::state::{FINISHED, JobState, job_state, load_plan, session_wall_times};
 
 fn temp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("tessera-sweep-{name}-{}", std::process::id()));
@@ -508,14 +510,15 @@ fn smoke_sweep_and_report_end_to_end() {
     let args_toml = fs::read_to_string(out.join(plan.jobs[0].id()).join("args.toml")).unwrap();
     assert!(args_toml.contains("episodes = 2\n"), "{args_toml}");
     let docs = root.join("docs");
-    let text = tessera_trainer::report::report(&tessera_trainer::report::ReportArgs {
-        runs: out.clone(),
-        out: docs.clone(),
-        notes: None,
-        readme: None,
-        from_json: None,
-    })
-    .unwrap();
+    let text =
+        tessera_trainer::study::report::report(&tessera_trainer::study::report::ReportArgs {
+            runs: out.clone(),
+            out: docs.clone(),
+            notes: None,
+            readme: None,
+            from_json: None,
+        })
+        .unwrap();
     assert!(text.contains("0 missing"), "{text}");
     let json: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(docs.join("results.json")).unwrap()).unwrap();

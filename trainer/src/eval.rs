@@ -1,0 +1,132 @@
+//! `tessera-train eval`: the evaluation protocol (`firmware_sim::control_loop::run`,
+//! servo dynamics included) for a trained run (`--run DIR`, the burn networks, with its
+//! `--decompose` and `--compat-alpha` variants) and the reference methods; `eval.json`
+//! with the simulator's summary keys, `eval.csv` and one ticks CSV per (method, seed).
+
+use std::fs;
+use std::path::PathBuf;
+
+use anyhow::bail;
+use burn::prelude::*;
+use serde_json::Value;
+use tessera_firmware_sim::control_loop::{Method, RunConfig, RunResult, commander_for, run};
+use tessera_firmware_sim::report::run_report::{summary_json, write_ticks_csv};
+use tessera_firmware_sim::rt::World;
+
+use crate::args::{EvalArgs, tracked_scenario, world_for};
+use crate::commander::LowLevel;
+use crate::run_dir::{TrainedRun, load_run};
+
+/// One evaluation: the result and its summary JSON (the simulator's keys + `seed`).
+fn evaluate(
+    world: &World,
+    commander: &mut dyn tessera_firmware_sim::control_loop::Commander,
+    seed: u64,
+    loc_sigma: Option<f32>,
+) -> anyhow::Result<(RunResult, Value)> {
+    let mut cfg = RunConfig::evaluation(world, seed);
+    if let Some(s) = loc_sigma {
+        cfg.loc_sigma_m = s;
+    }
+    let result = run(world, commander, &cfg)?;
+    let mut summary = summary_json(&result, None, "trainer evaluation");
+    summary["seed"] = seed.into();
+    summary["fix_tracking_gain"] = tessera_shared::tracking::gain_for(world.scenario()).into();
+    Ok((result, summary))
+}
+
+/// Evaluates the trained run's burn networks (deterministic) on `seeds`.
+pub fn eval_trained(
+    trained: &TrainedRun,
+    world: &World,
+    seeds: &[u64],
+    loc_sigma: Option<f32>,
+) -> anyhow::Result<Vec<(RunResult, Value)>> {
+    seeds
+        .iter()
+        .map(|&seed| evaluate(world, trained.commander(seed).as_mut(), seed, loc_sigma))
+        .collect()
+}
+
+/// `eval`: writes `eval.json` and one ticks CSV per (method, seed); returns the JSON.
+pub fn eval(args: &EvalArgs) -> anyhow::Result<Value> {
+    crate::validate::check_eval_args(args)?;
+    let device = Device::flex().autodiff();
+    let trained = args.run.as_deref().map(|r| load_run(r, &device)).transpose()?;
+    let scenario = match &trained {
+        Some(t) => t.scenario.clone(),
+        None => tracked_scenario(&args.scenario, args.loc_sigma, args.track_fixes)?,
+    };
+    let world = world_for(&scenario, args.tile_model)?;
+    let out = args.out.clone().unwrap_or_else(|| match &args.run {
+        Some(r) => r.join("eval"),
+        None => PathBuf::from("runs/eval"),
+    });
+    fs::create_dir_all(&out)?;
+    let mut results = Vec::new();
+    if let Some(t) = &trained {
+        results.extend(eval_trained(t, &world, &args.seeds, args.loc_sigma)?);
+        if args.decompose {
+            let m = t.args.method.name();
+            let hybrids = [
+                (format!("{m}+on-user"), false, LowLevel::OnUser),
+                (format!("greedy+{m}"), true, LowLevel::Learned),
+            ];
+            for (name, greedy, low) in hybrids {
+                for &seed in &args.seeds {
+                    let Some(c) = t.hierarchical_commander(seed) else {
+                        bail!("--decompose: `{m}` has no allocation / focal-point split");
+                    };
+                    let mut c = c.hybrid(&name, greedy, low);
+                    results.push(evaluate(&world, &mut c, seed, args.loc_sigma)?);
+                }
+            }
+        }
+        if let Some(alpha) = args.compat_alpha {
+            let m = t.args.method.name();
+            let Some((Some(_), _)) = t.hierarchical() else {
+                bail!("--compat-alpha: `{m}` has no learned allocator");
+            };
+            for &seed in &args.seeds {
+                let Some(c) = t.hierarchical_commander(seed) else {
+                    bail!("--compat-alpha: `{m}` has no learned allocator");
+                };
+                let mut c = c.with_alpha(&format!("{m}@alpha{alpha}"), alpha);
+                results.push(evaluate(&world, &mut c, seed, args.loc_sigma)?);
+            }
+        }
+    }
+    for name in args.compare.iter().filter(|s| !s.is_empty()) {
+        let method: Method = name.parse().map_err(|e: String| anyhow::anyhow!(e))?;
+        if method == Method::Policy {
+            bail!("`policy` needs an image: use `tessera-sim run --image` or `--run` here");
+        }
+        for &seed in &args.seeds {
+            let (mut commander, _) = commander_for(method, &scenario, None, None);
+            results.push(evaluate(&world, commander.as_mut(), seed, args.loc_sigma)?);
+        }
+    }
+    let mut summaries = Vec::new();
+    for (result, summary) in &results {
+        let seed = summary["seed"].as_u64().unwrap_or(0);
+        write_ticks_csv(&out.join(format!("ticks_{}_{seed}.csv", result.method)), result)?;
+        summaries.push(summary.clone());
+    }
+    let mut csv =
+        String::from("method,seed,mean_rssi_dbm,std_rssi_dbm,angle_violations,focal_violations\n");
+    for s in &summaries {
+        csv.push_str(&format!(
+            "{},{},{:.3},{:.3},{},{}\n",
+            s["method"].as_str().unwrap_or(""),
+            s["seed"],
+            s["mean_rssi_dbm"].as_f64().unwrap_or(f64::NAN),
+            s["std_rssi_dbm"].as_f64().unwrap_or(f64::NAN),
+            s["angle_violations"],
+            s["focal_violations"]
+        ));
+    }
+    fs::write(out.join("eval.csv"), &csv)?;
+    let json = Value::Array(summaries);
+    fs::write(out.join("eval.json"), serde_json::to_string_pretty(&json)?)?;
+    Ok(json)
+}

@@ -1,0 +1,232 @@
+//! `tessera-train train`: trains a method on a scenario into its run folder
+//! ([`crate::run_dir`]'s layout): `args.toml`, `metrics.csv` (one row per iteration, with a
+//! progress bar), `checkpoint/` every `--checkpoint-every` iterations, then
+//! `policy.tsrf`, `curve.png` and [`TRAINED_MARKER`]. `--resume` continues from
+//! `checkpoint/` (metrics rows after it are dropped and recomputed; the continuation is
+//! identical to an uninterrupted run).
+
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use burn::prelude::*;
+use indicatif::{ProgressBar, ProgressStyle};
+use tessera_shared::Scenario;
+use tessera_shared::image::Quantization;
+
+use crate::algos::allocator_q::QAllocator;
+use crate::algos::central_ppo::{self, CentralEnv, SystemRewardTap};
+use crate::algos::mappo;
+use crate::algos::ppo::{Learner, PpoArgs};
+use crate::args::{TrainArgs, TrainMethod, tracked_scenario, world_for};
+use crate::checkpoint;
+use crate::envs::VecEnv;
+use crate::envs::reflector::{EnvConfig, RandomAllocation, ReflectorEnv};
+use crate::metrics::Metrics;
+use crate::nets::critic::Critic;
+use crate::plot::training_curve;
+use crate::run_dir::{
+    CHECKPOINT_TRAIN_SECONDS, TRAINED_MARKER, args_toml, fresh_allocator, load_run, read_seconds,
+    write_atomic_checkpoint, write_seconds,
+};
+
+/// `train`: returns the run folder.
+pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
+    crate::validate::check_train_args(args)?;
+    let scenario = tracked_scenario(&args.scenario, args.loc_sigma, args.track_fixes)?;
+    let out = args.out_dir(&scenario);
+    let episode_ticks = u64::from(scenario.control.episode_ticks.max(1));
+    if let Some(key) = &args.signing.signing_key {
+        // Before training, not after it: the image is signed at the end.
+        tessera_firmware_sim::keys::read_signing_key(key)?;
+    }
+    let mut ppo = args.ppo.clone();
+    ppo.total_timesteps = args.episodes * episode_ticks;
+    if ppo.num_iterations() == 0 {
+        bail!(
+            "--episodes {} is less than one iteration ({} episodes)",
+            args.episodes,
+            ppo.batch_size() as u64 / episode_ticks
+        );
+    }
+    if ppo.imitation_iterations > 0 && args.method != TrainMethod::NoAllocator {
+        bail!(
+            "--imitation-iterations needs an expert to imitate; only `no-allocator` has one \
+             (the heuristic's move), `{}` does not",
+            args.method.name()
+        );
+    }
+    let ckpt = out.join("checkpoint");
+    if args.resume {
+        if !ckpt.exists() {
+            bail!("--resume: no checkpoint in {}", out.display());
+        }
+    } else {
+        fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+        fs::write(out.join("args.toml"), args_toml(args)?)?;
+    }
+    let world = world_for(&scenario, args.tile_model)?;
+    let device = Device::flex().autodiff();
+    let env_cfg = EnvConfig {
+        num_envs: ppo.num_envs,
+        reward_exponent: args.reward_exponent,
+        loc_sigma_m: args.loc_sigma.unwrap_or(scenario.localization.sigma_m),
+        low_level: args.effective_low_level(),
+    };
+    let (hidden, log_std, every) = (args.critic_hidden, args.init_log_std, args.checkpoint_every);
+    let features = env_cfg.low_level.critic_features();
+    let low_level = || mappo::learner(&scenario, hidden, features, log_std, &device, ppo.seed);
+    let wall = match args.method {
+        TrainMethod::Random => {
+            let env = ReflectorEnv::new(world, env_cfg, RandomAllocation::new(0));
+            train_with(
+                args,
+                &ppo,
+                &scenario,
+                &out,
+                low_level(),
+                env,
+                &|_, _| Ok(()),
+                |env, l, log, at| mappo::train(&ppo, env, l, &device, every, log, at),
+            )?
+        }
+        TrainMethod::Allocator | TrainMethod::NoCompat => {
+            let mut high = fresh_allocator(args, &scenario, &device);
+            if args.resume {
+                high = high.load(&ckpt).map_err(|e| anyhow::anyhow!("resume: {e}"))?;
+            }
+            let env = ReflectorEnv::new(world, env_cfg, high);
+            let save = |env: &ReflectorEnv<QAllocator>, dir: &Path| {
+                env.high_level.save(dir).map_err(|e| anyhow::anyhow!("{e}"))
+            };
+            train_with(args, &ppo, &scenario, &out, low_level(), env, &save, |env, l, log, at| {
+                mappo::train(&ppo, env, l, &device, every, log, at)
+            })?
+        }
+        TrainMethod::NoAllocator => {
+            let central = args.central;
+            let learner =
+                central_ppo::learner(&scenario, &central, hidden, log_std, &device, ppo.seed);
+            let inner = ReflectorEnv::new(world, env_cfg, SystemRewardTap::default());
+            let env = CentralEnv::new(inner, central);
+            train_with(
+                args,
+                &ppo,
+                &scenario,
+                &out,
+                learner,
+                env,
+                &|_, _| Ok(()),
+                |env, l, log, at| central_ppo::train(&ppo, env, l, &device, every, log, at),
+            )?
+        }
+    };
+    let trained = load_run(&out, &Device::flex().autodiff())?;
+    if matches!(args.method, TrainMethod::Allocator | TrainMethod::NoCompat) {
+        let image = trained.signed_image(Quantization::F32, &args.signing)?;
+        fs::write(out.join("policy.tsrf"), image)?;
+    }
+    training_curve(&out.join("metrics.csv"), &out.join("curve.png"), episode_ticks)?;
+    write_seconds(&out.join(TRAINED_MARKER), wall)?;
+    Ok(out)
+}
+
+/// What [`train_with`] hands the algorithm: the per-iteration logger and the
+/// checkpoint-boundary callback.
+type Log<'a> = &'a mut dyn FnMut(&Metrics, &[crate::envs::EpisodeStats]);
+type Boundary<'a, C, E> = &'a mut dyn FnMut(&Learner<C>, &E);
+
+/// Runs `algorithm` from `fresh` (or from the checkpoint with `--resume`) with the
+/// metrics CSV, the progress bar and atomic checkpoints (`save_env` adds the environment's
+/// own learned state, e.g. the allocator). Returns the run's training seconds over every
+/// attempt.
+#[allow(clippy::too_many_arguments)]
+fn train_with<E: VecEnv, C: Critic>(
+    args: &TrainArgs,
+    ppo: &PpoArgs,
+    scenario: &Scenario,
+    out: &Path,
+    fresh: Learner<C>,
+    mut env: E,
+    save_env: &dyn Fn(&E, &Path) -> anyhow::Result<()>,
+    algorithm: impl FnOnce(&mut E, Learner<C>, Log<'_>, Boundary<'_, C, E>) -> Learner<C>,
+) -> anyhow::Result<f64> {
+    let ckpt = out.join("checkpoint");
+    let mut learner = fresh;
+    let metrics_path = out.join("metrics.csv");
+    let start = Instant::now();
+    // Seconds spent before this attempt (0 for checkpoints written before they were kept).
+    let mut earlier_s = 0.0;
+    if args.resume {
+        learner = checkpoint::load(learner, &ckpt).map_err(|e| anyhow::anyhow!("resume: {e}"))?;
+        earlier_s = read_seconds(&ckpt.join(CHECKPOINT_TRAIN_SECONDS)).unwrap_or(0.0);
+        // Keep the metric rows up to the checkpoint.
+        let kept: Vec<String> = fs::read_to_string(&metrics_path)
+            .unwrap_or_default()
+            .lines()
+            .enumerate()
+            .filter(|(i, line)| {
+                *i == 0
+                    || line
+                        .split(',')
+                        .next()
+                        .and_then(|s| s.parse::<u64>().ok())
+                        .is_some_and(|s| s <= learner.global_step)
+            })
+            .map(|(_, l)| l.to_string())
+            .collect();
+        fs::write(&metrics_path, kept.join("\n") + "\n")?;
+    } else {
+        fs::write(&metrics_path, Metrics::csv_header() + "\n")?;
+    }
+    let mut csv = fs::OpenOptions::new().append(true).open(&metrics_path)?;
+    let iterations = ppo.num_iterations();
+    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(iterations) };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} it  {msg}  (eta {eta})",
+        )
+        .expect("template")
+        .progress_chars("=> "),
+    );
+    bar.set_position(learner.iteration);
+    let episode_ticks = u64::from(scenario.control.episode_ticks.max(1));
+    let mut io_error = None;
+    let mut ckpt_error = None;
+    let _ = algorithm(
+        &mut env,
+        learner,
+        &mut |m, _| {
+            if let Err(e) = writeln!(csv, "{}", m.csv_row()) {
+                io_error.get_or_insert(e);
+            }
+            bar.inc(1);
+            bar.set_message(format!(
+                "ep {:>5}  return {:>8.2}  rssi {:>7.2} dBm  {:>5.0} steps/s",
+                m.global_step / episode_ticks,
+                m.episodic_return.unwrap_or(f64::NAN),
+                m.mean_rssi_dbm.unwrap_or(f64::NAN),
+                m.sps
+            ));
+        },
+        &mut |l, env| {
+            let train_s = earlier_s + start.elapsed().as_secs_f64();
+            if let Err(e) = write_atomic_checkpoint(out, l, save_env, env, train_s) {
+                ckpt_error.get_or_insert(e);
+            }
+            if args.quiet {
+                eprintln!("checkpoint at iteration {} / {iterations}", l.iteration);
+            }
+        },
+    );
+    bar.finish();
+    if let Some(e) = io_error {
+        return Err(e.into());
+    }
+    if let Some(e) = ckpt_error {
+        return Err(e);
+    }
+    Ok(earlier_s + start.elapsed().as_secs_f64())
+}
