@@ -17,8 +17,9 @@ use crate::algos::central_ppo::CentralArgs;
 use crate::algos::ppo::PpoArgs;
 use crate::envs::reflector::LowLevelArgs;
 
-/// The learned methods.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+/// The learned methods (serialized by their command-line names).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum TrainMethod {
     /// HMARL: learned allocator with the compatibility prior + MAPPO focal points.
     Allocator,
@@ -43,9 +44,24 @@ impl TrainMethod {
     }
 }
 
+/// Serializes a clap value enum by its command-line name (for types of other crates,
+/// such as [`TileModel`], that have no `serde` derive).
+fn value_name<T: ValueEnum, S: serde::Serializer>(
+    value: &T,
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    let name =
+        value.to_possible_value().ok_or_else(|| serde::ser::Error::custom("a skipped value"))?;
+    serializer.serialize_str(name.get_name())
+}
+
 /// `train`'s settings. Every flag can also come from `--config FILE.toml`
 /// (`key = value` with the flag's name); flags given on the command line win.
-#[derive(Args, Clone, Debug)]
+///
+/// Serialized (`serde`), it is a run's `args.toml`: every training setting under its
+/// flag's name (`_` for `-`), enums by their command-line names; `--config`, `--resume`,
+/// `--quiet` and the signing settings are not settings of the run and are left out.
+#[derive(Args, Clone, Debug, PartialEq, serde::Serialize)]
 pub struct TrainArgs {
     /// Scenario preset name or TOML path.
     #[arg(long, default_value = "conference-2ue")]
@@ -61,6 +77,7 @@ pub struct TrainArgs {
     pub reward_exponent: f32,
     /// Localization σ per horizontal axis, metres (default: the scenario's).
     #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub loc_sigma: Option<f32>,
     /// The device knows σ: the run's scenario declares `localization.sigma_m = σ`, so the
     /// controller (and training's device state) track the fixes with the Kalman gain of
@@ -70,6 +87,7 @@ pub struct TrainArgs {
     pub track_fixes: bool,
     /// Tile model of the training tracer.
     #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
+    #[serde(serialize_with = "value_name")]
     pub tile_model: TileModel,
     /// Hidden width of the centralized critic's value MLP.
     #[arg(long, default_value_t = 128)]
@@ -79,35 +97,44 @@ pub struct TrainArgs {
     pub init_log_std: f32,
     /// Output folder (default `runs/{scenario}__{method}__{seed}`).
     #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub out: Option<PathBuf>,
     /// TOML file with any of these flags (`episodes = 800`); flags override it. A table
     /// named after a method (`[no-allocator]`) holds settings for that method only.
     #[arg(long)]
+    #[serde(skip)]
     pub config: Option<PathBuf>,
     /// Checkpoint every this many iterations.
     #[arg(long, default_value_t = 10)]
     pub checkpoint_every: u64,
     /// Continue from `OUT/checkpoint`.
     #[arg(long, default_value_t = false)]
+    #[serde(skip)]
     pub resume: bool,
     /// No progress bar (logs a line per checkpoint instead).
     #[arg(long, default_value_t = false)]
+    #[serde(skip)]
     pub quiet: bool,
     /// PPO (low level).
     #[command(flatten)]
+    #[serde(flatten)]
     pub ppo: PpoArgs,
     /// Allocator (high level).
     #[command(flatten)]
+    #[serde(flatten)]
     pub allocator: AllocatorArgs,
     /// Low level: action form, reward, critic input.
     #[command(flatten)]
+    #[serde(flatten)]
     pub low_level: LowLevelArgs,
     /// `no-allocator`: the central agent's input and step.
     #[command(flatten)]
+    #[serde(flatten)]
     pub central: CentralArgs,
     /// Signing of the `policy.tsrf` written at the end (as `export`'s; not written to
     /// `args.toml`: the key is not a training setting).
     #[command(flatten)]
+    #[serde(skip)]
     pub signing: ImageSigningArgs,
 }
 
@@ -192,7 +219,7 @@ pub struct ExportArgs {
 }
 
 /// How an exported image is signed (`export`, and `train` for its `policy.tsrf`).
-#[derive(Args, Clone, Debug, Default)]
+#[derive(Args, Clone, Debug, Default, PartialEq)]
 pub struct ImageSigningArgs {
     /// Sign the image with this Ed25519 key file (`tessera-sim keygen` writes one:
     /// `DIR/signing.key`, 64 hex digits); a device provisioned with the public half

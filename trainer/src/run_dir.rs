@@ -22,90 +22,13 @@ use crate::checkpoint;
 use crate::commander::{Allocation, CentralCommander, TrainedCommander};
 use crate::nets::critic::{Critic, EntityCritic, MlpCritic};
 
-/// Every effective setting of `train` as TOML (what `--config` reads back).
-pub(crate) fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
-    use clap::Args as _;
-    let train = TrainArgs::augment_args(clap::Command::new("train"));
-    let mut out = String::from("# tessera-train train settings (reusable with --config)\n");
-    let dbg = |id: &str| -> Option<String> {
-        Some(match id {
-            "scenario" => format!("{:?}", args.scenario),
-            "method" => format!("{:?}", args.method.name()),
-            "episodes" => args.episodes.to_string(),
-            "reward_exponent" => args.reward_exponent.to_string(),
-            "loc_sigma" => args.loc_sigma?.to_string(),
-            "track_fixes" => args.track_fixes.to_string(),
-            "tile_model" => format!("{:?}", args.tile_model.to_string()),
-            "critic_hidden" => args.critic_hidden.to_string(),
-            "init_log_std" => args.init_log_std.to_string(),
-            "out" => format!("{:?}", args.out.as_ref()?.display().to_string()),
-            "checkpoint_every" => args.checkpoint_every.to_string(),
-            _ => return None,
-        })
-    };
-    for arg in train.get_arguments() {
-        let id = arg.get_id().as_str();
-        if let Some(v) = dbg(id) {
-            out.push_str(&format!("{id} = {v}\n"));
-        }
-    }
-    let p = &args.ppo;
-    let a = &args.allocator;
-    out.push_str(&format!(
-        "seed = {}\nlearning_rate = {}\nnum_envs = {}\nnum_steps = {}\nanneal_lr = {}\n\
-         gamma = {}\ngae_lambda = {}\nnum_minibatches = {}\nupdate_epochs = {}\nnorm_adv = {}\n\
-         clip_coef = {}\nclip_vloss = {}\nent_coef = {}\nvf_coef = {}\nmax_grad_norm = {}\n\
-         reward_scale = {}\n",
-        p.seed,
-        p.learning_rate,
-        p.num_envs,
-        p.num_steps,
-        p.anneal_lr,
-        p.gamma,
-        p.gae_lambda,
-        p.num_minibatches,
-        p.update_epochs,
-        p.norm_adv,
-        p.clip_coef,
-        p.clip_vloss,
-        p.ent_coef,
-        p.vf_coef,
-        p.max_grad_norm,
-        p.reward_scale
-    ));
-    if let Some(kl) = p.target_kl {
-        out.push_str(&format!("target_kl = {kl}\n"));
-    }
-    out.push_str(&format!(
-        "imitation_iterations = {}\nimitation_coef = {}\n",
-        p.imitation_iterations, p.imitation_coef
-    ));
-    out.push_str(&format!(
-        "allocator_lr = {}\nallocator_epochs = {}\nproposal_coef = {}\nepsilon_start = {}\n\
-         epsilon_end = {}\nepsilon_decay_episodes = {}\ncompat_threshold_episodes = {}\n\
-         compat_schedule = {:?}\nproposal_samples = {}\n",
-        a.allocator_lr,
-        a.allocator_epochs,
-        a.proposal_coef,
-        a.epsilon_start,
-        a.epsilon_end,
-        a.epsilon_decay_episodes,
-        a.compat_threshold_episodes,
-        a.compat_schedule.name(),
-        a.proposal_samples
-    ));
-    let l = &args.low_level;
-    out.push_str(&format!(
-        "tracking_step_m = {}\nsegment_reward = {}\ncritic_sees_allocation = {}\n",
-        l.tracking_step_m, l.segment_reward, l.critic_sees_allocation
-    ));
-    let c = &args.central;
-    out.push_str(&format!(
-        "central_frame = {:?}\ncentral_step_m = {}\n",
-        c.central_frame.name(),
-        c.central_step_m
-    ));
-    Ok(out)
+/// The first line of every `args.toml`.
+const ARGS_TOML_HEADER: &str = "# tessera-train train settings (reusable with --config)\n";
+
+/// Every effective setting of `train` as TOML (what `--config` reads back): [`TrainArgs`]
+/// serialized, under [`ARGS_TOML_HEADER`].
+pub fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
+    Ok(format!("{ARGS_TOML_HEADER}{}", toml::to_string(args)?))
 }
 
 /// Reads a run's `args.toml` back into [`TrainArgs`].
@@ -335,6 +258,162 @@ pub const TRAINED_MARKER: &str = "wall_time_s.txt";
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
+
+    use tessera_firmware_sim::rt::TileModel;
+
+    use crate::algos::allocator_q::{AllocatorArgs, CompatSchedule};
+    use crate::algos::central_ppo::{CentralArgs, CentralFrame};
+    use crate::algos::ppo::PpoArgs;
+    use crate::envs::reflector::LowLevelArgs;
+
+    fn temp(name: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("tessera-run-dir-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    /// Every field of `train`'s settings at a value other than its default. The literals
+    /// name every field, so a new setting does not compile here until it is given one.
+    fn every_setting_changed() -> TrainArgs {
+        TrainArgs {
+            scenario: "conference-4ue".into(),
+            method: TrainMethod::NoAllocator,
+            episodes: 64,
+            reward_exponent: 3.5,
+            loc_sigma: Some(0.3),
+            track_fixes: true,
+            tile_model: TileModel::GeometricOptics,
+            critic_hidden: 96,
+            init_log_std: -1.25,
+            out: Some(PathBuf::from("runs/somewhere else")),
+            config: Some(PathBuf::from("base.toml")),
+            checkpoint_every: 3,
+            resume: true,
+            quiet: true,
+            ppo: PpoArgs {
+                seed: 7,
+                total_timesteps: 1234,
+                learning_rate: 6e-4,
+                num_envs: 3,
+                num_steps: 17,
+                anneal_lr: true,
+                gamma: 0.95,
+                gae_lambda: 0.8,
+                num_minibatches: 4,
+                update_epochs: 10,
+                norm_adv: false,
+                clip_coef: 0.3,
+                clip_vloss: false,
+                ent_coef: 1e-3,
+                vf_coef: 0.5,
+                max_grad_norm: 0.75,
+                target_kl: Some(0.02),
+                reward_scale: 0.1,
+                imitation_iterations: 100,
+                imitation_coef: 10.0,
+            },
+            allocator: AllocatorArgs {
+                allocator_lr: 3e-4,
+                allocator_epochs: 2,
+                proposal_coef: 0.25,
+                epsilon_start: 0.5,
+                epsilon_end: 0.05,
+                epsilon_decay_episodes: 500,
+                compat_threshold_episodes: 800,
+                compat_schedule: CompatSchedule::Linear,
+                proposal_samples: 16,
+            },
+            low_level: LowLevelArgs {
+                tracking_step_m: 20.0,
+                segment_reward: true,
+                critic_sees_allocation: true,
+            },
+            central: CentralArgs {
+                central_frame: CentralFrame::RelativeCompat,
+                central_step_m: 1.5,
+            },
+            signing: ImageSigningArgs {
+                signing_key: Some(PathBuf::from("signing.key")),
+                security_counter: 9,
+            },
+        }
+    }
+
+    #[test]
+    fn args_toml_round_trips_every_setting() {
+        let defaults = TrainArgs::parse_flags([]).unwrap();
+        let args = every_setting_changed();
+        let dir = temp("round-trip");
+        fs::write(dir.join("args.toml"), args_toml(&args).unwrap()).unwrap();
+        let back = load_run_args(&dir).unwrap();
+        // What a run does not record: how this invocation was started, the key, and the
+        // step count `train` derives from `--episodes`.
+        let expected = TrainArgs {
+            config: defaults.config.clone(),
+            resume: defaults.resume,
+            quiet: defaults.quiet,
+            signing: defaults.signing.clone(),
+            ppo: PpoArgs { total_timesteps: defaults.ppo.total_timesteps, ..args.ppo.clone() },
+            ..args.clone()
+        };
+        assert_eq!(back, expected);
+        // Every recorded field really differs from its default (else the check is void).
+        let (a, d) =
+            (toml::Table::try_from(&expected).unwrap(), toml::Table::try_from(&defaults).unwrap());
+        for (key, value) in &a {
+            assert_ne!(d.get(key), Some(value), "`{key}` is at its default");
+        }
+        let _ = fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn enums_are_written_by_their_command_line_names() {
+        use clap::ValueEnum;
+        fn check<T: ValueEnum + serde::Serialize>() {
+            for v in T::value_variants() {
+                let name = v.to_possible_value().unwrap().get_name().to_string();
+                assert_eq!(toml::Value::try_from(v).unwrap(), toml::Value::String(name));
+            }
+        }
+        check::<TrainMethod>();
+        check::<CompatSchedule>();
+        check::<CentralFrame>();
+        let mut args = TrainArgs::parse_flags([]).unwrap();
+        for model in TileModel::value_variants() {
+            args.tile_model = *model;
+            let table: toml::Table = args_toml(&args).unwrap().parse().unwrap();
+            assert_eq!(table["tile_model"].as_str(), Some(model.to_string().as_str()));
+        }
+    }
+
+    /// `args.toml` files written by the hand-kept writer this one replaced (copies from
+    /// `runs/methods/`, three generations of settings) load as before, and the file written
+    /// from them holds every flag they held, with the same value.
+    #[test]
+    fn args_toml_files_of_earlier_runs_still_load() {
+        let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/args");
+        let mut files: Vec<PathBuf> =
+            fs::read_dir(&fixtures).unwrap().map(|e| e.unwrap().path()).collect();
+        files.sort();
+        assert!(files.len() >= 3, "{files:?}");
+        for file in files {
+            let old = fs::read_to_string(&file).unwrap();
+            let dir = temp("earlier");
+            fs::write(dir.join("args.toml"), &old).unwrap();
+            let args = load_run_args(&dir).unwrap();
+            let new = args_toml(&args).unwrap();
+            fs::write(dir.join("args.toml"), &new).unwrap();
+            assert_eq!(load_run_args(&dir).unwrap(), args, "{}", file.display());
+            let new_flags = config_flags(&new, None, None).unwrap();
+            for flag in config_flags(&old, None, None).unwrap() {
+                assert!(new_flags.contains(&flag), "{}: {flag} not in\n{new}", file.display());
+            }
+            let _ = fs::remove_dir_all(&dir);
+        }
+    }
 
     #[test]
     fn seconds_files_read_back_exactly() {

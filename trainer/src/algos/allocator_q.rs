@@ -41,7 +41,8 @@ use tessera_shared::limits::MAX_SEGMENTS;
 use tessera_shared::obs::ENTITY_FEATURES;
 
 /// How α(t) of the compatibility prior falls over training.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum CompatSchedule {
     /// 1 before the threshold, 0 after (the paper's).
     Step,
@@ -60,7 +61,7 @@ impl CompatSchedule {
 }
 
 /// The allocator's hyper-parameters.
-#[derive(clap::Args, Clone, Debug, PartialEq)]
+#[derive(clap::Args, Clone, Debug, PartialEq, serde::Serialize)]
 pub struct AllocatorArgs {
     /// Adam learning rate of the allocator.
     #[arg(long, default_value_t = 1e-3)]

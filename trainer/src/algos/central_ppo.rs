@@ -36,7 +36,8 @@ use tessera_shared::limits::MAX_USERS;
 use tessera_shared::obs::{ENTITY_FEATURES, offset_in_steps};
 
 /// What the central agent reads.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum CentralFrame {
     /// The paper's: the normalized global state, `(K + L) · 8` values.
     #[default]
@@ -70,7 +71,7 @@ impl CentralFrame {
 }
 
 /// The central agent's input and action bound. Defaults are the paper's baseline.
-#[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq)]
+#[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct CentralArgs {
     /// What the `no-allocator` agent reads: the normalized global state (`global`, the
     /// paper's), every user's offset from every focal point (`relative`), those offsets

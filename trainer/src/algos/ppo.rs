@@ -30,7 +30,7 @@ use crate::nets::tensor_to_vec;
 use crate::seeds;
 
 /// PPO's hyper-parameters; defaults are the paper's (`DESIGN.md` §5).
-#[derive(clap::Args, Clone, Debug, PartialEq)]
+#[derive(clap::Args, Clone, Debug, PartialEq, serde::Serialize)]
 pub struct PpoArgs {
     // Run.
     /// Seed of the environments, the policy noise and the minibatch order (the caller seeds
@@ -41,6 +41,7 @@ pub struct PpoArgs {
     // Algorithm.
     /// Environment steps to train for, counted as steps × environments (3,200 episodes of
     /// 100 ticks by default).
+    #[serde(skip)]
     #[arg(long, default_value_t = 320_000)]
     pub total_timesteps: u64,
     /// Adam's learning rate.
@@ -87,6 +88,7 @@ pub struct PpoArgs {
     pub max_grad_norm: f32,
     /// Stop an iteration's epochs early once the approximate KL exceeds this.
     #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub target_kl: Option<f32>,
     /// Factor applied to every reward before learning (episodic returns are logged raw).
     #[arg(long, default_value_t = 1.0)]

@@ -69,7 +69,7 @@ pub const CRITIC_ALLOCATION_FEATURES: usize = ENTITY_FEATURES + 3;
 
 /// The low level's settings beyond PPO: the action's form, the reward and the critic's
 /// input. Defaults are the paper's method.
-#[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq)]
+#[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct LowLevelArgs {
     /// g: the geometric move toward the user per tick and axis, metres, added to the
     /// policy's `tanh(μ)·δmax` (a residual action around it; stored in the image). 0 is
