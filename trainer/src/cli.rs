@@ -61,15 +61,12 @@ pub fn execute(cli: Cli) -> anyhow::Result<String> {
             Ok(format!("trained {} into {}\n", args.method.name(), out.display()))
         }
         Command::Eval(args) => {
-            let json = crate::eval::eval(&args)?;
+            let summaries = crate::eval::eval(&args)?;
             let mut s = String::new();
-            for r in json.as_array().into_iter().flatten() {
+            for r in &summaries {
                 s.push_str(&format!(
-                    "{:<10} seed {:>3}  {:>8.2} ± {:>5.2} dBm\n",
-                    r["method"].as_str().unwrap_or(""),
-                    r["seed"],
-                    r["mean_rssi_dbm"].as_f64().unwrap_or(f64::NAN),
-                    r["std_rssi_dbm"].as_f64().unwrap_or(f64::NAN)
+                    "{:<10} seed {}  {:>8.2} ± {:>5.2} dBm\n",
+                    r.method, r.seed, r.mean_rssi_dbm, r.std_rssi_dbm
                 ));
             }
             Ok(s)

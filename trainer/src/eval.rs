@@ -8,30 +8,29 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use burn::prelude::*;
-use serde_json::Value;
 use tessera_firmware_sim::control_loop::{Method, RunConfig, RunResult, commander_for, run};
-use tessera_firmware_sim::report::run_report::{summary_json, write_ticks_csv};
+use tessera_firmware_sim::report::run_report::write_ticks_csv;
 use tessera_firmware_sim::rt::World;
 
 use crate::args::{EvalArgs, tracked_scenario, world_for};
 use crate::commander::LowLevel;
+use crate::run_dir::summary::EvalSummary;
 use crate::run_dir::{TrainedRun, load_run};
 
-/// One evaluation: the result and its summary JSON (the simulator's keys + `seed`).
+/// One evaluation: the result and its summary (the simulator's keys + `seed`).
 fn evaluate(
     world: &World,
     commander: &mut dyn tessera_firmware_sim::control_loop::Commander,
     seed: u64,
     loc_sigma: Option<f32>,
-) -> anyhow::Result<(RunResult, Value)> {
+) -> anyhow::Result<(RunResult, EvalSummary)> {
     let mut cfg = RunConfig::evaluation(world, seed);
     if let Some(s) = loc_sigma {
         cfg.loc_sigma_m = s;
     }
     let result = run(world, commander, &cfg)?;
-    let mut summary = summary_json(&result, None, "trainer evaluation");
-    summary["seed"] = seed.into();
-    summary["fix_tracking_gain"] = tessera_shared::tracking::gain_for(world.scenario()).into();
+    let gain = tessera_shared::tracking::gain_for(world.scenario());
+    let summary = EvalSummary::new(&result, seed, gain);
     Ok((result, summary))
 }
 
@@ -41,15 +40,15 @@ pub fn eval_trained(
     world: &World,
     seeds: &[u64],
     loc_sigma: Option<f32>,
-) -> anyhow::Result<Vec<(RunResult, Value)>> {
+) -> anyhow::Result<Vec<(RunResult, EvalSummary)>> {
     seeds
         .iter()
         .map(|&seed| evaluate(world, trained.commander(seed).as_mut(), seed, loc_sigma))
         .collect()
 }
 
-/// `eval`: writes `eval.json` and one ticks CSV per (method, seed); returns the JSON.
-pub fn eval(args: &EvalArgs) -> anyhow::Result<Value> {
+/// `eval`: writes `eval.json` and one ticks CSV per (method, seed); returns the summaries.
+pub fn eval(args: &EvalArgs) -> anyhow::Result<Vec<EvalSummary>> {
     crate::validate::check_eval_args(args)?;
     let device = Device::flex().autodiff();
     let trained = args.run.as_deref().map(|r| load_run(r, &device)).transpose()?;
@@ -107,26 +106,25 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Value> {
         }
     }
     let mut summaries = Vec::new();
-    for (result, summary) in &results {
-        let seed = summary["seed"].as_u64().unwrap_or(0);
-        write_ticks_csv(&out.join(format!("ticks_{}_{seed}.csv", result.method)), result)?;
-        summaries.push(summary.clone());
+    for (result, summary) in results {
+        let seed = summary.seed;
+        write_ticks_csv(&out.join(format!("ticks_{}_{seed}.csv", result.method)), &result)?;
+        summaries.push(summary);
     }
     let mut csv =
         String::from("method,seed,mean_rssi_dbm,std_rssi_dbm,angle_violations,focal_violations\n");
     for s in &summaries {
         csv.push_str(&format!(
             "{},{},{:.3},{:.3},{},{}\n",
-            s["method"].as_str().unwrap_or(""),
-            s["seed"],
-            s["mean_rssi_dbm"].as_f64().unwrap_or(f64::NAN),
-            s["std_rssi_dbm"].as_f64().unwrap_or(f64::NAN),
-            s["angle_violations"],
-            s["focal_violations"]
+            s.method,
+            s.seed,
+            s.mean_rssi_dbm,
+            s.std_rssi_dbm,
+            s.angle_violations,
+            s.focal_violations
         ));
     }
     fs::write(out.join("eval.csv"), &csv)?;
-    let json = Value::Array(summaries);
-    fs::write(out.join("eval.json"), serde_json::to_string_pretty(&json)?)?;
-    Ok(json)
+    fs::write(out.join("eval.json"), serde_json::to_string_pretty(&summaries)?)?;
+    Ok(summaries)
 }

@@ -1,5 +1,8 @@
 //! The fixed metric columns every training run logs, one row per iteration
-//! (documented in the crate README).
+//! (documented in the crate README): written by [`Metrics::csv_row`] under
+//! [`Metrics::csv_header`], read back by name ([`Column`], [`MetricsCsv`]).
+
+use core::str::FromStr;
 
 /// One iteration's metrics.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,6 +72,74 @@ impl Metrics {
     }
 }
 
+/// A column of `metrics.csv` that is read back, named by [`Metrics::COLUMNS`] (the
+/// variant's discriminant is the name's position there).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Column {
+    /// `global_step`.
+    GlobalStep,
+    /// `episodic_return`.
+    EpisodicReturn,
+    /// `mean_rssi_dbm`.
+    MeanRssiDbm,
+}
+
+impl Column {
+    /// The column's name in the header.
+    pub fn name(self) -> &'static str {
+        Metrics::COLUMNS[self as usize]
+    }
+}
+
+/// A `metrics.csv` text read back: the header's names locate the columns, so a reader
+/// never depends on a column's position.
+pub struct MetricsCsv<'a> {
+    header: Vec<&'a str>,
+    lines: core::str::Lines<'a>,
+}
+
+impl<'a> MetricsCsv<'a> {
+    /// The rows of `text` (its first line is the header; an empty text has no rows).
+    pub fn parse(text: &'a str) -> MetricsCsv<'a> {
+        let mut lines = text.lines();
+        let header = lines.next().map(|h| h.split(',').collect()).unwrap_or_default();
+        MetricsCsv { header, lines }
+    }
+
+    /// The header line as written.
+    pub fn header_line(&self) -> String {
+        self.header.join(",")
+    }
+
+    /// The rows after the header, in file order.
+    pub fn rows(self) -> impl Iterator<Item = MetricsRow<'a>> {
+        let header = self.header;
+        let column = Metrics::COLUMNS.map(|name| header.iter().position(|h| *h == name));
+        self.lines.map(move |line| MetricsRow { line, column })
+    }
+}
+
+/// One row of a [`MetricsCsv`].
+pub struct MetricsRow<'a> {
+    line: &'a str,
+    /// Where each of [`Metrics::COLUMNS`] is in the row (`None`: not in the header).
+    column: [Option<usize>; Metrics::COLUMNS.len()],
+}
+
+impl<'a> MetricsRow<'a> {
+    /// The row as written.
+    pub fn line(&self) -> &'a str {
+        self.line
+    }
+
+    /// `column`'s value (`None` when the column or the field is missing, empty or does not
+    /// parse as a `T`).
+    pub fn get<T: FromStr>(&self, column: Column) -> Option<T> {
+        let i = self.column[column as usize]?;
+        self.line.split(',').nth(i)?.parse().ok()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -90,5 +161,38 @@ mod tests {
         };
         assert_eq!(Metrics::csv_header().split(',').count(), m.csv_row().split(',').count());
         assert_eq!(m.csv_row(), "400,-1.5,,100,0.0002,0.25,3,4,0.5,0.125,0.75");
+    }
+
+    #[test]
+    fn rows_are_read_back_by_column_name() {
+        let m = Metrics {
+            global_step: 400,
+            episodic_return: None,
+            mean_rssi_dbm: Some(-70.5),
+            sps: 1.0,
+            learning_rate: 2e-4,
+            policy_loss: 0.0,
+            value_loss: 0.0,
+            entropy: 0.0,
+            approx_kl: 0.0,
+            clipfrac: 0.0,
+            explained_variance: 0.0,
+        };
+        let text = format!("{}\n{}\n", Metrics::csv_header(), m.csv_row());
+        let csv = MetricsCsv::parse(&text);
+        assert_eq!(csv.header_line(), Metrics::csv_header());
+        let rows: Vec<MetricsRow<'_>> = csv.rows().collect();
+        assert_eq!(rows.len(), 1);
+        assert_eq!(rows[0].get::<u64>(Column::GlobalStep), Some(400));
+        assert_eq!(rows[0].get::<f64>(Column::EpisodicReturn), None);
+        assert_eq!(rows[0].get::<f64>(Column::MeanRssiDbm), Some(-70.5));
+        assert_eq!(rows[0].line(), m.csv_row());
+        // Another column order (or a subset) is read by name.
+        let csv = MetricsCsv::parse("mean_rssi_dbm,global_step\n-60,8\n");
+        let row = csv.rows().next().unwrap();
+        assert_eq!(
+            (row.get::<u64>(Column::GlobalStep), row.get::<f64>(Column::EpisodicReturn)),
+            (Some(8), None)
+        );
     }
 }

@@ -6,6 +6,8 @@ use std::path::Path;
 
 use anyhow::bail;
 
+use crate::metrics::{Column, MetricsCsv};
+
 /// The training curve: episodic return and mean RSSI against episodes.
 pub fn training_curve(metrics: &Path, png: &Path, episode_ticks: u64) -> anyhow::Result<()> {
     use plotters::prelude::*;
@@ -13,14 +15,13 @@ pub fn training_curve(metrics: &Path, png: &Path, episode_ticks: u64) -> anyhow:
     let text = fs::read_to_string(metrics)?;
     let mut ret = Vec::new();
     let mut rssi = Vec::new();
-    for line in text.lines().skip(1) {
-        let c: Vec<&str> = line.split(',').collect();
-        let Some(step) = c.first().and_then(|s| s.parse::<f64>().ok()) else { continue };
+    for row in MetricsCsv::parse(&text).rows() {
+        let Some(step) = row.get::<f64>(Column::GlobalStep) else { continue };
         let ep = step / episode_ticks as f64;
-        if let Some(r) = c.get(1).and_then(|s| s.parse::<f64>().ok()) {
+        if let Some(r) = row.get::<f64>(Column::EpisodicReturn) {
             ret.push((ep, r));
         }
-        if let Some(r) = c.get(2).and_then(|s| s.parse::<f64>().ok()) {
+        if let Some(r) = row.get::<f64>(Column::MeanRssiDbm) {
             rssi.push((ep, r));
         }
     }

@@ -24,7 +24,7 @@ use crate::args::{TrainArgs, TrainMethod, tracked_scenario, world_for};
 use crate::checkpoint;
 use crate::envs::VecEnv;
 use crate::envs::reflector::{EnvConfig, RandomAllocation, ReflectorEnv};
-use crate::metrics::Metrics;
+use crate::metrics::{Column, Metrics, MetricsCsv};
 use crate::nets::critic::Critic;
 use crate::plot::training_curve;
 use crate::run_dir::{
@@ -163,20 +163,16 @@ fn train_with<E: VecEnv, C: Critic>(
         learner = checkpoint::load(learner, &ckpt).map_err(|e| anyhow::anyhow!("resume: {e}"))?;
         earlier_s = read_seconds(&ckpt.join(CHECKPOINT_TRAIN_SECONDS)).unwrap_or(0.0);
         // Keep the metric rows up to the checkpoint.
-        let kept: Vec<String> = fs::read_to_string(&metrics_path)
-            .unwrap_or_default()
-            .lines()
-            .enumerate()
-            .filter(|(i, line)| {
-                *i == 0
-                    || line
-                        .split(',')
-                        .next()
-                        .and_then(|s| s.parse::<u64>().ok())
-                        .is_some_and(|s| s <= learner.global_step)
-            })
-            .map(|(_, l)| l.to_string())
-            .collect();
+        let text = fs::read_to_string(&metrics_path).unwrap_or_default();
+        let csv = MetricsCsv::parse(&text);
+        let mut kept = vec![csv.header_line()];
+        kept.extend(
+            csv.rows()
+                .filter(|row| {
+                    row.get::<u64>(Column::GlobalStep).is_some_and(|s| s <= learner.global_step)
+                })
+                .map(|row| row.line().to_string()),
+        );
         fs::write(&metrics_path, kept.join("\n") + "\n")?;
     } else {
         fs::write(&metrics_path, Metrics::csv_header() + "\n")?;

@@ -58,11 +58,11 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
     else {
         unreachable!()
     };
-    let json = eval::eval(&eval).expect("eval");
-    let summary = &json[0];
-    assert_eq!(summary["method"], "no-allocator");
-    assert_eq!(summary["angle_violations"], 0);
-    assert_eq!(summary["focal_violations"], 0);
+    let summaries = eval::eval(&eval).expect("eval");
+    let summary = &summaries[0];
+    assert_eq!(summary.method, "no-allocator");
+    assert_eq!(summary.angle_violations, 0);
+    assert_eq!(summary.focal_violations, 0);
 
     // The same evaluation in process, next to the untrained network and the walls alone.
     let device = Device::flex().autodiff();
@@ -74,7 +74,7 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
         eval::eval_trained(r, &world, &[0], None).expect("eval").remove(0).0
     };
     let ours = evaluate(&trained);
-    assert_eq!(summary["mean_rssi_dbm"].as_f64(), Some(ours.mean_std_dbm().0));
+    assert_eq!(summary.mean_rssi_dbm, ours.mean_std_dbm().0);
     // The network training started from (burn's RNG is process-wide, and this binary's one
     // test is all that draws from it, so the same seed gives the same initialisation).
     let a = &trained.args;

@@ -6,9 +6,10 @@ use std::fs;
 use std::path::Path;
 
 use anyhow::Context;
-use serde_json::Value;
 use tessera_shared::Scenario;
 
+use crate::metrics::{Column, MetricsCsv};
+use crate::run_dir::summary::EvalSummary;
 use crate::run_dir::{TRAINED_MARKER, load_run_args, read_seconds};
 use crate::study::plan::Job;
 use crate::study::report::results::{Stats, pooled};
@@ -29,15 +30,14 @@ pub(super) struct JobOutput {
 fn read_eval(path: &Path) -> anyhow::Result<BTreeMap<String, Stats>> {
     let text =
         fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let v: Value = serde_json::from_str(&text).with_context(|| path.display().to_string())?;
+    let summaries: Vec<EvalSummary> = serde_json::from_str(&text)
+        .with_context(|| format!("{}: an entry without method / mean / std", path.display()))?;
     let mut by_method: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-    for s in v.as_array().into_iter().flatten() {
-        let (Some(m), Some(mean), Some(std)) =
-            (s["method"].as_str(), s["mean_rssi_dbm"].as_f64(), s["std_rssi_dbm"].as_f64())
-        else {
+    for s in summaries {
+        if s.mean_rssi_dbm.is_nan() || s.std_rssi_dbm.is_nan() {
             anyhow::bail!("{}: an entry without method / mean / std", path.display());
-        };
-        by_method.entry(m.to_string()).or_default().push((mean, std));
+        }
+        by_method.entry(s.method).or_default().push((s.mean_rssi_dbm, s.std_rssi_dbm));
     }
     Ok(by_method.into_iter().filter_map(|(m, v)| pooled(&v).map(|s| (m, s))).collect())
 }
@@ -45,12 +45,11 @@ fn read_eval(path: &Path) -> anyhow::Result<BTreeMap<String, Stats>> {
 /// `(episode, episodic return)` of a metrics CSV.
 fn read_curve(path: &Path, episode_ticks: f64) -> Vec<(f64, f64)> {
     let text = fs::read_to_string(path).unwrap_or_default();
-    text.lines()
-        .skip(1)
-        .filter_map(|l| {
-            let mut c = l.split(',');
-            let step = c.next()?.parse::<f64>().ok()?;
-            let ret = c.next()?.parse::<f64>().ok()?;
+    MetricsCsv::parse(&text)
+        .rows()
+        .filter_map(|row| {
+            let step = row.get::<f64>(Column::GlobalStep)?;
+            let ret = row.get::<f64>(Column::EpisodicReturn)?;
             Some((step / episode_ticks, ret))
         })
         .collect()
@@ -84,10 +83,9 @@ pub(super) fn read_output(job: &Job, dir: &Path) -> anyhow::Result<JobOutput> {
         let metrics = dir.join("metrics.csv");
         o.curve = read_curve(&metrics, ticks);
         o.trained_episodes = fs::read_to_string(&metrics).ok().and_then(|t| {
-            let step = t
-                .lines()
-                .skip(1)
-                .filter_map(|l| l.split(',').next()?.parse::<f64>().ok())
+            let step = MetricsCsv::parse(&t)
+                .rows()
+                .filter_map(|r| r.get::<f64>(Column::GlobalStep))
                 .last()?;
             Some((step / ticks).round() as u64)
         });

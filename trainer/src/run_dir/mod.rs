@@ -2,7 +2,10 @@
 //! `--config`), the checkpoint folder (replaced atomically, with the training seconds
 //! spent to reach it), the seconds files and [`TRAINED_MARKER`]; reading a run back
 //! ([`load_run_args`], [`load_run`] into a [`TrainedRun`]: its networks, image and
-//! commanders). The bottom of the subcommands: it imports none of them.
+//! commanders); `eval/eval.json`'s summaries ([`summary`]). The bottom of the
+//! subcommands: it imports none of them.
+
+pub mod summary;
 
 use std::fs;
 use std::path::Path;
