@@ -12,8 +12,9 @@
 //!
 //! The top of the crate: nothing imports this module.
 
-use crate::args::{BenchArgs, EvalArgs, ExportArgs, TrainArgs, expand_config};
 use clap::{Parser, Subcommand};
+
+use crate::args::{BenchArgs, EvalArgs, ExportArgs, TrainArgs, expand_config};
 
 /// The command line.
 #[derive(Parser, Debug)]

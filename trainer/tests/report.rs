@@ -10,7 +10,7 @@ use tessera_firmware_sim::report::readme::check_blocks;
 use tessera_trainer::args::TrainMethod;
 use tessera_trainer::study::plan::{Plan, PlanOptions, SweepPreset};
 use tessera_trainer::study::report::results::{
-    Flatness, entries_from_results, flatness, pooled, sample_std,
+    Flatness, Results, entries_from_results, flatness, pooled, sample_std,
 };
 use tessera_trainer::study::report::tables::readme_blocks;
 use tessera_trainer::study::report::{ReportArgs, report};
@@ -326,7 +326,7 @@ fn report_tables_json_and_missing_runs() {
 #[test]
 fn the_readme_results_tables_match_docs_results_json() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let results: Value =
+    let results: Results =
         serde_json::from_str(&fs::read_to_string(root.join("docs/results.json")).unwrap()).unwrap();
     let blocks = readme_blocks(&results).unwrap();
     let readme = fs::read_to_string(root.join("README.md")).unwrap();
@@ -451,10 +451,11 @@ fn report_aggregates_over_training_seeds() {
     );
 
     // Read back, every entry writes the same JSON again.
-    let back = entries_from_results(&json).unwrap();
+    let typed: Results = serde_json::from_value(json.clone()).unwrap();
+    let back = entries_from_results(&typed).unwrap();
     assert_eq!(back.len(), entries.len());
     for (e, v) in back.iter().zip(entries) {
-        assert_eq!(&e.json(), v);
+        assert_eq!(&serde_json::to_value(e.record()).unwrap(), v);
     }
 
     let written = fs::read_to_string(&readme).unwrap();
@@ -468,7 +469,7 @@ fn report_aggregates_over_training_seeds() {
     );
     assert!(written.contains("training seeds 1, 2, 3."), "{written}");
     assert!(written.contains("not part of this sweep (`--preset methods`)"), "{written}");
-    let blocks = readme_blocks(&json).unwrap();
+    let blocks = readme_blocks(&typed).unwrap();
     assert!(check_blocks(&written, &blocks).is_ok(), "the README is a function of results.json");
     let _ = fs::remove_dir_all(&root);
 }
@@ -488,6 +489,7 @@ fn an_old_results_entry_reads_as_one_training_seed() {
          "std_rssi_dbm": 3.0, "eval_seeds": 3, "status": "ok",
          "job": "conference-2ue__references__sigma0"},
     ]});
+    let old: Results = serde_json::from_value(old).unwrap();
     let entries = entries_from_results(&old).unwrap();
     let (learned, reference) = (&entries[0], &entries[1]);
     assert_eq!(learned.training_seeds, [1]);

@@ -29,7 +29,7 @@ use crate::nets::critic::{Critic, EntityCritic, MlpCritic};
 const ARGS_TOML_HEADER: &str = "# tessera-train train settings (reusable with --config)\n";
 
 /// Every effective setting of `train` as TOML (what `--config` reads back): [`TrainArgs`]
-/// serialized, under [`ARGS_TOML_HEADER`].
+/// serialized, under a one-line comment.
 pub fn args_toml(args: &TrainArgs) -> anyhow::Result<String> {
     Ok(format!("{ARGS_TOML_HEADER}{}", toml::to_string(args)?))
 }

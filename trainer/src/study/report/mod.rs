@@ -35,7 +35,6 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use serde_json::json;
 use tessera_firmware_sim::report::rssi_plot::{RssiSeries, plot_rssi_comparison};
 
 use crate::study::plan::{Experiment, Job, Plan};
@@ -43,7 +42,7 @@ use crate::study::state::{job_state, load_plan, session_wall_times};
 use figures::plot_training;
 use paper::PAPER_EPISODES;
 use read::{read_output, read_ticks};
-use results::{Entry, FLAT_FRACTION, MIN_FLAT_POINTS, Stats, flatness};
+use results::{Entry, FLAT_FRACTION, MIN_FLAT_POINTS, Results, Stats, flatness};
 use tables::{Report, episodes_cell, flatness_cell, no_ablations, rewrite_readme};
 
 /// `report`'s settings.
@@ -330,16 +329,16 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
     fs::write(args.out.join("RESULTS.md"), &md)?;
 
     let missing_ids: Vec<String> = missing.iter().map(|(_, j)| j.id()).collect();
-    let json = json!({
-        "preset": plan.preset.name(),
-        "generated_by": "tessera-train report",
-        "eval_seeds": plan.eval_seeds,
-        "entries": rep.entries.iter().map(Entry::json).collect::<Vec<_>>(),
-        "missing_jobs": missing_ids,
-        "compute_wall_time_s": compute,
-        "session_wall_time_s": session_s,
-    });
-    let json = serde_json::to_string_pretty(&json)? + "\n";
+    let results = Results {
+        compute_wall_time_s: Some(compute),
+        entries: rep.entries.iter().map(Entry::record).collect(),
+        eval_seeds: Some(plan.eval_seeds.clone()),
+        generated_by: "tessera-train report".to_string(),
+        missing_jobs: missing_ids,
+        preset: Some(plan.preset.name().to_string()),
+        session_wall_time_s: Some(session_s),
+    };
+    let json = serde_json::to_string_pretty(&results)? + "\n";
     fs::write(args.out.join("results.json"), &json)?;
     // From the text written, so the README is what `--from-json` gives for that file.
     if let Some(readme) = &args.readme {

@@ -3,7 +3,7 @@
 //! back).
 
 use anyhow::Context;
-use serde_json::{Value, json};
+use serde::{Deserialize, Serialize};
 
 use crate::study::plan::{Experiment, Row, default_training_seed};
 
@@ -115,8 +115,96 @@ pub fn sample_std(values: &[f64]) -> Option<f64> {
     }
 }
 
-fn f32_value(x: f32) -> Value {
-    format!("{x}").parse::<f64>().map_or(Value::Null, Value::from)
+/// An `f32` setting as the `f64` of its shortest decimal (`0.1`, not `0.10000000149…`).
+fn f32_decimal(x: f32) -> f64 {
+    format!("{x}").parse().unwrap_or(f64::NAN)
+}
+
+/// `results.json`: the report's entries and the sweep's totals. The fields are in
+/// alphabetical order, the order the file has always had (it was written from a
+/// `serde_json` map); every key but `entries` may be missing when read.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Results {
+    /// Seconds of every job's train and eval subprocesses, summed.
+    #[serde(default)]
+    pub compute_wall_time_s: Option<f64>,
+    /// One per table row, in the plan's row order.
+    pub entries: Vec<ResultEntry>,
+    /// The plan's evaluation seeds.
+    #[serde(default)]
+    pub eval_seeds: Option<Vec<u64>>,
+    /// `"tessera-train report"`.
+    #[serde(default)]
+    pub generated_by: String,
+    /// The ids of the jobs without results.
+    #[serde(default)]
+    pub missing_jobs: Vec<String>,
+    /// The sweep preset's name.
+    #[serde(default)]
+    pub preset: Option<String>,
+    /// Seconds of the sweep's recorded invocations, summed.
+    #[serde(default)]
+    pub session_wall_time_s: Option<f64>,
+}
+
+/// One `results.json` entry ([`Entry::record`]; read back by [`entries_from_results`]).
+/// Fields in alphabetical order, as [`Results`]'; `users`, `aperture`,
+/// `missing_training_seeds` and `status` are written for readers and not read back.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ResultEntry {
+    /// `r{rows}`.
+    #[serde(default)]
+    pub aperture: String,
+    /// Episodes the training used (training rows).
+    #[serde(default)]
+    pub episodes: Option<u64>,
+    /// Evaluation seeds pooled (`None`: no results).
+    #[serde(default)]
+    pub eval_seeds: Option<usize>,
+    /// The experiment's name.
+    pub experiment: String,
+    /// Whether the device tracked the fixes.
+    #[serde(default)]
+    pub fix_tracking: bool,
+    /// The one job of an entry from before training seeds were an axis (never written).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub job: Option<String>,
+    /// The row's job ids (`None`: an entry with `job` instead).
+    #[serde(default)]
+    pub jobs: Option<Vec<String>>,
+    /// Localization σ, metres.
+    pub loc_sigma_m: f64,
+    /// Mean RSSI, dBm (`None`: no results).
+    #[serde(default)]
+    pub mean_rssi_dbm: Option<f64>,
+    /// The method's name.
+    pub method: String,
+    /// The training seeds without results.
+    #[serde(default)]
+    pub missing_training_seeds: Vec<u64>,
+    /// Each training seed's mean RSSI, dBm (`None`: no results).
+    #[serde(default)]
+    pub per_seed_mean_rssi_dbm: Vec<Option<f64>>,
+    /// The reward's path-loss exponent (`None`: a reference method, which trains nothing).
+    #[serde(default)]
+    pub reward_exponent: Option<f64>,
+    /// The scenario's name.
+    pub scenario: String,
+    /// Sample std between the training seeds' means, dB.
+    #[serde(default)]
+    pub seed_std_db: Option<f64>,
+    /// `ok`, `partial` or `missing`.
+    #[serde(default)]
+    pub status: String,
+    /// Pooled std of the RSSI, dB (`None`: no results).
+    #[serde(default)]
+    pub std_rssi_dbm: Option<f64>,
+    /// The training seeds (`None`: an entry from before training seeds were an axis).
+    #[serde(default)]
+    pub training_seeds: Option<Vec<u64>>,
+    /// Users in the scenario.
+    #[serde(default)]
+    pub users: usize,
 }
 
 impl Entry {
@@ -171,48 +259,45 @@ impl Entry {
         }
     }
 
-    /// The `results.json` object.
-    pub fn json(&self) -> Value {
+    /// The `results.json` entry.
+    pub fn record(&self) -> ResultEntry {
         let r = &self.row;
-        json!({
-            "experiment": r.experiment.name(),
-            "method": r.method,
-            "scenario": r.scenario,
-            "users": r.users,
-            "aperture": format!("r{}", r.aperture_rows),
-            "reward_exponent": r.reward_exponent.map_or(Value::Null, f32_value),
-            "loc_sigma_m": f32_value(r.loc_sigma_m),
-            "fix_tracking": r.track_fixes,
-            "episodes": self.episodes,
-            "mean_rssi_dbm": self.stats.map(|s| s.mean),
-            "std_rssi_dbm": self.stats.map(|s| s.std),
-            "eval_seeds": self.stats.map(|s| s.seeds),
-            "training_seeds": self.training_seeds,
-            "per_seed_mean_rssi_dbm": self.per_seed_mean_dbm,
-            "seed_std_db": self.seed_std_db,
-            "missing_training_seeds": self.missing_seeds(),
-            "status": self.status(),
-            "jobs": self.jobs,
-        })
+        ResultEntry {
+            aperture: format!("r{}", r.aperture_rows),
+            episodes: self.episodes,
+            eval_seeds: self.stats.map(|s| s.seeds),
+            experiment: r.experiment.name().to_string(),
+            fix_tracking: r.track_fixes,
+            job: None,
+            jobs: Some(self.jobs.clone()),
+            loc_sigma_m: f32_decimal(r.loc_sigma_m),
+            mean_rssi_dbm: self.stats.map(|s| s.mean),
+            method: r.method.clone(),
+            missing_training_seeds: self.missing_seeds(),
+            per_seed_mean_rssi_dbm: self.per_seed_mean_dbm.clone(),
+            reward_exponent: r.reward_exponent.map(f32_decimal),
+            scenario: r.scenario.clone(),
+            seed_std_db: self.seed_std_db,
+            status: self.status().to_string(),
+            std_rssi_dbm: self.stats.map(|s| s.std),
+            training_seeds: Some(self.training_seeds.clone()),
+            users: r.users,
+        }
     }
 
-    /// Reads back an entry [`Entry::json`] wrote; `known` lists the job ids seen so far
+    /// Reads back an entry [`Entry::record`] wrote; `known` lists the job ids seen so far
     /// (results keep the jobs' ids only): the row's jobs are their indices there, new ids
     /// appended. An entry from before training seeds were an axis (a `job` id, no
     /// `training_seeds`) reads as one run at [`default_training_seed`].
-    fn from_json(v: &Value, known: &mut Vec<String>) -> anyhow::Result<Entry> {
-        let text = |k: &str| v[k].as_str().with_context(|| format!("`{k}` in {v}"));
-        let experiment = Experiment::from_name(text("experiment")?)
-            .with_context(|| format!("unknown experiment in {v}"))?;
-        let loc_sigma_m = v["loc_sigma_m"].as_f64().with_context(|| format!("σ in {v}"))? as f32;
-        let reward_exponent = v["reward_exponent"].as_f64().map(|n| n as f32);
-        let track = v["fix_tracking"].as_bool().unwrap_or(false);
-        let ids: Vec<String> = match v["jobs"].as_array() {
-            Some(list) => list
-                .iter()
-                .map(|j| j.as_str().map(String::from).with_context(|| format!("a job in {v}")))
-                .collect::<anyhow::Result<_>>()?,
-            None => vec![text("job")?.to_string()],
+    fn from_record(v: &ResultEntry, known: &mut Vec<String>) -> anyhow::Result<Entry> {
+        let at = || format!("{} / {} / {}", v.experiment, v.scenario, v.method);
+        let experiment = Experiment::from_name(&v.experiment)
+            .with_context(|| format!("unknown experiment in {}", at()))?;
+        let reward_exponent = v.reward_exponent.map(|n| n as f32);
+        let ids: Vec<String> = match (&v.jobs, &v.job) {
+            (Some(list), _) => list.clone(),
+            (None, Some(job)) => vec![job.clone()],
+            (None, None) => anyhow::bail!("`job` in {}", at()),
         };
         let jobs = ids
             .iter()
@@ -225,36 +310,20 @@ impl Entry {
             .collect();
         let row = Row::new(
             experiment,
-            text("scenario")?,
-            text("method")?,
+            &v.scenario,
+            &v.method,
             reward_exponent,
-            loc_sigma_m,
-            track,
+            v.loc_sigma_m as f32,
+            v.fix_tracking,
             jobs,
         )?;
-        let stats = match (v["mean_rssi_dbm"].as_f64(), v["std_rssi_dbm"].as_f64()) {
-            (Some(mean), Some(std)) => {
-                let seeds = v["eval_seeds"].as_u64().unwrap_or(0) as usize;
-                Some(Stats { mean, std, seeds })
-            }
+        let stats = match (v.mean_rssi_dbm, v.std_rssi_dbm) {
+            (Some(mean), Some(std)) => Some(Stats { mean, std, seeds: v.eval_seeds.unwrap_or(0) }),
             _ => None,
         };
         // Training rows are the ones with a reward exponent.
-        let (training_seeds, per_seed_mean_dbm, seed_std_db) = match v["training_seeds"].as_array()
-        {
-            Some(seeds) => (
-                seeds
-                    .iter()
-                    .map(|s| s.as_u64().with_context(|| format!("a training seed in {v}")))
-                    .collect::<anyhow::Result<Vec<u64>>>()?,
-                v["per_seed_mean_rssi_dbm"]
-                    .as_array()
-                    .into_iter()
-                    .flatten()
-                    .map(Value::as_f64)
-                    .collect(),
-                v["seed_std_db"].as_f64(),
-            ),
+        let (training_seeds, per_seed_mean_dbm, seed_std_db) = match &v.training_seeds {
+            Some(seeds) => (seeds.clone(), v.per_seed_mean_rssi_dbm.clone(), v.seed_std_db),
             None if reward_exponent.is_some() => {
                 (vec![default_training_seed()], vec![stats.map(|s| s.mean)], stats.map(|_| 0.0))
             }
@@ -262,7 +331,7 @@ impl Entry {
         };
         if per_seed_mean_dbm.len() != training_seeds.len() {
             let (seeds, means) = (training_seeds.len(), per_seed_mean_dbm.len());
-            anyhow::bail!("{seeds} training seeds but {means} per-seed means in {v}");
+            anyhow::bail!("{seeds} training seeds but {means} per-seed means in {}", at());
         }
         Ok(Entry {
             row,
@@ -271,7 +340,7 @@ impl Entry {
             per_seed_mean_dbm,
             stats,
             seed_std_db,
-            episodes: v["episodes"].as_u64(),
+            episodes: v.episodes,
         })
     }
 }
@@ -279,8 +348,30 @@ impl Entry {
 /// The entries of a `results.json` (one written before training seeds were an axis reads
 /// as one run per learned row, at [`default_training_seed`]), their jobs numbered in order of first appearance (the plan's
 /// order: a job is created by its first row).
-pub fn entries_from_results(results: &Value) -> anyhow::Result<Vec<Entry>> {
+pub fn entries_from_results(results: &Results) -> anyhow::Result<Vec<Entry>> {
     let mut known: Vec<String> = Vec::new();
-    let list = results["entries"].as_array().context("results.json has no `entries`")?;
-    list.iter().map(|v| Entry::from_json(v, &mut known)).collect()
+    results.entries.iter().map(|v| Entry::from_record(v, &mut known)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The committed `docs/results.json` (written from a `serde_json` map before these
+    /// types) reads into [`Results`] and is written back as the map it was: the same text
+    /// as the `serde_json::Value` read from it (serde_json's default float parsing may
+    /// move a number by one ulp, for both alike).
+    #[test]
+    fn the_committed_results_json_round_trips() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/results.json");
+        let text = std::fs::read_to_string(path).unwrap();
+        let results: Results = serde_json::from_str(&text).unwrap();
+        assert!(!results.entries.is_empty());
+        let map: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let written = serde_json::to_string_pretty(&results).unwrap();
+        assert_eq!(written, serde_json::to_string_pretty(&map).unwrap());
+        let entries = entries_from_results(&results).unwrap();
+        let records: Vec<ResultEntry> = entries.iter().map(Entry::record).collect();
+        assert_eq!(records, results.entries);
+    }
 }

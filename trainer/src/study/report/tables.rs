@@ -4,14 +4,13 @@ use core::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Context;
-use serde_json::Value;
 use tessera_firmware_sim::report::readme::{Block, number, rewrite_blocks};
 
 use crate::study::plan::{Experiment, Row};
 use crate::study::report::paper::{
     PAPER_APERTURES, PAPER_LOC_LOSS, PAPER_METHODS, PAPER_PER_USER_LOSS_DB, PAPER_REWARD_BAND_DB,
 };
-use crate::study::report::results::{Entry, Flatness, Stats, entries_from_results};
+use crate::study::report::results::{Entry, Flatness, Results, Stats, entries_from_results};
 
 /// The README block with the methods table.
 pub const METHODS_BLOCK: &str = "results-methods";
@@ -353,7 +352,7 @@ fn joined<T: PartialEq>(items: impl IntoIterator<Item = T>, cell: impl Fn(&T) ->
 
 impl Report {
     /// README's methods table: each method's RSSI per user count next to the paper's.
-    fn readme_methods(&self, results: &Value) -> String {
+    fn readme_methods(&self, results: &Results) -> String {
         let rows: Vec<&Entry> = self.of(Experiment::Methods).collect();
         let mut users: Vec<usize> = rows.iter().map(|e| e.row.users).collect();
         users.sort_unstable();
@@ -384,8 +383,8 @@ impl Report {
             md.push_str(&format!(" {cell} |\n"));
         }
         let episodes = joined(rows.iter().filter_map(|e| e.episodes), u64::to_string);
-        let seeds = results["eval_seeds"].as_array().map_or_else(String::new, |s| {
-            s.iter().map(Value::to_string).collect::<Vec<_>>().join(", ")
+        let seeds = results.eval_seeds.as_ref().map_or_else(String::new, |s| {
+            s.iter().map(u64::to_string).collect::<Vec<_>>().join(", ")
         });
         let training = joined(
             rows.iter().filter(|e| !e.training_seeds.is_empty()).map(|e| &e.training_seeds),
@@ -397,9 +396,9 @@ impl Report {
              (the mean alone with one seed), each seed's RSSI pooled over evaluation seeds {seeds}, ticks \
              and users; of a reference method (no training): the mean over the same.",
         ));
-        let hours = |key: &str| results[key].as_f64().map(|s| number(s / 3600.0, 2));
+        let hours = |s: Option<f64>| s.map(|s| number(s / 3600.0, 2));
         if let (Some(session), Some(compute)) =
-            (hours("session_wall_time_s"), hours("compute_wall_time_s"))
+            (hours(results.session_wall_time_s), hours(results.compute_wall_time_s))
         {
             md.push_str(&format!(
                 " Wall time recorded by the sweep's invocations: {session} h; by the jobs' \
@@ -494,7 +493,7 @@ pub(super) fn no_ablations(preset: &str) -> String {
 
 /// README.md's results blocks ([`METHODS_BLOCK`], [`ABLATIONS_BLOCK`]) from the contents
 /// of a `results.json`: the README's figures are a function of that file alone.
-pub fn readme_blocks(results: &Value) -> anyhow::Result<Vec<Block>> {
+pub fn readme_blocks(results: &Results) -> anyhow::Result<Vec<Block>> {
     let rep = Report { entries: entries_from_results(results)? };
     let block = |name: &str, body: String| Block {
         name: name.into(),
@@ -503,13 +502,13 @@ pub fn readme_blocks(results: &Value) -> anyhow::Result<Vec<Block>> {
     };
     Ok(vec![
         block(METHODS_BLOCK, rep.readme_methods(results)),
-        block(ABLATIONS_BLOCK, rep.readme_ablations(results["preset"].as_str().unwrap_or("?"))),
+        block(ABLATIONS_BLOCK, rep.readme_ablations(results.preset.as_deref().unwrap_or("?"))),
     ])
 }
 
 /// Rewrites `readme`'s results blocks from the `results.json` text `json`.
 pub(super) fn rewrite_readme(readme: &Path, json: &str) -> anyhow::Result<()> {
-    let results: Value = serde_json::from_str(json).context("results.json")?;
+    let results: Results = serde_json::from_str(json).context("results.json")?;
     rewrite_blocks(readme, &readme_blocks(&results)?)
 }
 
