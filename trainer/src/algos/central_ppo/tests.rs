@@ -1,3 +1,7 @@
+//! Tests of the central agent: its observation frames, the heuristic's move as the
+//! expert, its environment (actions, bootstrapping, the system reward, episode returns)
+//! and an exact resume from a checkpoint.
+
 use super::*;
 use crate::envs::reflector::{EnvConfig, REWARD_CENTRE_DBM, REWARD_SCALE_DB, write_state};
 use crate::nets::tensor_to_vec;

@@ -1,3 +1,7 @@
+//! PPO's tests: the paper's defaults, a Pendulum smoke run (finite losses, moved
+//! networks, determinism for a seed), the imitation warm start and the two-agent MAPPO
+//! check with the entity critic.
+
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 

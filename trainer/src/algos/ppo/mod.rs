@@ -30,7 +30,7 @@ use crate::nets::tensor_to_vec;
 use crate::seeds;
 
 /// PPO's hyper-parameters; defaults are the paper's (`DESIGN.md` §5).
-#[derive(clap::Args, Clone, Debug, PartialEq)]
+#[derive(clap::Args, Clone, Debug, PartialEq, serde::Serialize)]
 pub struct PpoArgs {
     // Run.
     /// Seed of the environments, the policy noise and the minibatch order (the caller seeds
@@ -41,6 +41,7 @@ pub struct PpoArgs {
     // Algorithm.
     /// Environment steps to train for, counted as steps × environments (3,200 episodes of
     /// 100 ticks by default).
+    #[serde(skip)]
     #[arg(long, default_value_t = 320_000)]
     pub total_timesteps: u64,
     /// Adam's learning rate.
@@ -87,6 +88,7 @@ pub struct PpoArgs {
     pub max_grad_norm: f32,
     /// Stop an iteration's epochs early once the approximate KL exceeds this.
     #[arg(long)]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub target_kl: Option<f32>,
     /// Factor applied to every reward before learning (episodic returns are logged raw).
     #[arg(long, default_value_t = 1.0)]
@@ -480,51 +482,8 @@ pub fn train_in_intervals<E: VecEnv, C: Critic>(
     learner
 }
 
-/// A tiny Pendulum run shared by the smoke tests of PPO and of checkpoints.
 #[cfg(test)]
-pub(crate) mod smoke {
-    use super::*;
-    use crate::envs::pendulum::PendulumVec;
-    use crate::nets::actor::ActorConfig;
-    use crate::nets::critic::{MlpCritic, MlpCriticConfig};
-
-    /// Two envs × 64 steps × 2 iterations, 2 epochs of 2 minibatches.
-    pub fn args() -> PpoArgs {
-        PpoArgs {
-            total_timesteps: 256,
-            num_envs: 2,
-            num_steps: 64,
-            num_minibatches: 2,
-            update_epochs: 2,
-            learning_rate: 1e-3,
-            gamma: 0.9,
-            ..PpoArgs::default()
-        }
-    }
-
-    /// A fresh pendulum learner with 32-wide networks.
-    pub fn learner(device: &Device, seed: u64) -> Learner<MlpCritic> {
-        device.seed(seed);
-        let actor = ActorConfig {
-            obs_dim: 3,
-            hidden: 32,
-            action_dim: 1,
-            action_scale: 2.0,
-            init_log_std: 0.0,
-            output_gain: 0.01,
-        };
-        let critic = MlpCriticConfig { state_dim: 3, hidden: 32, agents: 1 };
-        Learner::new(vec![actor.init(device)], critic.init(device))
-    }
-
-    /// Trains `learner` with [`args`], returning it and the logged rows.
-    pub fn run(learner: Learner<MlpCritic>, device: &Device) -> (Learner<MlpCritic>, Vec<Metrics>) {
-        let mut rows = Vec::new();
-        let learner =
-            train(&args(), &mut PendulumVec::new(2), learner, device, |m, _| rows.push(*m));
-        (learner, rows)
-    }
-}
+pub(crate) mod smoke;
 
 #[cfg(test)]
 mod tests;
