@@ -370,12 +370,12 @@ fn push_flag(out: &mut Vec<String>, k: &str, v: &toml::Value) -> anyhow::Result<
 /// The tracer world of `scenario` with tile model `model`.
 pub(crate) fn world_for(scenario: &Scenario, model: TileModel) -> anyhow::Result<World> {
     World::new(scenario, TracerOptions::with_tile_model(model))
-        .map_err(|e| anyhow::anyhow!("scenario `{}`: {e:?}", scenario.name.as_str()))
+        .map_err(|e| anyhow::anyhow!("scenario `{}`: {e}", scenario.name.as_str()))
 }
 
 /// The scenario preset or TOML file `name`.
 pub(crate) fn load_scenario(name: &str) -> anyhow::Result<Scenario> {
-    Scenario::from_name_or_path(name).map_err(|e| anyhow::anyhow!("scenario `{name}`: {e:?}"))
+    Scenario::from_name_or_path(name).map_err(|e| anyhow::anyhow!("scenario `{name}`: {e}"))
 }
 
 /// `name`'s scenario; with `track_fixes` it declares `loc_sigma` (when given) as its
@@ -388,7 +388,7 @@ pub(crate) fn tracked_scenario(
     let mut scenario = load_scenario(name)?;
     if let (true, Some(sigma)) = (track_fixes, loc_sigma) {
         scenario.localization.sigma_m = sigma;
-        scenario.validate().map_err(|e| anyhow::anyhow!("--loc-sigma {sigma}: {e:?}"))?;
+        scenario.validate().map_err(|e| anyhow::anyhow!("--loc-sigma {sigma}: {e}"))?;
     }
     Ok(scenario)
 }

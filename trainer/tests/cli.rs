@@ -35,6 +35,24 @@ fn a_missing_config_file_names_the_file() {
     assert!(stderr.contains("cannot read /nonexistent/run.toml"), "{stderr}");
 }
 
+/// A bad scenario file is one line naming the file, the line and the key — the same
+/// message as `tessera-sim` gives — never a Debug dump of the error value.
+#[test]
+fn a_bad_scenario_file_is_one_readable_line() {
+    let dir =
+        std::env::temp_dir().join(format!("tessera-train-bad-scenario-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("room.toml");
+    std::fs::write(&file, "name = \"room\"\n[control]\nmax_focal_step_m = \"far\"\n").unwrap();
+    let out = tessera_train(&["train", "--scenario", file.to_str().unwrap(), "--quiet"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("room.toml"), "{stderr}");
+    assert!(!stderr.contains("Toml {") && !stderr.contains("Parse("), "a Debug dump: {stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Reads a file holding one number of seconds.
 fn seconds(path: &std::path::Path) -> f64 {
     let text = std::fs::read_to_string(path).unwrap();

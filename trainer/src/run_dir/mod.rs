@@ -170,7 +170,7 @@ impl TrainedRun {
             security_counter: signing.security_counter,
             signing_key: key.as_ref(),
         };
-        write_image(&self.scenario, &weights, &options).map_err(|e| anyhow::anyhow!("image: {e:?}"))
+        write_image(&self.scenario, &weights, &options).map_err(|e| anyhow::anyhow!("image: {e}"))
     }
 
     /// The trainer-side commander of this run (burn networks, deterministic).
