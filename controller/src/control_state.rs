@@ -2,8 +2,9 @@
 //! changes it (`docs/NETWORKS.md`, "Device step"). [`ControlState::step`] runs a tick's
 //! four phases in order — [`hold_fixes`], [`allocate`] when due, [`move_focal_points`],
 //! [`aim_tiles`] — asking a [`Networks`] for the learned outputs. The device asks the
-//! image's kernels ([`crate::Controller`]); the trainer's environment drives the same
-//! phases with its own networks, batched over environments between the phases.
+//! image's kernels (`crate::networks`, through [`crate::Controller`]); the trainer's
+//! environment drives the same phases with its own networks, batched over environments
+//! between the phases.
 //!
 //! Every method takes the scenario the state was made for ([`ControlState::new`]).
 //!
@@ -21,7 +22,6 @@ use tessera_shared::scenario::Scenario;
 use tessera_shared::steering::{aim_point, next_focal_point};
 use tessera_shared::tracking::UserTracks;
 
-use crate::networks::Networks;
 use crate::servo::{PulseConfig, ServoFrame};
 
 /// User positions of one tick, metres (world frame). `None`, non-finite or outside the
@@ -45,6 +45,18 @@ impl Fix {
         }
         f
     }
+}
+
+/// The learned half of a tick. `None` answers select the fallback rule for that output.
+pub trait Networks {
+    /// The allocation for the state in `view` (`[l]` = the user of segment l), or `None`
+    /// for the compatibility-greedy allocation.
+    fn allocate(&mut self, view: &StateView<'_>) -> Option<[u8; MAX_SEGMENTS]>;
+
+    /// Writes segment l's learned move Δf (metres per axis, world frame) into `moves[l]`
+    /// for the observations in `view`; entries left `None` follow the fallback rule.
+    /// `moves` has one entry per segment.
+    fn focal_moves(&mut self, view: &StateView<'_>, moves: &mut [Option<[f32; 3]>]);
 }
 
 /// What the device keeps of one segment.

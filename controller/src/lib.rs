@@ -17,9 +17,9 @@ pub mod pwm;
 pub mod servo;
 
 pub use allocator::{AllocatorOutput, CompatPrior, Scratch, allocator_forward, decide};
-pub use control_state::{ControlState, Fix, StateView};
+pub use control_state::{ControlState, Fix, Networks, StateView};
 pub use controller::{BootOutcome, Controller};
-pub use networks::{Fallback, ImageNetworks, Networks};
+pub use networks::{Fallback, ImageNetworks};
 pub use policy::{policy_action, policy_mean};
 pub use servo::{PulseConfig, PulseRange, PulseWidths, ServoCommand, ServoFrame};
 pub use tessera_shared as shared;

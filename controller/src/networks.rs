@@ -1,26 +1,13 @@
-//! Where a tick's learned outputs come from. [`ControlState`](crate::ControlState) asks a
-//! [`Networks`] for the allocation and the focal moves and applies the device rules
-//! around them; the device answers with the image's kernels ([`ImageNetworks`]) or not at
-//! all ([`Fallback`]), the trainer with its own networks.
+//! The device's two sources of a tick's learned outputs, as [`Networks`]: the image's
+//! kernels ([`ImageNetworks`]) or none at all ([`Fallback`], the heuristic). The trainer
+//! answers the same trait with its burn networks.
 
 use tessera_shared::image::Image;
 use tessera_shared::limits::MAX_SEGMENTS;
 
 use crate::allocator::{CompatPrior, Scratch, allocator_forward, decide};
-use crate::control_state::StateView;
+use crate::control_state::{Networks, StateView};
 use crate::policy::policy_action;
-
-/// The learned half of a tick. `None` answers select the fallback rule for that output.
-pub trait Networks {
-    /// The allocation for the state in `view` (`[l]` = the user of segment l), or `None`
-    /// for the compatibility-greedy allocation.
-    fn allocate(&mut self, view: &StateView<'_>) -> Option<[u8; MAX_SEGMENTS]>;
-
-    /// Writes segment l's learned move Δf (metres per axis, world frame) into `moves[l]`
-    /// for the observations in `view`; entries left `None` follow the fallback rule.
-    /// `moves` has one entry per segment.
-    fn focal_moves(&mut self, view: &StateView<'_>, moves: &mut [Option<[f32; 3]>]);
-}
 
 /// No networks: every output follows the fallback rule (the `heuristic`).
 #[derive(Clone, Copy, Debug, Default)]
