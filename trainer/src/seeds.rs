@@ -2,8 +2,6 @@
 //! run seed and a counter, fed to `rand`'s [`SeedableRng`] (the one seeded RNG family of
 //! the std crates) or to a component's reseed. The mixes are part of what makes a run
 //! reproducible and resumable: changing one changes every trained result.
-//!
-//! (The environments' per-episode user draws are mixed in `env.rs`.)
 
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -20,6 +18,16 @@ pub fn interval_seed(seed: u64, iteration: u64) -> u64 {
     seed.wrapping_mul(0xD6E8_FEB8_6659_FD93) ^ iteration.wrapping_add(1)
 }
 
+/// The seed of episode `episode` of environment `env` after a reset with `seed` (the
+/// users' placement and motion, the localization error, the initial focal points): a
+/// SplitMix64-style finalizer of `seed ⊕ env·φ ⊕ episode·c`.
+pub fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {
+    let mut x = seed ^ (env as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    x ^= episode.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 31)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 29)
+}
+
 #[cfg(test)]
 mod tests {
     use rand::Rng as _;
@@ -33,5 +41,11 @@ mod tests {
         assert_eq!(interval_seed(1, 4), 0xD6E8_FEB8_6659_FD93 ^ 5);
         let want = StdRng::seed_from_u64(3u64.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 7).next_u64();
         assert_eq!(iteration_rng(3, 7).next_u64(), want);
+        assert_eq!(episode_seed(0, 0, 0), 0);
+        let x = 5u64
+            ^ 2u64.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ 3u64.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        let x = (x ^ (x >> 31)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        assert_eq!(episode_seed(5, 2, 3), x ^ (x >> 29));
     }
 }

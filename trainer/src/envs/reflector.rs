@@ -49,6 +49,7 @@ use tessera_shared::obs::{ENTITY_FEATURES, GlobalState, LOW_LEVEL_OBS_LEN};
 use tessera_shared::scenario::{Scenario, Segment};
 
 use super::{EnvSpec, EpisodeStats, VecEnv, VecStep};
+use crate::seeds::episode_seed;
 
 /// Reward normalization: a segment's shaped reward is
 /// `(RSSI_dBm + 10·n·log10(d) − (REWARD_CENTRE_DBM + 10·n·log10(REWARD_REF_DISTANCE_M))) / REWARD_SCALE_DB`,
@@ -220,13 +221,6 @@ pub struct ReflectorEnv<H> {
     reports: Vec<PowerReport>,
     /// The high level.
     pub high_level: H,
-}
-
-fn episode_seed(seed: u64, env: usize, episode: u64) -> u64 {
-    let mut x = seed ^ (env as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    x ^= episode.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x = (x ^ (x >> 31)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    x ^ (x >> 29)
 }
 
 /// The environment's fixed parts (shared by the parallel per-environment work).
