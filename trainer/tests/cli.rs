@@ -2,6 +2,9 @@
 
 use std::process::Command;
 
+mod common;
+use common::TINY_TRAIN;
+
 fn tessera_train(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_tessera-train")).args(args).output().unwrap()
 }
@@ -80,15 +83,7 @@ fn a_resumed_run_counts_the_training_time_of_every_attempt() {
     let out = std::env::temp_dir().join(format!("tessera-cli-resume-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let out_s = out.display().to_string();
-    let tiny = [
-        "--scenario=conference-2ue",
-        "--tile-model=go",
-        "--num-envs=1",
-        "--num-steps=100",
-        "--update-epochs=1",
-        "--checkpoint-every=1",
-        "--quiet",
-    ];
+    let tiny = [&TINY_TRAIN[..], &["--checkpoint-every=1"]].concat();
     // First attempt: two one-episode iterations, a checkpoint after each.
     let (first, first_outside_s) =
         timed(&[&["train", "--episodes=2", "--out", &out_s][..], &tiny[..]].concat());
@@ -130,19 +125,9 @@ fn a_random_run_has_no_image_and_export_says_why() {
     let out = std::env::temp_dir().join(format!("tessera-cli-random-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let out_s = out.display().to_string();
-    let train = tessera_train(&[
-        "train",
-        "--method=random",
-        "--scenario=conference-2ue",
-        "--tile-model=go",
-        "--episodes=1",
-        "--num-envs=1",
-        "--num-steps=100",
-        "--update-epochs=1",
-        "--quiet",
-        "--out",
-        &out_s,
-    ]);
+    let train = tessera_train(
+        &[&["train", "--method=random", "--episodes=1", "--out", &out_s][..], &TINY_TRAIN].concat(),
+    );
     assert!(train.status.success(), "{}", String::from_utf8_lossy(&train.stderr));
     assert!(out.join("checkpoint").is_dir(), "the run is complete");
     assert!(!out.join("policy.tsrf").exists(), "a random run wrote a device image");

@@ -10,6 +10,9 @@ use tessera_firmware_sim::keys::write_key_pair;
 use tessera_shared::image::{Image, ImageError, SigningKey};
 use tessera_shared::{Preset, Scenario};
 
+mod common;
+use common::TINY_TRAIN;
+
 fn tessera_train(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_tessera-train")).args(args).output().unwrap()
 }
@@ -28,19 +31,8 @@ fn train_and_export_sign_with_the_key_file_and_carry_the_counter() {
     let run = dir.join("run");
     let run_s = run.to_str().unwrap();
     let train = |extra: &[&str]| {
-        let mut args = vec![
-            "train",
-            "--method=allocator",
-            "--scenario=conference-2ue",
-            "--tile-model=go",
-            "--episodes=1",
-            "--num-envs=1",
-            "--num-steps=100",
-            "--update-epochs=1",
-            "--quiet",
-            "--out",
-            run_s,
-        ];
+        let mut args = vec!["train", "--method=allocator", "--episodes=1", "--out", run_s];
+        args.extend_from_slice(&TINY_TRAIN);
         args.extend_from_slice(extra);
         tessera_train(&args)
     };
