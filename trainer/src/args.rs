@@ -247,7 +247,13 @@ pub struct BenchArgs {
     /// Hidden width of the critic's value MLP.
     #[arg(long, default_value_t = 128)]
     pub critic_hidden: usize,
-    /// PPO settings of the timed iteration.
+    /// Training iterations to time (after one untimed warm-up iteration).
+    #[arg(long, default_value_t = 3)]
+    pub iterations: usize,
+    /// Print the measurements as JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// PPO settings of the timed iterations (default: the paper's 40 epochs × 1 minibatch).
     #[command(flatten)]
     pub ppo: PpoArgs,
 }

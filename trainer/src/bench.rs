@@ -1,5 +1,7 @@
-//! `tessera-train bench`: environment steps/s (random actions) and the time of one
-//! training iteration.
+//! `tessera-train bench`: environment steps/s (random actions), and training iterations of
+//! the low-level MAPPO learner split into rollout and update, with the update's useful FLOP
+//! rate ([`crate::nets::cost`]) next to this machine's f32 GEMM rate measured in the same
+//! run (`gemm`, the kernels under burn's matmul, on all cores).
 
 use std::time::Instant;
 
@@ -9,10 +11,110 @@ use crate::algos::allocator_q::{AllocatorArgs, QAllocator};
 use crate::algos::mappo;
 use crate::args::{BenchArgs, load_scenario, world_for};
 use crate::envs::reflector::{EnvConfig, LowLevelArgs, RandomAllocation, ReflectorEnv};
+use crate::metrics::Metrics;
+use crate::nets::critic::Critic;
 
-/// `bench`: returns the report lines.
+/// Side of the square matrices of the GEMM reference.
+const GEMM_SIZE: usize = 1024;
+/// Products timed in the GEMM reference (≈ 2 GFLOP each).
+const GEMM_REPEATS: usize = 12;
+
+/// What `bench` measured (`--json` prints it as is).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BenchReport {
+    /// Scenario name.
+    pub scenario: String,
+    /// Tile model of the tracer.
+    pub tile_model: String,
+    /// Environments stepped together.
+    pub envs: usize,
+    /// Cores the GEMM reference ran on (`std::thread::available_parallelism`).
+    pub cores: usize,
+    /// Environment steps/s with random actions (allocation requests included).
+    pub env_steps_per_s: f64,
+    /// Steps per environment and rollout times environments.
+    pub batch: usize,
+    /// Passes over each batch.
+    pub update_epochs: usize,
+    /// Minibatches per pass.
+    pub num_minibatches: usize,
+    /// Timed iterations (after one untimed warm-up iteration).
+    pub iterations: usize,
+    /// Mean wall seconds of an iteration.
+    pub iteration_s: f64,
+    /// Mean wall seconds of an iteration's rollout (policy samples, critic values, env steps,
+    /// the high level's allocations and Q updates).
+    pub rollout_s: f64,
+    /// Mean wall seconds of an iteration's update (advantages and gradient steps).
+    pub update_s: f64,
+    /// Iterations of a paper-scale run (3,200 episodes of 100 ticks) at this batch.
+    pub paper_run_iterations: u64,
+    /// `paper_run_iterations × iteration_s`.
+    pub paper_run_s: f64,
+    /// Useful GFLOP of one iteration's update: the actors' and the critic's dense layers and
+    /// attention products, forward and backward, over every gradient step.
+    pub update_gflop: f64,
+    /// `update_gflop / update_s`.
+    pub update_gflops: f64,
+    /// f32 GEMM GFLOP/s of one core (`1024³` products).
+    pub gemm_gflops_one_core: f64,
+    /// f32 GEMM GFLOP/s of all cores (gemm's rayon parallelism).
+    pub gemm_gflops: f64,
+    /// `update_gflops / gemm_gflops`.
+    pub update_fraction_of_gemm: f64,
+}
+
+impl BenchReport {
+    /// The human-readable table.
+    pub fn table(&self) -> String {
+        let rows = [
+            ("environment steps/s (random actions)", format!("{:.0}", self.env_steps_per_s)),
+            (
+                "schedule",
+                format!(
+                    "{} steps x {} epochs x {} minibatches",
+                    self.batch, self.update_epochs, self.num_minibatches
+                ),
+            ),
+            ("iteration (mean of timed)", format!("{:.2} s", self.iteration_s)),
+            ("  rollout", format!("{:.2} s", self.rollout_s)),
+            ("  update", format!("{:.2} s", self.update_s)),
+            (
+                "paper-scale run",
+                format!("{} iterations = {:.0} s", self.paper_run_iterations, self.paper_run_s),
+            ),
+            (
+                "update arithmetic",
+                format!("{:.1} GFLOP = {:.1} GFLOP/s", self.update_gflop, self.update_gflops),
+            ),
+            (
+                "f32 GEMM (1024³)",
+                format!(
+                    "{:.1} GFLOP/s on {} cores ({:.1} on one)",
+                    self.gemm_gflops, self.cores, self.gemm_gflops_one_core
+                ),
+            ),
+            ("update / GEMM", format!("{:.1} %", 100.0 * self.update_fraction_of_gemm)),
+        ];
+        let mut out = format!(
+            "scenario {}  tile model {}  envs {}  ({} timed iterations)\n",
+            self.scenario, self.tile_model, self.envs, self.iterations
+        );
+        for (name, value) in rows {
+            out += &format!("{name:<40} {value}\n");
+        }
+        out
+    }
+}
+
+/// `bench`: the table, or the JSON report with `--json`.
 pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
-    use crate::envs::{VecEnv, VecStep};
+    let report = measure(args)?;
+    Ok(if args.json { serde_json::to_string_pretty(&report)? + "\n" } else { report.table() })
+}
+
+/// Runs the measurements of [`BenchReport`].
+pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     crate::validate::check_bench_args(args)?;
     let scenario = load_scenario(&args.scenario)?;
     let world = world_for(&scenario, args.tile_model)?;
@@ -23,24 +125,14 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
         loc_sigma_m: 0.0,
         low_level: LowLevelArgs::default(),
     };
-    let mut env = ReflectorEnv::new(world.clone(), cfg, RandomAllocation::new(0));
-    let spec = env.spec();
-    let mut obs = vec![0.0; n * spec.num_agents * spec.obs_dim];
-    let mut states = vec![0.0; n * spec.state_dim];
-    env.reset(0, &mut obs, &mut states);
-    let mut out = VecStep::new(&spec);
-    let actions: Vec<f32> =
-        (0..n * spec.num_agents * 3).map(|i| 0.05 * ((i % 7) as f32 - 3.0)).collect();
-    let t = Instant::now();
-    for _ in 0..args.steps {
-        env.step(&actions, &mut out);
-    }
-    let env_s = t.elapsed().as_secs_f64();
-    let sps = (args.steps * n) as f64 / env_s;
+    let env_steps_per_s = env_steps_per_s(
+        ReflectorEnv::new(world.clone(), cfg, RandomAllocation::new(0)),
+        args.steps,
+    );
 
     let device = Device::flex().autodiff();
     let mut ppo = args.ppo.clone();
-    ppo.total_timesteps = ppo.batch_size() as u64;
+    ppo.total_timesteps = ((args.iterations + 1) * ppo.batch_size()) as u64;
     let high = QAllocator::new(
         AllocatorArgs::default(),
         true,
@@ -58,23 +150,105 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<String> {
         &device,
         1,
     );
+    let macs = learner.actors.iter().map(|a| a.macs()).sum::<crate::nets::cost::Macs>()
+        + learner.critic.macs();
+    let gradient_steps = ppo.update_epochs * ppo.num_minibatches;
+    let update_gflop = macs.train_flop(ppo.minibatch_size() * gradient_steps) as f64 / 1e9;
+    let mut timed: Vec<Metrics> = Vec::new();
+    let _ = crate::algos::ppo::train(&ppo, &mut env, learner, &device, |m, _| timed.push(*m));
+    let timed = &timed[1..];
+    let mean = |f: fn(&Metrics) -> f64| timed.iter().map(f).sum::<f64>() / timed.len() as f64;
+    let (rollout_s, update_s) = (mean(|m| m.rollout_s), mean(|m| m.update_s));
+    let iteration_s = rollout_s + update_s;
+
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    let gemm_gflops_one_core = gemm_gflops(1);
+    let gemm_gflops = gemm_gflops(cores);
+    let paper_run_iterations = 320_000 / ppo.batch_size() as u64;
+    Ok(BenchReport {
+        scenario: scenario.name.as_str().to_string(),
+        tile_model: args.tile_model.to_string(),
+        envs: n,
+        cores,
+        env_steps_per_s,
+        batch: ppo.batch_size(),
+        update_epochs: ppo.update_epochs,
+        num_minibatches: ppo.num_minibatches,
+        iterations: timed.len(),
+        iteration_s,
+        rollout_s,
+        update_s,
+        paper_run_iterations,
+        paper_run_s: paper_run_iterations as f64 * iteration_s,
+        update_gflop,
+        update_gflops: update_gflop / update_s,
+        gemm_gflops_one_core,
+        gemm_gflops,
+        update_fraction_of_gemm: update_gflop / update_s / gemm_gflops,
+    })
+}
+
+/// Steps/s of `env` under fixed small actions, over `steps` steps of every environment.
+fn env_steps_per_s(mut env: ReflectorEnv<RandomAllocation>, steps: usize) -> f64 {
+    use crate::envs::{VecEnv, VecStep};
+    let spec = env.spec();
+    let n = spec.num_envs;
+    let mut obs = vec![0.0; n * spec.num_agents * spec.obs_dim];
+    let mut states = vec![0.0; n * spec.state_dim];
+    env.reset(0, &mut obs, &mut states);
+    let mut out = VecStep::new(&spec);
+    let actions: Vec<f32> =
+        (0..n * spec.num_agents * spec.action_dim).map(|i| 0.05 * ((i % 7) as f32 - 3.0)).collect();
     let t = Instant::now();
-    let mut rollout_sps = 0.0;
-    let _ = crate::algos::ppo::train(&ppo, &mut env, learner, &device, |m, _| rollout_sps = m.sps);
-    let iteration_s = t.elapsed().as_secs_f64();
-    let rollout_s = ppo.batch_size() as f64 / sps;
-    Ok(format!(
-        "scenario {}  tile model {}  envs {n}\n\
-         env steps/s (random actions, incl. allocation requests): {sps:.0}\n\
-         one iteration ({} steps, {} epochs x {} minibatches, critic hidden {}): {iteration_s:.2} s\n\
-         of which updates ≈ {:.2} s (iteration minus {rollout_s:.2} s of env steps)\n\
-         iteration throughput: {rollout_sps:.0} steps/s\n",
-        scenario.name.as_str(),
-        args.tile_model,
-        ppo.batch_size(),
-        ppo.update_epochs,
-        ppo.num_minibatches,
-        args.critic_hidden,
-        (iteration_s - rollout_s).max(0.0),
-    ))
+    for _ in 0..steps {
+        env.step(&actions, &mut out);
+    }
+    (steps * n) as f64 / t.elapsed().as_secs_f64()
+}
+
+/// f32 GEMM GFLOP/s of `gemm::gemm` (the kernels burn's flex backend calls) on `threads`
+/// threads: [`GEMM_REPEATS`] products of `GEMM_SIZE²` matrices after one untimed product,
+/// gemm's own rayon parallelism for more than one thread.
+fn gemm_gflops(threads: usize) -> f64 {
+    let n = GEMM_SIZE;
+    let a: Vec<f32> = (0..n * n).map(|i| ((i % 17) as f32 - 8.0) / 8.0).collect();
+    let b: Vec<f32> = (0..n * n).map(|i| ((i % 13) as f32 - 6.0) / 6.0).collect();
+    let mut c = vec![0.0f32; n * n];
+    let parallelism =
+        if threads > 1 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
+    let mut product = || {
+        let stride = n as isize;
+        // SAFETY: `a`, `b` and `c` are live, distinct row-major `n × n` buffers, so every
+        // element the strides (row `n`, column 1) reach is in bounds and `c` aliases neither.
+        #[allow(unsafe_code)]
+        unsafe {
+            gemm::gemm(
+                n,
+                n,
+                n,
+                c.as_mut_ptr(),
+                1,
+                stride,
+                false,
+                a.as_ptr(),
+                1,
+                stride,
+                b.as_ptr(),
+                1,
+                stride,
+                0.0f32,
+                1.0f32,
+                false,
+                false,
+                false,
+                parallelism,
+            );
+        }
+    };
+    product();
+    let t = Instant::now();
+    for _ in 0..GEMM_REPEATS {
+        product();
+    }
+    2.0 * (n as f64).powi(3) * GEMM_REPEATS as f64 / t.elapsed().as_secs_f64() / 1e9
 }

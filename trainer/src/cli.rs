@@ -34,7 +34,8 @@ pub enum Command {
     Eval(EvalArgs),
     /// Write the flash image of a trained run.
     Export(ExportArgs),
-    /// Environment steps/s and update time per iteration.
+    /// Environment steps/s; an iteration's rollout and update, the update's FLOP rate
+    /// against this machine's GEMM rate.
     Bench(Box<BenchArgs>),
     /// Run a preset's experiments (resumable, shardable).
     Sweep(crate::study::runner::SweepArgs),

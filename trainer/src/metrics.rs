@@ -29,11 +29,15 @@ pub struct Metrics {
     pub clipfrac: f64,
     /// `1 − Var(R − V) / Var(R)` over the iteration's batch.
     pub explained_variance: f64,
+    /// Wall seconds of this iteration's rollout (policy samples, critic values, env steps).
+    pub rollout_s: f64,
+    /// Wall seconds of this iteration's advantages and gradient steps.
+    pub update_s: f64,
 }
 
 impl Metrics {
     /// The column names, in [`csv_row`](Self::csv_row) order.
-    pub const COLUMNS: [&'static str; 11] = [
+    pub const COLUMNS: [&'static str; 13] = [
         "global_step",
         "episodic_return",
         "mean_rssi_dbm",
@@ -45,6 +49,8 @@ impl Metrics {
         "approx_kl",
         "clipfrac",
         "explained_variance",
+        "rollout_s",
+        "update_s",
     ];
 
     /// The comma-separated header line.
@@ -67,6 +73,8 @@ impl Metrics {
             self.approx_kl.to_string(),
             self.clipfrac.to_string(),
             self.explained_variance.to_string(),
+            self.rollout_s.to_string(),
+            self.update_s.to_string(),
         ]
         .join(",")
     }
@@ -109,6 +117,14 @@ impl<'a> MetricsCsv<'a> {
     /// The header line as written.
     pub fn header_line(&self) -> String {
         self.header.join(",")
+    }
+
+    /// The header a resumed run writes above these rows: the current one when this file's
+    /// columns are its first ones (a run from before columns were added at the end; its
+    /// rows leave them empty), else this file's own.
+    pub fn resumed_header(&self) -> String {
+        let (current, own) = (Metrics::csv_header(), self.header_line());
+        if Metrics::COLUMNS.starts_with(&self.header) { current } else { own }
     }
 
     /// The rows after the header, in file order.
@@ -158,9 +174,11 @@ mod tests {
             approx_kl: 0.5,
             clipfrac: 0.125,
             explained_variance: 0.75,
+            rollout_s: 0.5,
+            update_s: 2.0,
         };
         assert_eq!(Metrics::csv_header().split(',').count(), m.csv_row().split(',').count());
-        assert_eq!(m.csv_row(), "400,-1.5,,100,0.0002,0.25,3,4,0.5,0.125,0.75");
+        assert_eq!(m.csv_row(), "400,-1.5,,100,0.0002,0.25,3,4,0.5,0.125,0.75,0.5,2");
     }
 
     #[test]
@@ -177,6 +195,8 @@ mod tests {
             approx_kl: 0.0,
             clipfrac: 0.0,
             explained_variance: 0.0,
+            rollout_s: 0.0,
+            update_s: 0.0,
         };
         let text = format!("{}\n{}\n", Metrics::csv_header(), m.csv_row());
         let csv = MetricsCsv::parse(&text);
@@ -194,5 +214,21 @@ mod tests {
             (row.get::<u64>(Column::GlobalStep), row.get::<f64>(Column::EpisodicReturn)),
             (Some(8), None)
         );
+    }
+
+    #[test]
+    fn a_run_from_before_the_timing_columns_resumes_under_the_current_header() {
+        let old = "global_step,episodic_return,mean_rssi_dbm,sps,learning_rate,policy_loss,\
+                   value_loss,entropy,approx_kl,clipfrac,explained_variance\n400,-1.5,,100,\
+                   0.0002,0.25,3,4,0.5,0.125,0.75\n";
+        let csv = MetricsCsv::parse(old);
+        assert_eq!(csv.resumed_header(), Metrics::csv_header());
+        // Read under the new header, the old row keeps its values and has no timings.
+        let text = format!("{}\n{}", csv.resumed_header(), old.lines().nth(1).unwrap());
+        let row = MetricsCsv::parse(&text).rows().next().unwrap();
+        assert_eq!(row.get::<f64>(Column::EpisodicReturn), Some(-1.5));
+        // A file with other columns keeps its own header.
+        let other = MetricsCsv::parse("mean_rssi_dbm,global_step\n-60,8\n");
+        assert_eq!(other.resumed_header(), "mean_rssi_dbm,global_step");
     }
 }

@@ -165,7 +165,7 @@ fn train_with<E: VecEnv, C: Critic>(
         // Keep the metric rows up to the checkpoint.
         let text = fs::read_to_string(&metrics_path).unwrap_or_default();
         let csv = MetricsCsv::parse(&text);
-        let mut kept = vec![csv.header_line()];
+        let mut kept = vec![csv.resumed_header()];
         kept.extend(
             csv.rows()
                 .filter(|row| {

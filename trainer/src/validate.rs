@@ -71,6 +71,7 @@ pub fn check_ppo_args(p: &PpoArgs) -> anyhow::Result<()> {
 pub fn check_bench_args(args: &BenchArgs) -> anyhow::Result<()> {
     within("steps", args.steps, 1, 100_000)?;
     within("critic-hidden", args.critic_hidden, 1, 4096)?;
+    within("iterations", args.iterations, 1, 1000)?;
     check_ppo_args(&args.ppo)
 }
 

@@ -138,3 +138,44 @@ fn a_random_run_has_no_image_and_export_says_why() {
     assert!(!out.join("policy.tsrf").exists(), "the refused export left a file");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn bench_json_splits_an_iteration_and_counts_the_update_from_the_layer_shapes() {
+    let out = tessera_train(&[
+        "bench",
+        "--json",
+        "--tile-model",
+        "go",
+        "--steps",
+        "2",
+        "--iterations",
+        "1",
+        "--num-envs",
+        "2",
+        "--num-steps",
+        "100",
+        "--update-epochs",
+        "2",
+        "--num-minibatches",
+        "2",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_str(&stdout).expect("bench --json is JSON");
+    let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {stdout}"));
+    assert_eq!((f("batch"), f("iterations"), f("paper_run_iterations")), (200.0, 1.0, 1600.0));
+    assert!(f("rollout_s") > 0.0 && f("update_s") > 0.0);
+    assert!((f("iteration_s") - f("rollout_s") - f("update_s")).abs() < 1e-9);
+    assert!((f("paper_run_s") - 1600.0 * f("iteration_s")).abs() < 1e-6 * f("paper_run_s"));
+    // Four 9 → 256 → 256 → 3 actors (68,608 forward + 134,912 backward multiply-adds per
+    // sample) and the entity critic of 2 users + 4 segments (237,568 + 472,064), 2 epochs
+    // × 2 minibatches of 100 samples, 2 FLOP per multiply-add.
+    let macs = 4 * (68_608 + 134_912) + 237_568 + 472_064;
+    assert_eq!(f("update_gflop"), (2 * macs * 4 * 100) as f64 / 1e9);
+    assert!(
+        (f("update_gflops") - f("update_gflop") / f("update_s")).abs() < 1e-6 * f("update_gflops")
+    );
+    let fraction = f("update_gflops") / f("gemm_gflops");
+    assert!((f("update_fraction_of_gemm") - fraction).abs() < 1e-9);
+    assert!(f("gemm_gflops") > 0.0 && f("gemm_gflops_one_core") > 0.0);
+}

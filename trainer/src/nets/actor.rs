@@ -13,6 +13,7 @@ use burn::tensor::activation::softplus;
 use tessera_shared::image::PolicyWeights;
 use tessera_shared::nets::{POLICY_HIDDEN, POLICY_INPUT, POLICY_OUTPUT};
 
+use super::cost::Macs;
 use super::mlp::{Mlp, MlpConfig};
 use super::{Init, tensor_to_vec};
 
@@ -124,6 +125,11 @@ impl Actor {
     /// The current log-std (training only; not part of the image).
     pub fn log_std(&self) -> Vec<f32> {
         tensor_to_vec(self.log_std.val())
+    }
+
+    /// Multiply-adds per sample of the mean network (its input is the observation).
+    pub fn macs(&self) -> Macs {
+        self.mean.macs(false)
     }
 
     /// `δmax`.

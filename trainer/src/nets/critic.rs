@@ -10,6 +10,7 @@
 use burn::prelude::*;
 
 use super::Init;
+use super::cost::Macs;
 use super::encoder::{EncoderConfig, EntityEncoder};
 use super::mlp::{Mlp, MlpConfig};
 
@@ -17,6 +18,9 @@ use super::mlp::{Mlp, MlpConfig};
 pub trait Critic: Module {
     /// `[batch, state_dim] → [batch, agents]`.
     fn values(&self, states: Tensor<2>) -> Tensor<2>;
+
+    /// Multiply-adds per sample of [`values`](Self::values) and its backward pass.
+    fn macs(&self) -> Macs;
 }
 
 /// Sizes of an [`MlpCritic`].
@@ -55,6 +59,10 @@ pub struct MlpCritic {
 impl Critic for MlpCritic {
     fn values(&self, states: Tensor<2>) -> Tensor<2> {
         self.mlp.forward(states)
+    }
+
+    fn macs(&self) -> Macs {
+        self.mlp.macs(false)
     }
 }
 
@@ -122,6 +130,10 @@ impl Critic for EntityCritic {
         let segments = h.narrow(1, self.users, self.segments);
         self.value.forward(Tensor::cat(vec![segments, pooled], 2)).reshape([batch, self.segments])
     }
+
+    fn macs(&self) -> Macs {
+        self.encoder.macs(self.users + self.segments) + self.value.macs(true).times(self.segments)
+    }
 }
 
 #[cfg(test)]
@@ -145,6 +157,22 @@ mod tests {
         let before = tensor_to_vec(v);
         let after = tensor_to_vec(critic.values(moved));
         assert!(before.iter().zip(&after).all(|(a, b)| (a - b).abs() > 1e-7));
+    }
+
+    #[test]
+    fn entity_critic_cost_counts_every_entity_row_the_attention_and_every_segment_value() {
+        let _rng = crate::nets::burn_rng_lock();
+        let critic = EntityCriticConfig::new(2, 4).init(&Device::flex());
+        // Per entity (6): embed 8·64 on data, q/k/v/o 64·64 with input gradients. The two
+        // attention products 6·64·6 each. Per segment (4): 128 → 128 → 128 → 1 on encoder
+        // outputs (input gradients everywhere).
+        let rows = Macs { forward: 8 * 64 + 4 * 64 * 64, backward: 8 * 64 + 8 * 64 * 64 };
+        let attention = Macs { forward: 2 * 6 * 64 * 6, backward: 4 * 6 * 64 * 6 };
+        let value = 128 * 128 * 2 + 128;
+        let value = Macs { forward: value, backward: 2 * value };
+        let expected = rows.times(6) + attention + value.times(4);
+        assert_eq!(critic.macs(), expected);
+        assert_eq!(expected, Macs { forward: 237_568, backward: 472_064 });
     }
 
     #[test]

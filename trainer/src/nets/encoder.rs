@@ -8,7 +8,8 @@ use burn::tensor::activation::{relu, softmax};
 use tessera_shared::image::AllocatorWeights;
 use tessera_shared::nets::{ENTITY_INPUT, HEADS, LAYER_NORM_EPS, MODEL_DIM};
 
-use super::{Init, dense, dense_forward, dense_weights, tensor_to_vec};
+use super::cost::Macs;
+use super::{Init, dense, dense_forward, dense_macs, dense_weights, tensor_to_vec};
 
 /// Sizes of an [`EntityEncoder`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,9 +75,32 @@ impl EntityEncoder {
             split(dense_forward(&self.k, e.clone())),
             split(dense_forward(&self.v, e.clone())),
         );
-        let scores = q.matmul(k.swap_dims(2, 3)).div_scalar((head_width as f32).sqrt());
-        let attended = softmax(scores, 3).matmul(v).swap_dims(1, 2).reshape([batch, n, d]);
+        // The attention products as broadcast multiply-and-sum over `[batch, H, n, n, D/H]`:
+        // with a handful of entities this is one element-wise pass, where a batched matmul
+        // is `batch · H` tiny GEMM calls (measured 15 % of a 400-sample update step).
+        let scores = (q.unsqueeze_dim::<5>(3) * k.unsqueeze_dim::<5>(2))
+            .sum_dim(4)
+            .squeeze_dim::<4>(4)
+            .div_scalar((head_width as f32).sqrt());
+        let weights = softmax(scores, 3);
+        let attended = (weights.unsqueeze_dim::<5>(4) * v.unsqueeze_dim::<5>(2))
+            .sum_dim(3)
+            .squeeze_dim::<4>(3)
+            .swap_dims(1, 2)
+            .reshape([batch, n, d]);
         self.ln.forward(e + dense_forward(&self.o, attended))
+    }
+
+    /// Multiply-adds per sample of `entities` rows of data: the embedding and the four
+    /// projections per row, and the two attention products (scores `Q Kᵀ` and the weighted
+    /// sum of `V`, `entities² · D` each over all heads).
+    pub fn macs(&self, entities: usize) -> Macs {
+        let [_, d] = self.q.weight.dims();
+        let rows = dense_macs(&self.embed, false)
+            + [&self.q, &self.k, &self.v, &self.o].into_iter().map(|l| dense_macs(l, true)).sum();
+        rows.times(entities)
+            + Macs::product(entities, d, entities)
+            + Macs::product(entities, entities, d)
     }
 
     /// Writes `embed, q, k, v, o, ln.gamma, ln.beta` of the image layout into `out`.

@@ -7,7 +7,8 @@ use burn::tensor::activation::relu;
 
 use tessera_shared::image::PolicyWeights;
 
-use super::{Init, dense, dense_forward, dense_weights};
+use super::cost::Macs;
+use super::{Init, dense, dense_forward, dense_macs, dense_weights};
 
 /// Sizes and initialisation of an [`Mlp`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,6 +50,14 @@ impl Mlp {
         let x = relu(dense_forward(&self.l1, x));
         let x = relu(dense_forward(&self.l2, x));
         dense_forward(&self.l3, x)
+    }
+
+    /// Multiply-adds per sample; `input_needs_grad` when the input is an activation
+    /// (not data) whose gradient the backward pass must produce.
+    pub fn macs(&self, input_needs_grad: bool) -> Macs {
+        dense_macs(&self.l1, input_needs_grad)
+            + dense_macs(&self.l2, true)
+            + dense_macs(&self.l3, true)
     }
 
     /// The layers `l1, l2, l3` in the image layout (that of a low-level policy).

@@ -7,6 +7,7 @@
 //!   state, shared by the allocator and the centralized critic.
 //! - [`critic`]: the centralized critic (per-agent values from the global state).
 //! - [`allocator`]: the high-level allocator (proposal head and Q head).
+//! - [`cost`]: the multiply-adds of a forward and backward pass, from the layer shapes.
 //!
 //! Weight export: every network the device runs hands its parameters out in the image
 //! writer's own types (`tessera_shared::image::{PolicyWeights, AllocatorWeights}`: one
@@ -16,6 +17,7 @@
 
 pub mod actor;
 pub mod allocator;
+pub mod cost;
 pub mod critic;
 pub mod encoder;
 pub mod mlp;
@@ -44,6 +46,12 @@ pub(crate) fn dense_forward<const D: usize>(layer: &Linear, x: Tensor<D>) -> Ten
     let y = layer.forward(x.reshape([rows, dims[D - 1]]));
     dims[D - 1] = y.dims()[1];
     y.reshape(dims)
+}
+
+/// The multiply-adds per sample of `layer` ([`cost::Macs::dense`]).
+pub(crate) fn dense_macs(layer: &Linear, input_needs_grad: bool) -> cost::Macs {
+    let [inputs, outputs] = layer.weight.dims();
+    cost::Macs::dense(inputs, outputs, input_needs_grad)
 }
 
 /// Reads any float tensor into a flat `Vec<f32>` in row-major order.

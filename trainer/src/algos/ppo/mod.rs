@@ -275,6 +275,7 @@ pub fn train_until<E: VecEnv, C: Critic>(
         };
 
         // ALGO LOGIC: rollout with the current policies (no autodiff).
+        let rollout_start = Instant::now();
         let actors: Vec<Actor> = learner.actors.iter().map(|a| a.valid()).collect();
         let critic = learner.critic.valid();
         let mut finished = Vec::new();
@@ -341,7 +342,10 @@ pub fn train_until<E: VecEnv, C: Critic>(
             finished.extend_from_slice(&out.episodes);
         }
 
+        let rollout_s = rollout_start.elapsed().as_secs_f64();
+
         // ALGO LOGIC: advantages and value targets.
+        let update_start = Instant::now();
         let last_values =
             tensor_to_vec(critic.values(tensor2(next_states.clone(), n, state_dim, &infer)));
         let advantages = gae(&rewards, &values, &ends, &last_values, args.gamma, args.gae_lambda);
@@ -427,6 +431,8 @@ pub fn train_until<E: VecEnv, C: Critic>(
             }
         }
 
+        let update_s = update_start.elapsed().as_secs_f64();
+
         // TRY NOT TO MODIFY: record the iteration.
         let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
         let elapsed = start.elapsed().as_secs_f64().max(1e-9);
@@ -443,6 +449,8 @@ pub fn train_until<E: VecEnv, C: Critic>(
                 approx_kl: approx_kl.into(),
                 clipfrac: f64::from(clipfracs.iter().sum::<f32>()) / clipfracs.len().max(1) as f64,
                 explained_variance: explained_variance(&values, &returns),
+                rollout_s,
+                update_s,
             },
             &finished,
         );
