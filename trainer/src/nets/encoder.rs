@@ -75,19 +75,8 @@ impl EntityEncoder {
             split(dense_forward(&self.k, e.clone())),
             split(dense_forward(&self.v, e.clone())),
         );
-        // The attention products as broadcast multiply-and-sum over `[batch, H, n, n, D/H]`:
-        // with a handful of entities this is one element-wise pass, where a batched matmul
-        // is `batch · H` tiny GEMM calls (measured 15 % of a 400-sample update step).
-        let scores = (q.unsqueeze_dim::<5>(3) * k.unsqueeze_dim::<5>(2))
-            .sum_dim(4)
-            .squeeze_dim::<4>(4)
-            .div_scalar((head_width as f32).sqrt());
-        let weights = softmax(scores, 3);
-        let attended = (weights.unsqueeze_dim::<5>(4) * v.unsqueeze_dim::<5>(2))
-            .sum_dim(3)
-            .squeeze_dim::<4>(3)
-            .swap_dims(1, 2)
-            .reshape([batch, n, d]);
+        let scores = q.matmul(k.swap_dims(2, 3)).div_scalar((head_width as f32).sqrt());
+        let attended = softmax(scores, 3).matmul(v).swap_dims(1, 2).reshape([batch, n, d]);
         self.ln.forward(e + dense_forward(&self.o, attended))
     }
 
