@@ -7,7 +7,9 @@
 //! decentralized execution: the same clipped update applied per agent, advantages from the
 //! centralized critic.
 //!
-//! Read [`train`] top to bottom: it is the algorithm, in execution order.
+//! Read [`train`] top to bottom: it is the algorithm, in execution order; a gradient step is
+//! [`critic_step`] and [`actors_step`], run at once on two threads (their losses share no
+//! parameter, so this is the arithmetic of one backward pass of their sum, bit for bit).
 
 use std::time::Instant;
 
@@ -357,74 +359,59 @@ pub fn train_until<E: VecEnv, C: Critic>(
         let mut b_inds: Vec<usize> = (0..batch).collect();
         let (mut policy_loss, mut v_loss, mut entropy, mut approx_kl) = (0.0, 0.0, 0.0, 0.0);
         let mut clipfracs = Vec::new();
+        let rollout = Rollout {
+            obs: &obs,
+            states: &states,
+            pre_tanh: &pre_tanh,
+            logprobs: &logprobs,
+            values: &values,
+            advantages: &advantages,
+            returns: &returns,
+            demo_u: &demo_u,
+        };
+        let sizes = (agents, obs_dim, act_dim, state_dim);
         'epochs: for _epoch in 0..args.update_epochs {
             b_inds.shuffle(&mut rng);
             for mb_inds in b_inds.chunks(args.minibatch_size()) {
-                let mb = mb_inds.len();
-                let mb_states = mb_inds
-                    .iter()
-                    .flat_map(|&i| states[i * state_dim..(i + 1) * state_dim].iter().copied());
-                let new_values =
-                    learner.critic.values(tensor2(mb_states.collect(), mb, state_dim, device));
-                let pick = |buf: &[f32]| {
-                    tensor1(agent_rows(buf, mb_inds.iter().copied(), 1, 0, agents), device)
-                };
-                let value_loss = value_loss(
-                    new_values.reshape([mb * agents]),
-                    pick(&values),
-                    pick(&returns),
-                    args.clip_vloss.then_some(args.clip_coef),
-                );
-                let mut loss = value_loss.clone().mul_scalar(args.vf_coef);
-                let (mut pg_sum, mut ent_sum, mut kl_sum) = (0.0, 0.0, 0.0);
-                for (a, actor) in learner.actors.iter().enumerate() {
-                    let rows = || mb_inds.iter().copied();
-                    let mb_obs =
-                        tensor2(agent_rows(&obs, rows(), agents, a, obs_dim), mb, obs_dim, device);
-                    let mb_u = tensor2(
-                        agent_rows(&pre_tanh, rows(), agents, a, act_dim),
-                        mb,
-                        act_dim,
+                // The critic's and the actors' losses share no parameter, so their graphs
+                // are independent: the critic steps on a second thread while the actors
+                // step on this one (the same arithmetic as one backward of their sum).
+                let (critic, critic_optimizer) =
+                    (&mut learner.critic, &mut learner.critic_optimizer);
+                let (actors, actor_optimizers) =
+                    (&mut learner.actors, &mut learner.actor_optimizers);
+                let (critic_loss, actor_stats) = std::thread::scope(|scope| {
+                    let critic_step = scope.spawn(|| {
+                        critic_step(
+                            args,
+                            critic,
+                            critic_optimizer,
+                            &rollout,
+                            mb_inds,
+                            sizes,
+                            lr,
+                            device,
+                        )
+                    });
+                    let actor_stats = actors_step(
+                        args,
+                        (actors, actor_optimizers),
+                        &rollout,
+                        mb_inds,
+                        sizes,
+                        (lr, imitation),
                         device,
                     );
-                    let mut mb_adv = agent_rows(&advantages, rows(), agents, a, 1);
-                    if args.norm_adv {
-                        normalize_advantages(&mut mb_adv);
-                    }
-                    if imitation > 0.0 {
-                        let target = agent_rows(&demo_u, rows(), agents, a, act_dim);
-                        let target = tensor2(target, mb, act_dim, device);
-                        let squashed = actor.mean(mb_obs.clone()).tanh();
-                        let mse = (squashed - target).powi_scalar(2).mean();
-                        loss = loss + mse.mul_scalar(imitation);
-                    }
-                    let pg = clipped_policy_loss(
-                        actor.log_prob(mb_obs, mb_u),
-                        tensor1(agent_rows(&logprobs, rows(), agents, a, 1), device),
-                        tensor1(mb_adv, device),
-                        args.clip_coef,
-                    );
-                    let ent = actor.entropy();
-                    pg_sum += scalar(pg.loss.clone());
-                    ent_sum += scalar(ent.clone());
-                    kl_sum += pg.approx_kl;
-                    clipfracs.push(pg.clipfrac);
-                    loss = loss + pg.loss - ent.mul_scalar(args.ent_coef);
-                }
-                let mut grads = loss.backward();
-                for (actor, optim) in learner.actors.iter_mut().zip(&mut learner.actor_optimizers) {
-                    let mut g = GradientsParams::from_module(&mut grads, &*actor);
-                    clip_grad_norm(&*actor, &mut g, args.max_grad_norm);
-                    *actor = optim.step(lr, actor.clone(), g);
-                }
-                let mut g = GradientsParams::from_module(&mut grads, &learner.critic);
-                clip_grad_norm(&learner.critic, &mut g, args.max_grad_norm);
-                learner.critic = learner.critic_optimizer.step(lr, learner.critic.clone(), g);
-
+                    (critic_step.join().expect("the critic's step does not panic"), actor_stats)
+                });
                 let per_agent = agents as f32;
-                (policy_loss, entropy, approx_kl) =
-                    (pg_sum / per_agent, ent_sum / per_agent, kl_sum / per_agent);
-                v_loss = scalar(value_loss);
+                (policy_loss, entropy, approx_kl) = (
+                    actor_stats.policy_loss / per_agent,
+                    actor_stats.entropy / per_agent,
+                    actor_stats.approx_kl / per_agent,
+                );
+                clipfracs.extend(actor_stats.clipfracs);
+                v_loss = critic_loss;
             }
             if args.target_kl.is_some_and(|kl| approx_kl > kl) {
                 break 'epochs;
@@ -456,6 +443,130 @@ pub fn train_until<E: VecEnv, C: Critic>(
         );
     }
     learner
+}
+
+/// One rollout's buffers, flattened as [`train_until`] stores them (sample `i = step · N +
+/// env`; its agent-`a` entries at column `i · A + a`).
+struct Rollout<'a> {
+    obs: &'a [f32],
+    states: &'a [f32],
+    pre_tanh: &'a [f32],
+    logprobs: &'a [f32],
+    values: &'a [f32],
+    advantages: &'a [f32],
+    returns: &'a [f32],
+    /// The expert's actions in units of the bound (empty without imitation).
+    demo_u: &'a [f32],
+}
+
+/// `(agents, obs_dim, act_dim, state_dim)`.
+type Sizes = (usize, usize, usize, usize);
+
+/// What the actors' step reports (sums over agents; clip fractions per agent).
+struct ActorStats {
+    policy_loss: f32,
+    entropy: f32,
+    approx_kl: f32,
+    clipfracs: Vec<f32>,
+}
+
+/// One gradient step of the critic on the minibatch `mb_inds`: the (optionally clipped)
+/// value loss × `vf_coef`, its gradient clipped to `max_grad_norm`, Adam at `lr`. Returns
+/// the value loss.
+#[allow(clippy::too_many_arguments)]
+fn critic_step<C: Critic>(
+    args: &PpoArgs,
+    critic: &mut C,
+    optimizer: &mut ModuleOptimizer,
+    rollout: &Rollout<'_>,
+    mb_inds: &[usize],
+    (agents, _, _, state_dim): Sizes,
+    lr: f64,
+    device: &Device,
+) -> f32 {
+    let mb = mb_inds.len();
+    let mb_states = mb_inds
+        .iter()
+        .flat_map(|&i| rollout.states[i * state_dim..(i + 1) * state_dim].iter().copied());
+    let new_values = critic.values(tensor2(mb_states.collect(), mb, state_dim, device));
+    let pick =
+        |buf: &[f32]| tensor1(agent_rows(buf, mb_inds.iter().copied(), 1, 0, agents), device);
+    let value_loss = value_loss(
+        new_values.reshape([mb * agents]),
+        pick(rollout.values),
+        pick(rollout.returns),
+        args.clip_vloss.then_some(args.clip_coef),
+    );
+    let mut grads = value_loss.clone().mul_scalar(args.vf_coef).backward();
+    let mut g = GradientsParams::from_module(&mut grads, &*critic);
+    clip_grad_norm(&*critic, &mut g, args.max_grad_norm);
+    *critic = optimizer.step(lr, critic.clone(), g);
+    scalar(value_loss)
+}
+
+/// One gradient step of every actor on the minibatch `mb_inds`: the clipped surrogate on
+/// its own (per-agent normalized) advantages minus the entropy bonus, plus the imitation
+/// loss at weight `imitation` (> 0 only in the warm start); each actor's gradient clipped
+/// to `max_grad_norm`, Adam at `lr`.
+fn actors_step(
+    args: &PpoArgs,
+    (actors, optimizers): (&mut [Actor], &mut [ModuleOptimizer]),
+    rollout: &Rollout<'_>,
+    mb_inds: &[usize],
+    (agents, obs_dim, act_dim, _): Sizes,
+    (lr, imitation): (f64, f32),
+    device: &Device,
+) -> ActorStats {
+    let mb = mb_inds.len();
+    let rows = || mb_inds.iter().copied();
+    let mut stats =
+        ActorStats { policy_loss: 0.0, entropy: 0.0, approx_kl: 0.0, clipfracs: Vec::new() };
+    let mut loss: Option<Tensor<1>> = None;
+    for (a, actor) in actors.iter().enumerate() {
+        let mb_obs =
+            tensor2(agent_rows(rollout.obs, rows(), agents, a, obs_dim), mb, obs_dim, device);
+        let mb_u =
+            tensor2(agent_rows(rollout.pre_tanh, rows(), agents, a, act_dim), mb, act_dim, device);
+        let mut mb_adv = agent_rows(rollout.advantages, rows(), agents, a, 1);
+        if args.norm_adv {
+            normalize_advantages(&mut mb_adv);
+        }
+        let mut actor_loss = None;
+        if imitation > 0.0 {
+            let target = agent_rows(rollout.demo_u, rows(), agents, a, act_dim);
+            let target = tensor2(target, mb, act_dim, device);
+            let squashed = actor.mean(mb_obs.clone()).tanh();
+            actor_loss = Some((squashed - target).powi_scalar(2).mean().mul_scalar(imitation));
+        }
+        let pg = clipped_policy_loss(
+            actor.log_prob(mb_obs, mb_u),
+            tensor1(agent_rows(rollout.logprobs, rows(), agents, a, 1), device),
+            tensor1(mb_adv, device),
+            args.clip_coef,
+        );
+        let ent = actor.entropy();
+        stats.policy_loss += scalar(pg.loss.clone());
+        stats.entropy += scalar(ent.clone());
+        stats.approx_kl += pg.approx_kl;
+        stats.clipfracs.push(pg.clipfrac);
+        let term = pg.loss - ent.mul_scalar(args.ent_coef);
+        let term = match actor_loss {
+            Some(mse) => mse + term,
+            None => term,
+        };
+        loss = Some(match loss {
+            Some(l) => l + term,
+            None => term,
+        });
+    }
+    let Some(loss) = loss else { return stats };
+    let mut grads = loss.backward();
+    for (actor, optim) in actors.iter_mut().zip(optimizers.iter_mut()) {
+        let mut g = GradientsParams::from_module(&mut grads, &*actor);
+        clip_grad_norm(&*actor, &mut g, args.max_grad_norm);
+        *actor = optim.step(lr, actor.clone(), g);
+    }
+    stats
 }
 
 /// [`train_until`] in checkpoint intervals of `interval` iterations up to the end of the

@@ -252,3 +252,129 @@ fn training_is_deterministic_for_a_seed() {
         |r: &[Metrics]| r.iter().map(|m| (m.policy_loss, m.value_loss)).collect::<Vec<_>>();
     assert_eq!(losses(&rows_a), losses(&rows_b));
 }
+
+#[test]
+fn the_two_thread_step_is_one_backward_of_the_summed_loss_bit_for_bit() {
+    let _rng = crate::nets::burn_rng_lock();
+    use crate::nets::critic::EntityCriticConfig;
+    use crate::nets::encoder::EncoderConfig;
+    use rand::RngExt;
+    let device = Device::flex().autodiff();
+    device.seed(21);
+    let critic = EntityCriticConfig {
+        encoder: EncoderConfig { features: 8, width: 16, heads: 2 },
+        users: 2,
+        segments: 2,
+        hidden: 32,
+    };
+    let start = Learner::new(
+        vec![MATCH_ACTOR.init(&device), MATCH_ACTOR.init(&device)],
+        critic.init(&device),
+    );
+    // A rollout of 6 samples × 2 agents with arbitrary contents; imitation on.
+    let (samples, agents, state_dim) = (6, 2, critic.state_dim());
+    let mut rng = StdRng::seed_from_u64(3);
+    let mut draw = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    let (obs, pre_tanh, demo_u) =
+        (draw(samples * agents), draw(samples * agents), draw(samples * agents));
+    let (states, values, returns) =
+        (draw(samples * state_dim), draw(samples * agents), draw(samples * agents));
+    let (logprobs, advantages) = (draw(samples * agents), draw(samples * agents));
+    let rollout = Rollout {
+        obs: &obs,
+        states: &states,
+        pre_tanh: &pre_tanh,
+        logprobs: &logprobs,
+        values: &values,
+        advantages: &advantages,
+        returns: &returns,
+        demo_u: &demo_u,
+    };
+    let args = PpoArgs { ent_coef: 0.01, vf_coef: 0.5, ..PpoArgs::default() };
+    let (mb, sizes, lr, imitation) = ([4usize, 0, 5, 2], (agents, 1, 1, state_dim), 1e-2, 0.5);
+
+    // The step as training runs it: the critic's and the actors' graphs apart.
+    let before = start.clone();
+    let mut split = start.clone();
+    let v_loss = critic_step(
+        &args,
+        &mut split.critic,
+        &mut split.critic_optimizer,
+        &rollout,
+        &mb,
+        sizes,
+        lr,
+        &device,
+    );
+    let stats = actors_step(
+        &args,
+        (&mut split.actors, &mut split.actor_optimizers),
+        &rollout,
+        &mb,
+        sizes,
+        (lr, imitation),
+        &device,
+    );
+    assert!(v_loss > 0.0 && stats.clipfracs.len() == agents);
+
+    // One graph: vf · value loss + Σ_a (imitation + surrogate − entropy bonus), one backward.
+    let mut joint = start;
+    let rows = || mb.iter().copied();
+    let t2 = |v: Vec<f32>, cols: usize| tensor2(v, mb.len(), cols, &device);
+    let state_rows: Vec<f32> =
+        rows().flat_map(|i| states[i * state_dim..(i + 1) * state_dim].to_vec()).collect();
+    let pick = |buf: &[f32]| tensor1(agent_rows(buf, rows(), 1, 0, agents), &device);
+    let mut loss = value_loss(
+        joint.critic.values(t2(state_rows, state_dim)).reshape([mb.len() * agents]),
+        pick(&values),
+        pick(&returns),
+        Some(args.clip_coef),
+    )
+    .mul_scalar(args.vf_coef);
+    for (a, actor) in joint.actors.iter().enumerate() {
+        let mb_obs = t2(agent_rows(&obs, rows(), agents, a, 1), 1);
+        let target = t2(agent_rows(&demo_u, rows(), agents, a, 1), 1);
+        let mse = (actor.mean(mb_obs.clone()).tanh() - target).powi_scalar(2).mean();
+        let mut adv = agent_rows(&advantages, rows(), agents, a, 1);
+        normalize_advantages(&mut adv);
+        let pg = clipped_policy_loss(
+            actor.log_prob(mb_obs, t2(agent_rows(&pre_tanh, rows(), agents, a, 1), 1)),
+            tensor1(agent_rows(&logprobs, rows(), agents, a, 1), &device),
+            tensor1(adv, &device),
+            args.clip_coef,
+        );
+        loss =
+            loss + mse.mul_scalar(imitation) + pg.loss - actor.entropy().mul_scalar(args.ent_coef);
+    }
+    let mut grads = loss.backward();
+    for (actor, optim) in joint.actors.iter_mut().zip(&mut joint.actor_optimizers) {
+        let mut g = GradientsParams::from_module(&mut grads, &*actor);
+        clip_grad_norm(&*actor, &mut g, args.max_grad_norm);
+        *actor = optim.step(lr, actor.clone(), g);
+    }
+    let mut g = GradientsParams::from_module(&mut grads, &joint.critic);
+    clip_grad_norm(&joint.critic, &mut g, args.max_grad_norm);
+    joint.critic = joint.critic_optimizer.step(lr, joint.critic.clone(), g);
+
+    let probe_obs = Tensor::<2>::from_data([[0.3f32], [-0.7]], &device);
+    for (s, j) in split.actors.iter().zip(&joint.actors) {
+        assert_eq!(
+            tensor_to_vec(s.mean(probe_obs.clone())),
+            tensor_to_vec(j.mean(probe_obs.clone()))
+        );
+        assert_eq!(s.log_std(), j.log_std());
+    }
+    let probe_states = Tensor::<2>::from_data(
+        TensorData::new(states[..2 * state_dim].to_vec(), [2, state_dim]),
+        &device,
+    );
+    let (s, j) = (split.critic.values(probe_states.clone()), joint.critic.values(probe_states));
+    assert_eq!(tensor_to_vec(s), tensor_to_vec(j));
+    // And the step moved the networks (the comparison is not of two untouched copies).
+    let moved = |a: &Actor, b: &Actor| {
+        tensor_to_vec(a.mean(probe_obs.clone())) != tensor_to_vec(b.mean(probe_obs.clone()))
+    };
+    assert!(
+        moved(&split.actors[0], &before.actors[0]) && moved(&split.actors[1], &before.actors[1])
+    );
+}
