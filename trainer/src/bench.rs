@@ -16,8 +16,11 @@ use crate::nets::critic::Critic;
 
 /// Side of the square matrices of the GEMM reference.
 const GEMM_SIZE: usize = 1024;
-/// Products timed in the GEMM reference (≈ 2 GFLOP each).
-const GEMM_REPEATS: usize = 12;
+/// Rounds of the GEMM reference; the fastest is reported (this machine's rate moves by up
+/// to 2× between short rounds when its host is busy).
+const GEMM_ROUNDS: usize = 6;
+/// Products per round (≈ 2 GFLOP each).
+const GEMM_REPEATS: usize = 4;
 
 /// What `bench` measured (`--json` prints it as is).
 #[derive(Clone, Debug, serde::Serialize)]
@@ -56,9 +59,9 @@ pub struct BenchReport {
     pub update_gflop: f64,
     /// `update_gflop / update_s`.
     pub update_gflops: f64,
-    /// f32 GEMM GFLOP/s of one core (`1024³` products).
+    /// f32 GEMM GFLOP/s of one core (`1024³` products, the fastest of a few rounds).
     pub gemm_gflops_one_core: f64,
-    /// f32 GEMM GFLOP/s of all cores (gemm's rayon parallelism).
+    /// f32 GEMM GFLOP/s of all cores (gemm's rayon parallelism, the fastest of a few rounds).
     pub gemm_gflops: f64,
     /// `update_gflops / gemm_gflops`.
     pub update_fraction_of_gemm: f64,
@@ -207,8 +210,9 @@ fn env_steps_per_s(mut env: ReflectorEnv<RandomAllocation>, steps: usize) -> f64
 }
 
 /// f32 GEMM GFLOP/s of `gemm::gemm` (the kernels burn's flex backend calls) on `threads`
-/// threads: [`GEMM_REPEATS`] products of `GEMM_SIZE²` matrices after one untimed product,
-/// gemm's own rayon parallelism for more than one thread.
+/// threads: the fastest of [`GEMM_ROUNDS`] rounds of [`GEMM_REPEATS`] products of
+/// `GEMM_SIZE²` matrices after one untimed product, gemm's own rayon parallelism for more
+/// than one thread.
 fn gemm_gflops(threads: usize) -> f64 {
     let n = GEMM_SIZE;
     let a: Vec<f32> = (0..n * n).map(|i| ((i % 17) as f32 - 8.0) / 8.0).collect();
@@ -246,9 +250,14 @@ fn gemm_gflops(threads: usize) -> f64 {
         }
     };
     product();
-    let t = Instant::now();
-    for _ in 0..GEMM_REPEATS {
-        product();
-    }
-    2.0 * (n as f64).powi(3) * GEMM_REPEATS as f64 / t.elapsed().as_secs_f64() / 1e9
+    let fastest = (0..GEMM_ROUNDS)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..GEMM_REPEATS {
+                product();
+            }
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
+    2.0 * (n as f64).powi(3) * GEMM_REPEATS as f64 / fastest / 1e9
 }
