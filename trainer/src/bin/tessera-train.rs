@@ -1,6 +1,12 @@
 //! `tessera-train`: train, evaluate, export and benchmark Tessera policies (see the
 //! trainer's README).
 
+/// burn allocates one tensor per op (megabytes at a full batch); glibc's malloc maps and
+/// unmaps each, so a training step spent a fifth of its time in page faults and page
+/// zeroing. mimalloc keeps the freed pages for the next op.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> std::process::ExitCode {
     let cli = match tessera_trainer::cli::parse(std::env::args().collect()) {
         Ok(cli) => cli,
