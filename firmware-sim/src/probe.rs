@@ -250,8 +250,9 @@ mod tests {
     }
 
     /// The tile counts say what reflects: every tile is counted once, a segment none of
-    /// whose tiles sees the user delivers nothing through them, and one whose tiles all
-    /// see the user is labelled plainly.
+    /// whose tiles sees the user delivers only what its tiles send over a wall (far
+    /// below a segment in sight), and one whose tiles all see the user is labelled
+    /// plainly.
     #[test]
     fn tile_visibility_counts_agree_with_the_segment_powers() {
         let s = Scenario::preset(tessera_shared::Preset::Conference2Ue);
@@ -260,13 +261,17 @@ mod tests {
         let focus = Reflectors::Focus(vec![Vec3::new(0.0, 0.0, 1.5)]);
         let probe = probe_power(&s, &users, &focus, TileModel::PhysicalOptics).unwrap();
         let (mut hidden, mut partial) = (0, 0);
+        let in_sight = probe.users.iter().flat_map(|u| {
+            u.segment_tiles_visible.iter().zip(&u.segment_power_dbm).filter(|((s, _), _)| *s > 0)
+        });
+        let strongest = in_sight.map(|(_, &p)| p).fold(f64::NEG_INFINITY, f64::max);
         for u in &probe.users {
             let total: usize = u.segment_tiles_visible.iter().map(|&(_, all)| all).sum();
             assert_eq!(total, s.tile_count());
             for (&(seen, all), &p) in u.segment_tiles_visible.iter().zip(&u.segment_power_dbm) {
                 assert!(seen <= all);
                 if seen == 0 {
-                    assert!(p <= -149.0, "a hidden segment delivers {p} dBm");
+                    assert!(p < strongest - 30.0, "a hidden segment delivers {p} dBm");
                     hidden += 1;
                 } else if seen < all {
                     partial += 1;

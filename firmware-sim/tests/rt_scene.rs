@@ -92,15 +92,23 @@ fn arrays_at_rest_beat_no_arrays_over_the_user_region() {
 
 #[test]
 fn a_user_behind_the_inner_east_wall_is_hidden_from_the_east_array() {
-    let w = world(TileModel::PhysicalOptics);
+    let s = Scenario::preset(Preset::Conference2Ue);
+    let w = World::new(&s, TracerOptions { wall_tile_paths: true, ..TracerOptions::default() })
+        .unwrap();
     let u = Vec3::new(4.5, 3.0, 1.5);
     let link = w.link(&u).unwrap();
     let mask = w.visibility(core::slice::from_ref(&link));
     assert!(!mask.get(0, 0) && !mask.get(0, 1), "east segments see the user");
     assert!(mask.get(0, 2), "the west array's first segment should see the user");
     let r = power_dbm(&w, &[u], &w.focus_angles(&[u]));
-    assert_eq!(r.segment_power_mw[0][0] + r.segment_power_mw[0][1], 0.0);
+    // What the hidden segments still deliver comes over a wall.
+    let hidden = r.segment_power_dbm(0, 0).max(r.segment_power_dbm(0, 1));
     assert!(r.segment_power_dbm(0, 2) > -80.0);
+    assert!(hidden < r.segment_power_dbm(0, 2) - 30.0, "{hidden} dBm from hidden segments");
+    let direct_only = TracerOptions { wall_tile_paths: false, ..TracerOptions::default() };
+    let w = World::new(w.scenario(), direct_only).unwrap();
+    let r = power_dbm(&w, &[u], &w.focus_angles(&[u]));
+    assert_eq!(r.segment_power_mw[0][0] + r.segment_power_mw[0][1], 0.0);
 }
 
 #[test]

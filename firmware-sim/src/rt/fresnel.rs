@@ -1,11 +1,13 @@
 //! Fresnel reflection at a half-space and ITU-R P.2040 single-layer slab transmission,
 //! from the complex relative permittivity ε of the material.
 //!
-//! **Polarization convention.** The tracer is scalar and sums path powers incoherently,
-//! so every interaction is applied as the *unpolarized power coefficient*: the mean of
-//! the TE (perpendicular, s) and TM (parallel, p) power coefficients,
-//! |Γ|² = (|Γ_TE|² + |Γ_TM|²)/2 and |T|² = (|T_TE|² + |T_TM|²)/2. Multi-bounce paths
-//! multiply the per-bounce averages (polarization mixing between bounces is ignored).
+//! **Polarization convention.** The tracer sums path powers incoherently for an
+//! unpolarized transmitter received on both polarizations. A single interaction is the
+//! mean of the TE (perpendicular, s) and TM (parallel, p) power coefficients,
+//! |Γ|² = (|Γ_TE|² + |Γ_TM|²)/2 and |T|² = (|T_TE|² + |T_TM|²)/2; a chain of reflections
+//! tracks both polarizations through every bounce
+//! ([`polarization`](crate::rt::polarization)). The slab transmissions of a direct path
+//! through walls multiply their averages (≈ 80 dB per wall here: it never matters).
 //! The amplitude coefficients themselves follow the usual e^{+jωt} convention:
 //!
 //! Γ_TE = (cosθ − √(ε − sin²θ)) / (cosθ + √(ε − sin²θ)),

@@ -6,13 +6,15 @@
 //! unfolded backwards: the reflection point on the last face is where the line from the
 //! last image to the receiver crosses it, and so on. A path exists when every reflection
 //! point lies on its face, every leg arrives on the front side of its face, and no leg
-//! is blocked (parry3d ray casts). Each reflection multiplies the path's power by the
-//! face material's unpolarized Fresnel reflectance (see [`fresnel`](crate::rt::fresnel)).
+//! is blocked (parry3d ray casts). The path's power gain is the unpolarized power of its
+//! chain of Fresnel reflections with both polarizations tracked through every bounce
+//! ([`polarization`](crate::rt::polarization)).
 
 use glam::DVec3;
 
-use crate::rt::fresnel::power_reflectance;
+use crate::rt::fresnel::fresnel_reflection;
 use crate::rt::path::{MAX_REFLECTION_ORDER, WallPath, friis_gain};
+use crate::rt::polarization::{Bounce, unpolarized_power_gain};
 use crate::rt::scene::{Face, SURFACE_OFFSET_M, Scene};
 
 /// Faces closer than this (metres) to being coplanar with a point count as not seeing
@@ -162,23 +164,35 @@ impl ImageTree {
         }
         let lifted = |slot: usize| points[slot] + faces[chain[slot].0].normal() * SURFACE_OFFSET_M;
         let mut from = self.transmitter;
-        let mut gain = 1.0;
         for slot in 0..order {
-            let face = &faces[chain[slot].0];
             let to = lifted(slot);
             if scene.is_blocked(from, to) {
                 return None;
             }
-            let incoming =
-                points[slot] - if slot == 0 { self.transmitter } else { points[slot - 1] };
-            let cos_incidence = incoming[face.axis].abs() / incoming.length();
-            let eps = scene.walls()[face.wall].material.relative_permittivity;
-            gain *= power_reflectance(eps, cos_incidence);
             from = to;
         }
         if scene.is_blocked(from, receiver) {
             return None;
         }
+        let vertex = |i: usize| match i {
+            0 => self.transmitter,
+            i if i <= order => points[i - 1],
+            _ => receiver,
+        };
+        let mut bounces = [None; MAX_REFLECTION_ORDER];
+        for (slot, b) in bounces.iter_mut().enumerate().take(order) {
+            let face = &faces[chain[slot].0];
+            let incoming = (vertex(slot + 1) - vertex(slot)).try_normalize()?;
+            let outgoing = (vertex(slot + 2) - vertex(slot + 1)).try_normalize()?;
+            let eps = scene.walls()[face.wall].material.relative_permittivity;
+            *b = Some(Bounce {
+                incoming,
+                outgoing,
+                normal: face.normal(),
+                coefficients: fresnel_reflection(eps, incoming[face.axis].abs()),
+            });
+        }
+        let gain = unpolarized_power_gain(bounces.iter().flatten().copied());
         let length = (receiver - chain[order - 1].1).length();
         Some(WallPath {
             reflections: order,
@@ -194,6 +208,7 @@ impl ImageTree {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rt::fresnel::power_reflectance;
     use crate::rt::material::wavelength_m;
     use tessera_shared::material::Material;
     use tessera_shared::scenario::Wall;

@@ -25,11 +25,13 @@ pub mod fresnel;
 pub mod image_method;
 pub mod material;
 pub mod path;
+pub mod polarization;
 pub mod radio_map;
 pub mod scene;
 pub mod tile_go;
 pub mod tile_po;
 pub mod trig;
+pub mod wall_leg;
 pub mod world;
 
 pub use path::WallPath;

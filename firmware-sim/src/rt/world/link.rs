@@ -10,10 +10,49 @@ use super::{World, dvec};
 use crate::rt::direct::direct_path;
 use crate::rt::path::WallPath;
 use crate::rt::tile_po::subdivisions;
+use crate::rt::wall_leg::{LegDirection, WallLeg, wall_legs};
 use crate::rt::world::UserPositionError;
 
 /// A user closer than this to the access point (metres) is rejected.
 const MIN_ACCESS_POINT_DISTANCE_M: f64 = 0.01;
+
+/// A run of wall legs in a flat list: `legs[start..start + len]`.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub(super) struct LegSpan {
+    start: u32,
+    len: u32,
+}
+
+impl LegSpan {
+    /// The span from `start` to the end of `legs`.
+    fn to_end<T>(start: usize, legs: &[T]) -> Self {
+        Self { start: start as u32, len: (legs.len() - start) as u32 }
+    }
+
+    /// The legs of this span in `legs` (empty when out of range).
+    pub(super) fn of<'a, T>(&self, legs: &'a [T]) -> &'a [T] {
+        let start = self.start as usize;
+        legs.get(start..start + self.len as usize).unwrap_or(&[])
+    }
+}
+
+/// A tile lit by the AP's image in a wall (AP → wall → tile).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct ImageSource {
+    /// The AP → wall → tile-centre leg.
+    pub(super) leg: WallLeg,
+    /// Σ_sectors P_t·G_t towards the wall point, mW.
+    pub(super) eirp_mw: f64,
+}
+
+/// The static AP → tile data of every tile.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub(super) struct TileSources {
+    /// One per tile, global numbering.
+    pub(super) tiles: Vec<TileSource>,
+    /// Every tile's image sources; `tiles[t].images` says which are tile t's.
+    pub(super) images: Vec<ImageSource>,
+}
 
 /// Static per-tile data: AP → tile geometry and the power radiated towards the tile.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -30,6 +69,8 @@ pub(super) struct TileSource {
     pub(super) eirp_mw: f64,
     /// Global segment index.
     pub(super) segment: usize,
+    /// This tile's [`ImageSource`]s.
+    pub(super) images: LegSpan,
 }
 
 /// Per-user, per-tile data.
@@ -39,8 +80,12 @@ pub(super) struct TileReceiver {
     pub(super) to_user: DVec3,
     /// Nothing blocks tile centre → user (and the AP sees the tile).
     pub(super) visible: bool,
+    /// Nothing blocks tile centre → user.
+    pub(super) user_in_sight: bool,
     /// PO subdivision n for this AP–tile–user triple.
     pub(super) subdivisions: u16,
+    /// The tile → wall → user legs of this tile in [`UserLink::image_legs`].
+    pub(super) images: LegSpan,
 }
 
 /// Everything about one user position that does not depend on the tile angles.
@@ -50,6 +95,8 @@ pub struct UserLink {
     pub(super) wall_paths: Vec<WallPath>,
     pub(super) wall_power_mw: f64,
     pub(super) tiles: Vec<TileReceiver>,
+    /// Every tile's tile → wall → user legs.
+    pub(super) image_legs: Vec<WallLeg>,
     pub(super) segments_visible: u16,
 }
 
@@ -83,22 +130,46 @@ impl UserLink {
 
 impl World {
     /// The static AP → tile data, computed from scratch.
-    pub(super) fn tile_sources(&self) -> Vec<TileSource> {
-        self.layout
+    pub(super) fn tile_sources(&self) -> TileSources {
+        let mut images = Vec::new();
+        let tiles = self
+            .layout
             .iter()
             .map(|t| {
                 let centre = dvec(&t.centre);
                 let to_access_point = self.access_point - centre;
+                let start = images.len();
+                if self.options.wall_tile_paths {
+                    let mut legs = Vec::new();
+                    wall_legs(
+                        &self.scene,
+                        self.access_point,
+                        centre,
+                        LegDirection::TowardsTile,
+                        &mut legs,
+                    );
+                    images.extend(
+                        legs.into_iter()
+                            .map(|leg| ImageSource { leg, eirp_mw: self.eirp_mw(leg.wall_point) }),
+                    );
+                }
                 TileSource {
                     centre,
                     to_access_point,
                     access_point_distance_m: to_access_point.length(),
                     access_point_visible: self.scene.line_of_sight(self.access_point, centre),
-                    eirp_mw: self.sectors.iter().map(|s| s.eirp_mw(centre - s.position)).sum(),
+                    eirp_mw: self.eirp_mw(centre),
                     segment: t.segment,
+                    images: LegSpan::to_end(start, &images),
                 }
             })
-            .collect()
+            .collect();
+        TileSources { tiles, images }
+    }
+
+    /// Σ_sectors P_t·G_t towards the point `towards` (metres), mW.
+    fn eirp_mw(&self, towards: DVec3) -> f64 {
+        self.sectors.iter().map(|s| s.eirp_mw(towards - s.position)).sum()
     }
 
     /// Why `user` cannot be traced, or `Ok` when it can.
@@ -118,7 +189,7 @@ impl World {
             return Err(UserPositionError::AtAccessPoint);
         }
         if let Some(tile) =
-            self.sources.iter().position(|s| (p - s.centre).length() < self.circumradius_m)
+            self.sources.tiles.iter().position(|s| (p - s.centre).length() < self.circumradius_m)
         {
             return Err(UserPositionError::AtTile { tile });
         }
@@ -136,7 +207,8 @@ impl World {
             position: DVec3::ZERO,
             wall_paths: Vec::new(),
             wall_power_mw: 0.0,
-            tiles: Vec::with_capacity(self.sources.len()),
+            tiles: Vec::with_capacity(self.sources.tiles.len()),
+            image_legs: Vec::new(),
             segments_visible: 0,
         };
         self.relink(&mut link, user)?;
@@ -151,7 +223,7 @@ impl World {
         Ok(())
     }
 
-    pub(super) fn fill_link(&self, sources: &[TileSource], link: &mut UserLink, p: DVec3) {
+    pub(super) fn fill_link(&self, sources: &TileSources, link: &mut UserLink, p: DVec3) {
         link.position = p;
         link.wall_paths.clear();
         if let Some(direct) = direct_path(&self.scene, self.wavelength_m, self.access_point, p) {
@@ -167,9 +239,10 @@ impl World {
             })
             .sum();
         link.tiles.clear();
-        link.tiles.extend(sources.iter().map(|s| {
+        link.image_legs.clear();
+        for s in &sources.tiles {
             let to_user = p - s.centre;
-            let visible = s.access_point_visible && self.scene.line_of_sight(s.centre, p);
+            let user_in_sight = self.scene.line_of_sight(s.centre, p);
             let n = subdivisions(
                 self.wavenumber_rad_per_m,
                 self.circumradius_m,
@@ -178,8 +251,18 @@ impl World {
                 self.options.phase_tolerance_rad,
                 self.options.max_subdivisions,
             );
-            TileReceiver { to_user, visible, subdivisions: n as u16 }
-        }));
+            let start = link.image_legs.len();
+            if self.options.wall_tile_paths && s.access_point_visible {
+                wall_legs(&self.scene, p, s.centre, LegDirection::FromTile, &mut link.image_legs);
+            }
+            link.tiles.push(TileReceiver {
+                to_user,
+                visible: s.access_point_visible && user_in_sight,
+                user_in_sight,
+                subdivisions: n as u16,
+                images: LegSpan::to_end(start, &link.image_legs),
+            });
+        }
         link.segments_visible = 0;
         for (l, (centroid, ap_sees)) in self.segment_centroids.iter().enumerate() {
             if *ap_sees && self.scene.line_of_sight(*centroid, p) {

@@ -38,7 +38,7 @@ mod pose;
 mod power;
 
 pub use errors::{PowerError, UncachedError, UserPositionError};
-use link::TileSource;
+use link::TileSources;
 pub use link::UserLink;
 pub use options::{TileModel, TracerOptions};
 pub use pose::{TileFrame, focus_tile_angles};
@@ -59,7 +59,7 @@ pub struct World {
     circumradius_m: f64,
     hexagon: [DVec2; 6],
     layout: Vec<Tile>,
-    sources: Vec<TileSource>,
+    sources: TileSources,
     /// Per segment: its centroid and whether the AP sees it.
     segment_centroids: Vec<(DVec3, bool)>,
 }
@@ -131,7 +131,7 @@ impl World {
             circumradius_m,
             hexagon: hexagon_local_vertices(circumradius_m),
             layout,
-            sources: Vec::new(),
+            sources: TileSources::default(),
             segment_centroids: Vec::new(),
         };
         world.sources = world.tile_sources();
@@ -192,7 +192,7 @@ impl World {
 
     /// True when the AP sees the centre of global tile `tile`.
     pub fn access_point_sees_tile(&self, tile: usize) -> bool {
-        self.sources.get(tile).is_some_and(|s| s.access_point_visible)
+        self.sources.tiles.get(tile).is_some_and(|s| s.access_point_visible)
     }
 
     /// The rest angles of every tile (θ = 90°, φ = φ0, inside the servo limits).

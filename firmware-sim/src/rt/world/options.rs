@@ -40,6 +40,12 @@ pub struct TracerOptions {
     pub phase_tolerance_rad: f64,
     /// Cap on the PO subdivision n (reached only within centimetres of a tile).
     pub max_subdivisions: usize,
+    /// Also trace the tile paths with one wall reflection beside the tile,
+    /// AP → wall → tile → user and AP → tile → wall → user
+    /// ([`wall_leg`](crate::rt::wall_leg)). On by default for GO; off by default for PO,
+    /// where they cost ≈ 10× the evaluation time and move the focused power by < 0.05 dB
+    /// (firmware-sim/README.md, "Wall–tile paths").
+    pub wall_tile_paths: bool,
 }
 
 impl Default for TracerOptions {
@@ -49,14 +55,16 @@ impl Default for TracerOptions {
             reflection_order: 2,
             phase_tolerance_rad: 0.1,
             max_subdivisions: 32,
+            wall_tile_paths: false,
         }
     }
 }
 
 impl TracerOptions {
-    /// The default options with tile model `tile_model`.
+    /// The default options of tile model `tile_model` (wall–tile paths on for GO only).
     pub fn with_tile_model(tile_model: TileModel) -> Self {
-        Self { tile_model, ..Self::default() }
+        let wall_tile_paths = tile_model == TileModel::GeometricOptics;
+        Self { tile_model, wall_tile_paths, ..Self::default() }
     }
 }
 

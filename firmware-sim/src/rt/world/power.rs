@@ -7,12 +7,13 @@ use tessera_shared::TileAngles;
 use tessera_shared::geometry::Vec3;
 use tessera_shared::limits::{MAX_SEGMENTS, MAX_USERS};
 
-use super::link::{TileSource, UserLink};
+use super::link::{TileSources, UserLink};
 use super::pose::TileFrame;
 use super::{PowerError, TileModel, UncachedError, World};
-use crate::rt::fresnel::power_reflectance;
+use crate::rt::fresnel::{fresnel_reflection, power_reflectance};
+use crate::rt::polarization::{Bounce, unpolarized_power_gain};
 use crate::rt::tile_go::go_tile_gain;
-use crate::rt::tile_po::po_plate_channel;
+use crate::rt::tile_po::{po_plate_channel, subdivisions};
 
 /// Received powers are floored here, dBm, so they are always finite.
 pub const POWER_FLOOR_DBM: f64 = -150.0;
@@ -136,6 +137,7 @@ impl World {
                 wall_paths: Vec::new(),
                 wall_power_mw: 0.0,
                 tiles: Vec::new(),
+                image_legs: Vec::new(),
                 segments_visible: 0,
             };
             self.fill_link(&sources, &mut link, p);
@@ -146,7 +148,7 @@ impl World {
 
     pub(super) fn evaluate(
         &self,
-        sources: &[TileSource],
+        sources: &TileSources,
         links: &[UserLink],
         angles: &[TileAngles],
         out: &mut PowerReport,
@@ -154,46 +156,64 @@ impl World {
         if links.len() > MAX_USERS {
             return Err(PowerError::TooManyUsers { got: links.len() });
         }
-        if angles.len() != sources.len() {
-            return Err(PowerError::AngleCount { expected: sources.len(), got: angles.len() });
+        if angles.len() != sources.tiles.len() {
+            return Err(PowerError::AngleCount {
+                expected: sources.tiles.len(),
+                got: angles.len(),
+            });
         }
         let segments = self.segment_count().min(MAX_SEGMENTS);
         *out = PowerReport { users: links.len(), segments, ..PowerReport::default() };
         let metal_eps = self.metal.relative_permittivity;
-        for (t, (source, a)) in sources.iter().zip(angles).enumerate() {
-            if !(source.access_point_visible && a.theta.is_finite() && a.phi.is_finite()) {
+        for (t, (source, a)) in sources.tiles.iter().zip(angles).enumerate() {
+            if !(a.theta.is_finite() && a.phi.is_finite()) || source.segment >= segments {
                 continue;
             }
             let frame = TileFrame::new(*a);
             let local = |v: DVec3| frame.to_local(v);
             let src = local(source.to_access_point);
-            if src.z <= 0.0 {
-                continue;
-            }
+            let lit = source.access_point_visible && src.z > 0.0;
             let reflectance = power_reflectance(metal_eps, src.z / source.access_point_distance_m);
             let scale = source.eirp_mw * reflectance;
+            let image_sources = source.images.of(&sources.images);
             for (k, link) in links.iter().enumerate() {
                 let Some(rx) = link.tiles.get(t) else { continue };
-                if !rx.visible {
-                    continue;
-                }
                 let user = local(rx.to_user);
-                let gain = match self.options.tile_model {
-                    TileModel::PhysicalOptics => po_plate_channel(
-                        &self.hexagon,
-                        src,
-                        user,
-                        self.wavenumber_rad_per_m,
-                        rx.subdivisions as usize,
-                    )
-                    .norm_sqr(),
-                    TileModel::GeometricOptics => {
-                        go_tile_gain(self.circumradius_m, src, user, self.wavelength_m)
-                    }
-                };
-                if source.segment < segments {
-                    out.segment_power_mw[k][source.segment] += scale * gain;
+                let mut mw = 0.0;
+                if lit && rx.visible {
+                    mw += scale * self.tile_gain(src, user, || rx.subdivisions as usize);
                 }
+                // AP → wall → tile → user: the tile lit by the AP's image.
+                if rx.user_in_sight && !image_sources.is_empty() {
+                    let d2 = rx.to_user.length();
+                    for image in image_sources {
+                        let d1 = image.leg.image_distance_m;
+                        let n = || self.subdivisions(d1, d2);
+                        let gain = self.tile_gain(local(image.leg.to_image), user, n);
+                        if gain > 0.0 {
+                            let tile = self.tile_bounce(
+                                &frame,
+                                image.leg.bounce.outgoing,
+                                rx.to_user / d2,
+                            );
+                            mw += image.eirp_mw
+                                * unpolarized_power_gain([image.leg.bounce, tile])
+                                * gain;
+                        }
+                    }
+                }
+                // AP → tile → wall → user: the tile lighting the user's image.
+                for leg in rx.images.of(&link.image_legs).iter().filter(|_| lit) {
+                    let n =
+                        || self.subdivisions(source.access_point_distance_m, leg.image_distance_m);
+                    let gain = self.tile_gain(src, local(leg.to_image), n);
+                    if gain > 0.0 {
+                        let arriving = -source.to_access_point / source.access_point_distance_m;
+                        let tile = self.tile_bounce(&frame, arriving, leg.bounce.incoming);
+                        mw += source.eirp_mw * unpolarized_power_gain([tile, leg.bounce]) * gain;
+                    }
+                }
+                out.segment_power_mw[k][source.segment] += mw;
             }
         }
         for (k, link) in links.iter().enumerate() {
@@ -201,6 +221,53 @@ impl World {
             out.power_dbm[k] = mw_to_dbm(out.total_power_mw(k));
         }
         Ok(())
+    }
+
+    /// The power gain of a tile at the origin of its local frame between `source` and
+    /// `receiver` (local, metres) under the tile model; `subdivisions` gives PO's n.
+    fn tile_gain(
+        &self,
+        source: DVec3,
+        receiver: DVec3,
+        subdivisions: impl FnOnce() -> usize,
+    ) -> f64 {
+        match self.options.tile_model {
+            TileModel::PhysicalOptics => po_plate_channel(
+                &self.hexagon,
+                source,
+                receiver,
+                self.wavenumber_rad_per_m,
+                subdivisions(),
+            )
+            .norm_sqr(),
+            TileModel::GeometricOptics => {
+                go_tile_gain(self.circumradius_m, source, receiver, self.wavelength_m)
+            }
+        }
+    }
+
+    /// PO's subdivision n for a tile `d1_m` from its source and `d2_m` from its receiver.
+    fn subdivisions(&self, d1_m: f64, d2_m: f64) -> usize {
+        subdivisions(
+            self.wavenumber_rad_per_m,
+            self.circumradius_m,
+            d1_m,
+            d2_m,
+            self.options.phase_tolerance_rad,
+            self.options.max_subdivisions,
+        )
+    }
+
+    /// The metal tile's reflection of a ray arriving along `incoming` and leaving along
+    /// `outgoing` (unit, world frame) with the tile in `frame`.
+    fn tile_bounce(&self, frame: &TileFrame, incoming: DVec3, outgoing: DVec3) -> Bounce {
+        let cos_incidence = incoming.dot(frame.normal).abs();
+        Bounce {
+            incoming,
+            outgoing,
+            normal: frame.normal,
+            coefficients: fresnel_reflection(self.metal.relative_permittivity, cos_incidence),
+        }
     }
 }
 
