@@ -139,7 +139,11 @@ pub fn probe_power(
         .zip(&links)
         .enumerate()
         .map(|(k, (u, link))| {
-            let wall_power_dbm = mw_to_dbm(link.wall_power_mw());
+            let wall_power_dbm = mw_to_dbm(if angles.is_some() {
+                link.wall_power_mw()
+            } else {
+                link.empty_room_power_mw()
+            });
             UserPower {
                 position: *u,
                 power_dbm: if angles.is_some() { report.power_dbm[k] } else { wall_power_dbm },

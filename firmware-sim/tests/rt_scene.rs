@@ -82,7 +82,7 @@ fn arrays_at_rest_beat_no_arrays_over_the_user_region() {
         for u in &grid {
             let r = power_dbm(&w, &[*u], &rest);
             with += r.power_dbm[0];
-            without += r.wall_power_dbm(0);
+            without += r.empty_room_power_dbm(0);
         }
         let n = grid.len() as f64;
         let (with, without) = (with / n, without / n);
@@ -174,7 +174,7 @@ fn reference_levels() {
             focused += r.power_dbm[0] + r.power_dbm[1];
             w.received_power(&links, &rest, &mut r).unwrap();
             at_rest += r.power_dbm[0] + r.power_dbm[1];
-            none += links.iter().map(|l| mw_to_dbm(l.wall_power_mw())).sum::<f64>();
+            none += links.iter().map(|l| mw_to_dbm(l.empty_room_power_mw())).sum::<f64>();
             n += 2.0;
         }
         let (focused, at_rest, none) = (focused / n, at_rest / n, none / n);

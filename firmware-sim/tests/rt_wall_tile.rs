@@ -1,6 +1,7 @@
-//! Tile paths with a wall reflection beside the tile (AP → wall → tile → user and
-//! AP → tile → wall → user), checked against physics rather than against output: the
-//! mirror-image limit and reciprocity.
+//! Tiles and walls together, checked against physics rather than against output: tile
+//! paths with a wall reflection beside the tile (AP → wall → tile → user and
+//! AP → tile → wall → user) in the mirror-image limit and under reciprocity, and the
+//! tiles as obstacles of the wall paths.
 
 use tessera_firmware_sim::rt::fresnel::power_reflectance;
 use tessera_firmware_sim::rt::material::{RadioMaterial, wavelength_m};
@@ -107,4 +108,22 @@ fn wall_tile_paths_are_reciprocal() {
     let (f, b) = (f_with - f_without, b_with - b_without);
     assert!(f > 0.0, "the wall–tile path exists");
     assert!((f / b - 1.0).abs() < 1e-9, "forward {} dBm, backward {} dBm", db(f), db(b));
+}
+
+/// A reflector array casts a shadow: a user just behind a tile, on the line from the
+/// AP, has no direct path, while the same distance in front of the tile it does; the
+/// room without its arrays keeps the path.
+#[test]
+fn a_tile_shadows_the_direct_path_behind_it() {
+    let s = Scenario::preset(Preset::Conference2Ue);
+    let w = World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
+    let (ap, c) = (s.access_point(), s.tile(0).unwrap().centre);
+    let along = (c - ap).normalize() * 0.3;
+    let direct =
+        |user: Vec3| w.link(&user).unwrap().wall_paths().iter().any(|p| p.reflections == 0);
+    assert!(direct(c - along), "in front of the tile the AP is in sight");
+    assert!(!direct(c + along), "behind the tile its metal blocks the AP");
+    // Taken away, the arrays block nothing.
+    let behind = w.link(&(c + along)).unwrap();
+    assert!(behind.empty_room_power_mw() > behind.wall_power_mw());
 }

@@ -207,9 +207,13 @@ pub fn run(
         }
         world.received_power(room.links(), &effective, &mut report)?;
         let rssi_dbm = (0..room.users().len())
-            .map(
-                |k| if command.reflectors { report.power_dbm[k] } else { report.wall_power_dbm(k) },
-            )
+            .map(|k| {
+                if command.reflectors {
+                    report.power_dbm[k]
+                } else {
+                    report.empty_room_power_dbm(k)
+                }
+            })
             .collect();
         records.push(TickRecord {
             tick,

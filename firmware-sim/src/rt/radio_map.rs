@@ -82,7 +82,7 @@ pub fn compute_radio_map(
                     Ok(()) => report.power_dbm[0],
                     Err(_) => continue,
                 },
-                None => mw_to_dbm(link.wall_power_mw()),
+                None => mw_to_dbm(link.empty_room_power_mw()),
             });
         }
     });
@@ -120,11 +120,19 @@ mod tests {
         }
         let (lo, hi) = map.power_range_dbm().unwrap();
         assert!(lo >= crate::rt::POWER_FLOOR_DBM && hi > lo && hi < 0.0, "{lo} {hi}");
-        let walls_only = compute_radio_map(&w, None, 1.5, 1.0);
-        for (a, b) in map.power_dbm.iter().zip(&walls_only.power_dbm) {
-            if let (Some(a), Some(b)) = (a, b) {
-                assert!(a >= b);
-            }
-        }
+        // Arrays at rest add power, except in the few cells whose wall paths they
+        // shadow.
+        let empty_room = compute_radio_map(&w, None, 1.5, 1.0);
+        let pairs: Vec<(f64, f64)> = map
+            .power_dbm
+            .iter()
+            .zip(&empty_room.power_dbm)
+            .filter_map(|(a, b)| Some(((*a)?, (*b)?)))
+            .collect();
+        let shadowed = pairs.iter().filter(|(a, b)| a < b).count();
+        assert!(shadowed * 10 < pairs.len(), "{shadowed} of {} cells lose power", pairs.len());
+        let mean =
+            |f: fn(&(f64, f64)) -> f64| pairs.iter().map(f).sum::<f64>() / pairs.len() as f64;
+        assert!(mean(|p| p.0) > mean(|p| p.1) + 1.0);
     }
 }

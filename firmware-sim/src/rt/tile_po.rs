@@ -238,8 +238,26 @@ pub fn po_plate_channel(
     wavenumber_rad_per_m: f64,
     subdivisions: usize,
 ) -> Complex64 {
+    po_plate_channel_over(vertices, source, receiver, wavenumber_rad_per_m, subdivisions, ALL_FANS)
+}
+
+/// Bit e of a fan mask stands for fan triangle e of a plate: its centre, `vertices[e]`
+/// and `vertices[e + 1]` (partial visibility: only the fans that see both ends
+/// reflect).
+pub const ALL_FANS: u8 = u8::MAX;
+
+/// [`po_plate_channel`] over the fan triangles of the plate whose bit is set in `fans`
+/// (see [`ALL_FANS`]); the others are in shadow and contribute nothing.
+pub fn po_plate_channel_over(
+    vertices: &[DVec2],
+    source: DVec3,
+    receiver: DVec3,
+    wavenumber_rad_per_m: f64,
+    subdivisions: usize,
+    fans: u8,
+) -> Complex64 {
     let m = vertices.len();
-    if source.z <= 0.0 || receiver.z <= 0.0 || m < 3 {
+    if source.z <= 0.0 || receiver.z <= 0.0 || m < 3 || m > 8 || fans == 0 {
         return Complex64::new(0.0, 0.0);
     }
     let k = wavenumber_rad_per_m;
@@ -265,7 +283,7 @@ pub fn po_plate_channel(
             }
         }
         let mut sum = Complex64::new(0.0, 0.0);
-        for e in 0..m {
+        for e in (0..m).filter(|e| fans & (1 << e) != 0) {
             let next = (e + 1) % m;
             let a = vertices[e] * inv_n;
             let b = vertices[next] * inv_n;
@@ -519,5 +537,20 @@ mod tests {
     fn conference_distances_give_n_3() {
         // AP → east array ≈ 7.6 m, array → room centre ≈ 10 m.
         assert_eq!(subdivisions(k(), 0.118, 7.6, 10.0, 0.1, 64), 3);
+    }
+
+    #[test]
+    fn the_fans_add_up_to_the_plate_and_a_shadowed_plate_is_dark() {
+        let v = hexagon_local_vertices(0.118);
+        let (s, r) = (DVec3::new(0.3, -0.2, 2.5), DVec3::new(-1.0, 0.4, 3.0));
+        let whole = po_plate_channel(&v, s, r, k(), 3);
+        let sum: Complex64 = (0..6).map(|e| po_plate_channel_over(&v, s, r, k(), 3, 1 << e)).sum();
+        assert!((sum - whole).norm() < 1e-12 * whole.norm(), "{sum} vs {whole}");
+        assert_eq!(po_plate_channel_over(&v, s, r, k(), 3, 0), Complex64::new(0.0, 0.0));
+        // Half the plate in shadow keeps about a quarter of the specular power.
+        let (s, r) = (DVec3::new(-1.0, 0.0, 2.0), DVec3::new(1.0, 0.0, 2.0));
+        let full = po_plate_channel(&v, s, r, k(), 3).norm_sqr();
+        let half = po_plate_channel_over(&v, s, r, k(), 3, 0b000111).norm_sqr();
+        assert!(half > 0.15 * full && half < 0.4 * full, "{half} of {full}");
     }
 }

@@ -6,7 +6,7 @@ use glam::DVec3;
 use tessera_shared::compat::VisibilityMask;
 use tessera_shared::geometry::Vec3;
 
-use super::{World, dvec};
+use super::{TileFrame, World, dvec};
 use crate::rt::direct::direct_path;
 use crate::rt::path::WallPath;
 use crate::rt::tile_po::subdivisions;
@@ -63,8 +63,12 @@ pub(super) struct TileSource {
     pub(super) to_access_point: DVec3,
     /// |to_access_point|, metres.
     pub(super) access_point_distance_m: f64,
-    /// Nothing blocks AP → tile centre.
+    /// The AP sees some fan triangle of the tile (`fans_lit != 0`).
     pub(super) access_point_visible: bool,
+    /// Bit e: nothing blocks AP → the centroid of fan triangle e (at rest).
+    pub(super) fans_lit: u8,
+    /// The centroids of the tile's six fan triangles at rest, metres.
+    pub(super) fan_centroids: [DVec3; 6],
     /// Σ_sectors P_t·G_t towards the tile centre, mW.
     pub(super) eirp_mw: f64,
     /// Global segment index.
@@ -78,10 +82,10 @@ pub(super) struct TileSource {
 pub(super) struct TileReceiver {
     /// User − tile centre, metres.
     pub(super) to_user: DVec3,
-    /// Nothing blocks tile centre → user (and the AP sees the tile).
-    pub(super) visible: bool,
-    /// Nothing blocks tile centre → user.
-    pub(super) user_in_sight: bool,
+    /// Bit e: fan triangle e sees the user and the AP (partial visibility).
+    pub(super) fans_visible: u8,
+    /// Bit e: nothing blocks the centroid of fan triangle e → user.
+    pub(super) fans_in_sight: u8,
     /// PO subdivision n for this AP–tile–user triple.
     pub(super) subdivisions: u16,
     /// The tile → wall → user legs of this tile in [`UserLink::image_legs`].
@@ -94,6 +98,7 @@ pub struct UserLink {
     pub(super) position: DVec3,
     pub(super) wall_paths: Vec<WallPath>,
     pub(super) wall_power_mw: f64,
+    pub(super) empty_room_power_mw: f64,
     pub(super) tiles: Vec<TileReceiver>,
     /// Every tile's tile → wall → user legs.
     pub(super) image_legs: Vec<WallLeg>,
@@ -106,8 +111,8 @@ impl UserLink {
         self.position
     }
 
-    /// The direct path (always present, possibly through walls) and every valid wall
-    /// reflection.
+    /// The direct path (possibly through walls; absent when a tile blocks it) and every
+    /// valid wall reflection (none crosses a wall or a tile).
     pub fn wall_paths(&self) -> &[WallPath] {
         &self.wall_paths
     }
@@ -117,9 +122,16 @@ impl UserLink {
         self.wall_power_mw
     }
 
-    /// True when the centre of global tile `tile` sees this user and the AP sees it.
+    /// Received power over the wall paths of the room without its reflector arrays
+    /// (no tile blocks a path), summed over sectors, mW: the `none` reference.
+    pub fn empty_room_power_mw(&self) -> f64 {
+        self.empty_room_power_mw
+    }
+
+    /// True when some part of global tile `tile` (one of its six fan triangles) sees
+    /// both this user and the AP.
     pub fn tile_visible(&self, tile: usize) -> bool {
-        self.tiles.get(tile).is_some_and(|t| t.visible)
+        self.tiles.get(tile).is_some_and(|t| t.fans_visible != 0)
     }
 
     /// The PO subdivision n used for global tile `tile`.
@@ -153,11 +165,19 @@ impl World {
                             .map(|leg| ImageSource { leg, eirp_mw: self.eirp_mw(leg.wall_point) }),
                     );
                 }
+                let frame = TileFrame::new(t.limits.rest());
+                let fan_centroids: [DVec3; 6] = core::array::from_fn(|e| {
+                    let c = (self.hexagon[e] + self.hexagon[(e + 1) % 6]) / 3.0;
+                    centre + frame.x * c.x + frame.y * c.y
+                });
+                let fans_lit = self.fans_in_sight(&fan_centroids, self.access_point);
                 TileSource {
                     centre,
                     to_access_point,
                     access_point_distance_m: to_access_point.length(),
-                    access_point_visible: self.scene.line_of_sight(self.access_point, centre),
+                    access_point_visible: fans_lit != 0,
+                    fans_lit,
+                    fan_centroids,
                     eirp_mw: self.eirp_mw(centre),
                     segment: t.segment,
                     images: LegSpan::to_end(start, &images),
@@ -165,6 +185,17 @@ impl World {
             })
             .collect();
         TileSources { tiles, images }
+    }
+
+    /// Bit e set when nothing blocks `fan_centroids[e]` → `point`.
+    fn fans_in_sight(&self, fan_centroids: &[DVec3; 6], point: DVec3) -> u8 {
+        let mut fans = 0;
+        for (e, c) in fan_centroids.iter().enumerate() {
+            if self.scene.line_of_sight(*c, point) {
+                fans |= 1 << e;
+            }
+        }
+        fans
     }
 
     /// Σ_sectors P_t·G_t towards the point `towards` (metres), mW.
@@ -207,6 +238,7 @@ impl World {
             position: DVec3::ZERO,
             wall_paths: Vec::new(),
             wall_power_mw: 0.0,
+            empty_room_power_mw: 0.0,
             tiles: Vec::with_capacity(self.sources.tiles.len()),
             image_legs: Vec::new(),
             segments_visible: 0,
@@ -230,19 +262,23 @@ impl World {
             link.wall_paths.push(direct);
         }
         self.images.paths_to(&self.scene, self.wavelength_m, p, &mut link.wall_paths);
-        link.wall_power_mw = link
-            .wall_paths
-            .iter()
-            .map(|w| {
-                let eirp: f64 = self.sectors.iter().map(|s| s.eirp_mw(w.departure)).sum();
-                eirp * w.propagation_gain
-            })
-            .sum();
+        let power_mw = |paths: &[WallPath]| -> f64 {
+            paths
+                .iter()
+                .map(|w| {
+                    let eirp: f64 = self.sectors.iter().map(|s| s.eirp_mw(w.departure)).sum();
+                    eirp * w.propagation_gain
+                })
+                .sum()
+        };
+        link.empty_room_power_mw = power_mw(&link.wall_paths);
+        link.wall_paths.retain(|w| !self.plates.blocks_path(self.access_point, w, p));
+        link.wall_power_mw = power_mw(&link.wall_paths);
         link.tiles.clear();
         link.image_legs.clear();
         for s in &sources.tiles {
             let to_user = p - s.centre;
-            let user_in_sight = self.scene.line_of_sight(s.centre, p);
+            let fans_in_sight = self.fans_in_sight(&s.fan_centroids, p);
             let n = subdivisions(
                 self.wavenumber_rad_per_m,
                 self.circumradius_m,
@@ -257,8 +293,8 @@ impl World {
             }
             link.tiles.push(TileReceiver {
                 to_user,
-                visible: s.access_point_visible && user_in_sight,
-                user_in_sight,
+                fans_visible: s.fans_lit & fans_in_sight,
+                fans_in_sight,
                 subdivisions: n as u16,
                 images: LegSpan::to_end(start, &link.image_legs),
             });

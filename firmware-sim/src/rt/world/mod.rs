@@ -29,6 +29,7 @@ use crate::rt::image_method::ImageTree;
 use crate::rt::material::{RadioMaterial, wavelength_m};
 use crate::rt::path::MAX_REFLECTION_ORDER;
 use crate::rt::scene::{Scene, SceneError};
+use crate::rt::tile_plates::TilePlates;
 use crate::rt::tile_po::hexagon_local_vertices;
 
 mod errors;
@@ -59,6 +60,8 @@ pub struct World {
     circumradius_m: f64,
     hexagon: [DVec2; 6],
     layout: Vec<Tile>,
+    /// The tiles at rest, as obstacles of the wall paths.
+    plates: TilePlates,
     sources: TileSources,
     /// Per segment: its centroid and whether the AP sees it.
     segment_centroids: Vec<(DVec3, bool)>,
@@ -130,6 +133,7 @@ impl World {
             metal,
             circumradius_m,
             hexagon: hexagon_local_vertices(circumradius_m),
+            plates: TilePlates::new(&layout, &hexagon_local_vertices(circumradius_m)),
             layout,
             sources: TileSources::default(),
             segment_centroids: Vec::new(),

@@ -12,8 +12,11 @@ use super::pose::TileFrame;
 use super::{PowerError, TileModel, UncachedError, World};
 use crate::rt::fresnel::{fresnel_reflection, power_reflectance};
 use crate::rt::polarization::{Bounce, unpolarized_power_gain};
-use crate::rt::tile_go::go_tile_gain;
-use crate::rt::tile_po::{po_plate_channel, subdivisions};
+use crate::rt::tile_go::go_tile_gain_over;
+use crate::rt::tile_po::{ALL_FANS, po_plate_channel_over, subdivisions};
+
+/// The fan mask of a hexagon with all six fans in sight.
+const FULL_HEXAGON: u8 = 0b11_1111;
 
 /// Received powers are floored here, dBm, so they are always finite.
 pub const POWER_FLOOR_DBM: f64 = -150.0;
@@ -27,8 +30,11 @@ pub struct PowerReport {
     pub segments: usize,
     /// Total received power per user, dBm, floored at [`POWER_FLOOR_DBM`].
     pub power_dbm: [f64; MAX_USERS],
-    /// Wall-path part of each user's power (the no-reflector level), mW.
+    /// Wall-path part of each user's power (the paths no tile blocks), mW.
     pub wall_power_mw: [f64; MAX_USERS],
+    /// Each user's power in the room without its reflector arrays (the `none`
+    /// reference, where no tile blocks a wall path), mW.
+    pub empty_room_power_mw: [f64; MAX_USERS],
     /// Tile part of each user's power per segment, mW: `segment_power_mw[k][l]`.
     pub segment_power_mw: [[f64; MAX_SEGMENTS]; MAX_USERS],
 }
@@ -40,6 +46,7 @@ impl Default for PowerReport {
             segments: 0,
             power_dbm: [POWER_FLOOR_DBM; MAX_USERS],
             wall_power_mw: [0.0; MAX_USERS],
+            empty_room_power_mw: [0.0; MAX_USERS],
             segment_power_mw: [[0.0; MAX_SEGMENTS]; MAX_USERS],
         }
     }
@@ -65,9 +72,14 @@ impl PowerReport {
         mw_to_dbm(self.segment_power_mw.get(k).and_then(|r| r.get(l)).copied().unwrap_or(0.0))
     }
 
-    /// Power user `k` receives over wall paths alone (no reflectors), dBm (floored).
+    /// Power user `k` receives over the wall paths the tiles leave open, dBm (floored).
     pub fn wall_power_dbm(&self, k: usize) -> f64 {
         mw_to_dbm(self.wall_power_mw.get(k).copied().unwrap_or(0.0))
+    }
+
+    /// Power user `k` would receive with the reflector arrays taken away, dBm (floored).
+    pub fn empty_room_power_dbm(&self, k: usize) -> f64 {
+        mw_to_dbm(self.empty_room_power_mw.get(k).copied().unwrap_or(0.0))
     }
 
     /// Mean over users of the total power, dBm.
@@ -136,6 +148,7 @@ impl World {
                 position: p,
                 wall_paths: Vec::new(),
                 wall_power_mw: 0.0,
+                empty_room_power_mw: 0.0,
                 tiles: Vec::new(),
                 image_legs: Vec::new(),
                 segments_visible: 0,
@@ -180,16 +193,18 @@ impl World {
                 let Some(rx) = link.tiles.get(t) else { continue };
                 let user = local(rx.to_user);
                 let mut mw = 0.0;
-                if lit && rx.visible {
-                    mw += scale * self.tile_gain(src, user, || rx.subdivisions as usize);
+                if lit && rx.fans_visible != 0 {
+                    let n = || rx.subdivisions as usize;
+                    mw += scale * self.tile_gain(src, user, n, rx.fans_visible);
                 }
                 // AP → wall → tile → user: the tile lit by the AP's image.
-                if rx.user_in_sight && !image_sources.is_empty() {
+                if rx.fans_in_sight != 0 && !image_sources.is_empty() {
                     let d2 = rx.to_user.length();
                     for image in image_sources {
                         let d1 = image.leg.image_distance_m;
                         let n = || self.subdivisions(d1, d2);
-                        let gain = self.tile_gain(local(image.leg.to_image), user, n);
+                        let to_image = local(image.leg.to_image);
+                        let gain = self.tile_gain(to_image, user, n, rx.fans_in_sight);
                         if gain > 0.0 {
                             let tile = self.tile_bounce(
                                 &frame,
@@ -206,7 +221,7 @@ impl World {
                 for leg in rx.images.of(&link.image_legs).iter().filter(|_| lit) {
                     let n =
                         || self.subdivisions(source.access_point_distance_m, leg.image_distance_m);
-                    let gain = self.tile_gain(src, local(leg.to_image), n);
+                    let gain = self.tile_gain(src, local(leg.to_image), n, source.fans_lit);
                     if gain > 0.0 {
                         let arriving = -source.to_access_point / source.access_point_distance_m;
                         let tile = self.tile_bounce(&frame, arriving, leg.bounce.incoming);
@@ -218,30 +233,35 @@ impl World {
         }
         for (k, link) in links.iter().enumerate() {
             out.wall_power_mw[k] = link.wall_power_mw;
+            out.empty_room_power_mw[k] = link.empty_room_power_mw;
             out.power_dbm[k] = mw_to_dbm(out.total_power_mw(k));
         }
         Ok(())
     }
 
     /// The power gain of a tile at the origin of its local frame between `source` and
-    /// `receiver` (local, metres) under the tile model; `subdivisions` gives PO's n.
+    /// `receiver` (local, metres) under the tile model, over the fan triangles `fans`
+    /// that see both ends; `subdivisions` gives PO's n.
     fn tile_gain(
         &self,
         source: DVec3,
         receiver: DVec3,
         subdivisions: impl FnOnce() -> usize,
+        fans: u8,
     ) -> f64 {
+        let fans = if fans == FULL_HEXAGON { ALL_FANS } else { fans };
         match self.options.tile_model {
-            TileModel::PhysicalOptics => po_plate_channel(
+            TileModel::PhysicalOptics => po_plate_channel_over(
                 &self.hexagon,
                 source,
                 receiver,
                 self.wavenumber_rad_per_m,
                 subdivisions(),
+                fans,
             )
             .norm_sqr(),
             TileModel::GeometricOptics => {
-                go_tile_gain(self.circumradius_m, source, receiver, self.wavelength_m)
+                go_tile_gain_over(self.circumradius_m, source, receiver, self.wavelength_m, fans)
             }
         }
     }
