@@ -66,6 +66,47 @@ pub fn go_tile_gain_over(
     }
 }
 
+/// A cheap necessary condition for a GO tile path, fixed per tile position and pair of
+/// ends: the specular point can lie on the hexagon only when the tile normal is within
+/// a cone around the bisector of the directions from the tile centre to the source and
+/// to the receiver.
+///
+/// Moving the reflection point from the centre to anywhere on the tile turns the two
+/// directions by at most α = asin(R/d1) and β = asin(R/d2), and so their bisector by at
+/// most (α + β)/(2 cos φ) to first order, φ the angle of incidence; the cone's half
+/// angle is twice that (the whole sphere when it exceeds π).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpecularCone {
+    /// Unit bisector of the directions to the source and the receiver, world frame.
+    pub bisector: DVec3,
+    /// The cosine of the cone's half angle.
+    pub min_cos: f64,
+}
+
+impl SpecularCone {
+    /// The cone of a tile of circumradius `circumradius_m` between `to_source` and
+    /// `to_receiver` (from the tile centre, metres).
+    pub fn new(circumradius_m: f64, to_source: DVec3, to_receiver: DVec3) -> Self {
+        let (d1, d2) = (to_source.length(), to_receiver.length());
+        let sum = to_source / d1 + to_receiver / d2;
+        let cos_incidence = 0.5 * sum.length();
+        let turn = (circumradius_m / d1).min(1.0).asin() + (circumradius_m / d2).min(1.0).asin();
+        let half_angle = 2.0 * turn / (2.0 * cos_incidence);
+        match sum.try_normalize() {
+            Some(bisector) if half_angle < core::f64::consts::PI => {
+                Self { bisector, min_cos: half_angle.cos() }
+            }
+            _ => Self { bisector: DVec3::Z, min_cos: -1.0 },
+        }
+    }
+
+    /// False when a tile of unit normal `normal` (world frame) certainly has its
+    /// specular point off the hexagon.
+    pub fn admits(&self, normal: DVec3) -> bool {
+        normal.dot(self.bisector) >= self.min_cos
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,5 +166,38 @@ mod tests {
         assert_eq!(go_tile_gain(0.118, s, u, LAMBDA), 0.0);
         // And zero from behind.
         assert_eq!(go_tile_gain(0.118, DVec3::new(0.0, 0.0, -1.0), u, LAMBDA), 0.0);
+    }
+
+    /// Over random ends and tile poses near the bisector, the cone never rejects a pose
+    /// whose specular point is on the hexagon, and rejects most of those whose point is
+    /// off it.
+    #[test]
+    fn the_specular_cone_never_drops_a_path_and_prunes_most_misses() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let r = 0.118;
+        let (mut hits, mut misses, mut pruned) = (0, 0, 0);
+        for _ in 0..20_000 {
+            let mut end = || {
+                let z = rng.random_range(0.05..4.0);
+                DVec3::new(rng.random_range(-6.0..6.0), rng.random_range(-6.0..6.0), z)
+            };
+            let (s, u) = (end(), end());
+            let cone = SpecularCone::new(r, s, u);
+            let tilt = DVec3::new(rng.random_range(-0.2..0.2), rng.random_range(-0.2..0.2), 0.0);
+            let normal = (cone.bisector + tilt).normalize();
+            let x = normal.any_orthonormal_vector();
+            let y = normal.cross(x);
+            let local = |v: DVec3| DVec3::new(v.dot(x), v.dot(y), v.dot(normal));
+            if go_tile_gain(r, local(s), local(u), LAMBDA) > 0.0 {
+                assert!(cone.admits(normal), "{s} {u} {normal}");
+                hits += 1;
+            } else {
+                misses += 1;
+                pruned += usize::from(!cone.admits(normal));
+            }
+        }
+        assert!(hits > 200, "{hits} hits");
+        assert!(pruned * 2 > misses, "{pruned} of {misses} misses pruned");
     }
 }

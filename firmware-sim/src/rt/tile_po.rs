@@ -257,7 +257,7 @@ pub fn po_plate_channel_over(
     fans: u8,
 ) -> Complex64 {
     let m = vertices.len();
-    if source.z <= 0.0 || receiver.z <= 0.0 || m < 3 || m > 8 || fans == 0 {
+    if source.z <= 0.0 || receiver.z <= 0.0 || !(3..=8).contains(&m) || fans == 0 {
         return Complex64::new(0.0, 0.0);
     }
     let k = wavenumber_rad_per_m;

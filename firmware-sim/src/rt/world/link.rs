@@ -9,6 +9,7 @@ use tessera_shared::geometry::Vec3;
 use super::{TileFrame, World, dvec};
 use crate::rt::direct::direct_path;
 use crate::rt::path::WallPath;
+use crate::rt::tile_go::SpecularCone;
 use crate::rt::tile_po::subdivisions;
 use crate::rt::wall_leg::{LegDirection, WallLeg, wall_legs};
 use crate::rt::world::UserPositionError;
@@ -88,6 +89,8 @@ pub(super) struct TileReceiver {
     pub(super) fans_in_sight: u8,
     /// PO subdivision n for this AP–tile–user triple.
     pub(super) subdivisions: u16,
+    /// The GO specular cone of AP → tile → user.
+    pub(super) cone: SpecularCone,
     /// The tile → wall → user legs of this tile in [`UserLink::image_legs`].
     pub(super) images: LegSpan,
 }
@@ -102,6 +105,11 @@ pub struct UserLink {
     pub(super) tiles: Vec<TileReceiver>,
     /// Every tile's tile → wall → user legs.
     pub(super) image_legs: Vec<WallLeg>,
+    /// The GO specular cone of each of `image_legs` (AP → tile → user's image).
+    pub(super) image_leg_cones: Vec<SpecularCone>,
+    /// The GO specular cone of each of the world's image sources towards this user
+    /// (AP's image → tile → user), in [`TileSources::images`] order.
+    pub(super) image_source_cones: Vec<SpecularCone>,
     pub(super) segments_visible: u16,
 }
 
@@ -241,6 +249,8 @@ impl World {
             empty_room_power_mw: 0.0,
             tiles: Vec::with_capacity(self.sources.tiles.len()),
             image_legs: Vec::new(),
+            image_leg_cones: Vec::new(),
+            image_source_cones: Vec::new(),
             segments_visible: 0,
         };
         self.relink(&mut link, user)?;
@@ -276,6 +286,8 @@ impl World {
         link.wall_power_mw = power_mw(&link.wall_paths);
         link.tiles.clear();
         link.image_legs.clear();
+        link.image_leg_cones.clear();
+        link.image_source_cones.clear();
         for s in &sources.tiles {
             let to_user = p - s.centre;
             let fans_in_sight = self.fans_in_sight(&s.fan_centroids, p);
@@ -291,11 +303,24 @@ impl World {
             if self.options.wall_tile_paths && s.access_point_visible {
                 wall_legs(&self.scene, p, s.centre, LegDirection::FromTile, &mut link.image_legs);
             }
+            let r = self.circumradius_m;
+            link.image_leg_cones.extend(
+                link.image_legs[start..]
+                    .iter()
+                    .map(|leg| SpecularCone::new(r, s.to_access_point, leg.to_image)),
+            );
+            link.image_source_cones.extend(
+                s.images
+                    .of(&sources.images)
+                    .iter()
+                    .map(|image| SpecularCone::new(r, image.leg.to_image, to_user)),
+            );
             link.tiles.push(TileReceiver {
                 to_user,
                 fans_visible: s.fans_lit & fans_in_sight,
                 fans_in_sight,
                 subdivisions: n as u16,
+                cone: SpecularCone::new(self.circumradius_m, s.to_access_point, to_user),
                 images: LegSpan::to_end(start, &link.image_legs),
             });
         }

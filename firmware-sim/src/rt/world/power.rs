@@ -12,7 +12,7 @@ use super::pose::TileFrame;
 use super::{PowerError, TileModel, UncachedError, World};
 use crate::rt::fresnel::{fresnel_reflection, power_reflectance};
 use crate::rt::polarization::{Bounce, unpolarized_power_gain};
-use crate::rt::tile_go::go_tile_gain_over;
+use crate::rt::tile_go::{SpecularCone, go_tile_gain_over};
 use crate::rt::tile_po::{ALL_FANS, po_plate_channel_over, subdivisions};
 
 /// The fan mask of a hexagon with all six fans in sight.
@@ -151,6 +151,8 @@ impl World {
                 empty_room_power_mw: 0.0,
                 tiles: Vec::new(),
                 image_legs: Vec::new(),
+                image_leg_cones: Vec::new(),
+                image_source_cones: Vec::new(),
                 segments_visible: 0,
             };
             self.fill_link(&sources, &mut link, p);
@@ -178,6 +180,7 @@ impl World {
         let segments = self.segment_count().min(MAX_SEGMENTS);
         *out = PowerReport { users: links.len(), segments, ..PowerReport::default() };
         let metal_eps = self.metal.relative_permittivity;
+        let go = self.options.tile_model == TileModel::GeometricOptics;
         for (t, (source, a)) in sources.tiles.iter().zip(angles).enumerate() {
             if !(a.theta.is_finite() && a.phi.is_finite()) || source.segment >= segments {
                 continue;
@@ -186,21 +189,29 @@ impl World {
             let local = |v: DVec3| frame.to_local(v);
             let src = local(source.to_access_point);
             let lit = source.access_point_visible && src.z > 0.0;
-            let reflectance = power_reflectance(metal_eps, src.z / source.access_point_distance_m);
-            let scale = source.eirp_mw * reflectance;
+            // The metal's reflectance and the tile → user vectors are formed only when a
+            // path may need them.
+            let mut scale = None;
             let image_sources = source.images.of(&sources.images);
+            // Under GO, a pose outside a path's specular cone has nothing on it.
+            let may_hit = |cone: &SpecularCone| !go || cone.admits(frame.normal);
             for (k, link) in links.iter().enumerate() {
                 let Some(rx) = link.tiles.get(t) else { continue };
                 let user = local(rx.to_user);
                 let mut mw = 0.0;
-                if lit && rx.fans_visible != 0 {
+                if lit && rx.fans_visible != 0 && may_hit(&rx.cone) {
+                    let scale = *scale.get_or_insert_with(|| {
+                        let cos_incidence = src.z / source.access_point_distance_m;
+                        source.eirp_mw * power_reflectance(metal_eps, cos_incidence)
+                    });
                     let n = || rx.subdivisions as usize;
                     mw += scale * self.tile_gain(src, user, n, rx.fans_visible);
                 }
                 // AP → wall → tile → user: the tile lit by the AP's image.
                 if rx.fans_in_sight != 0 && !image_sources.is_empty() {
-                    let d2 = rx.to_user.length();
-                    for image in image_sources {
+                    let cones = source.images.of(&link.image_source_cones);
+                    for (image, _) in image_sources.iter().zip(cones).filter(|(_, c)| may_hit(c)) {
+                        let d2 = rx.to_user.length();
                         let d1 = image.leg.image_distance_m;
                         let n = || self.subdivisions(d1, d2);
                         let to_image = local(image.leg.to_image);
@@ -218,7 +229,9 @@ impl World {
                     }
                 }
                 // AP → tile → wall → user: the tile lighting the user's image.
-                for leg in rx.images.of(&link.image_legs).iter().filter(|_| lit) {
+                let legs =
+                    rx.images.of(&link.image_legs).iter().zip(rx.images.of(&link.image_leg_cones));
+                for (leg, _) in legs.filter(|(_, c)| lit && may_hit(c)) {
                     let n =
                         || self.subdivisions(source.access_point_distance_m, leg.image_distance_m);
                     let gain = self.tile_gain(src, local(leg.to_image), n, source.fans_lit);
