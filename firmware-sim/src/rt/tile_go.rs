@@ -8,7 +8,6 @@
 use glam::{DVec2, DVec3};
 
 use crate::rt::path::friis_gain;
-use crate::rt::tile_po::ALL_FANS;
 
 /// True when `p` (local x-y, metres) lies inside or on the regular hexagon of
 /// circumradius `circumradius_m` with vertices at 90° + 60°·m (vertices on ±y, flat
@@ -36,30 +35,8 @@ pub fn specular_point(source: DVec3, receiver: DVec3) -> Option<(DVec2, f64)> {
 /// isotropic antennas, perfect reflector): (λ/(4π(d1+d2)))² with the specular point
 /// inside the hexagon, else 0.
 pub fn go_tile_gain(circumradius_m: f64, source: DVec3, receiver: DVec3, wavelength_m: f64) -> f64 {
-    go_tile_gain_over(circumradius_m, source, receiver, wavelength_m, ALL_FANS)
-}
-
-/// The fan triangle of the hexagon (between vertices e and e + 1, at 90° + 60°·e and
-/// 150° + 60°·e) that contains `p` (local x-y).
-pub fn hexagon_fan(p: DVec2) -> usize {
-    let turns = (p.y.atan2(p.x) - core::f64::consts::FRAC_PI_2) / core::f64::consts::FRAC_PI_3;
-    (turns.floor() as i64).rem_euclid(6) as usize
-}
-
-/// [`go_tile_gain`] when only the fan triangles whose bit is set in `fans` see both ends
-/// ([`ALL_FANS`]): the path exists when its specular point lies on such a fan.
-pub fn go_tile_gain_over(
-    circumradius_m: f64,
-    source: DVec3,
-    receiver: DVec3,
-    wavelength_m: f64,
-    fans: u8,
-) -> f64 {
     match specular_point(source, receiver) {
-        Some((p, length))
-            if hexagon_contains(circumradius_m, p)
-                && (fans == ALL_FANS || fans & (1 << hexagon_fan(p)) != 0) =>
-        {
+        Some((p, length)) if hexagon_contains(circumradius_m, p) => {
             friis_gain(wavelength_m, length)
         }
         _ => 0.0,
@@ -138,23 +115,6 @@ mod tests {
         let (p, l) = specular_point(s, u).unwrap();
         let q = DVec3::new(p.x, p.y, 0.0);
         assert!(((s - q).length() + (u - q).length() - l).abs() < 1e-12);
-    }
-
-    #[test]
-    fn a_fan_in_shadow_removes_only_the_paths_whose_specular_point_it_holds() {
-        let r = 0.118;
-        let v = hexagon_local_vertices(r);
-        for e in 0..6 {
-            // The fan's centroid lies in fan e.
-            let c = (v[e] + v[(e + 1) % 6]) / 3.0;
-            assert_eq!(hexagon_fan(c), e);
-            // A source and receiver mirrored about the centroid's normal: specular at c.
-            let (s, u) = (DVec3::new(c.x - 1.0, c.y, 2.0), DVec3::new(c.x + 1.0, c.y, 2.0));
-            let lit = go_tile_gain(r, s, u, LAMBDA);
-            assert!(lit > 0.0);
-            assert_eq!(go_tile_gain_over(r, s, u, LAMBDA, ALL_FANS & !(1 << e)), 0.0);
-            assert_eq!(go_tile_gain_over(r, s, u, LAMBDA, 1 << e), lit);
-        }
     }
 
     #[test]

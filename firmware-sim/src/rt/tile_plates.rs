@@ -4,8 +4,9 @@
 //!
 //! The plates stand at rest (θ = 90°, φ = φ0) whatever the current angles: wall paths
 //! are cached per user position, and a tilt moves a hexagon's rim by at most
-//! R·sin 30° ≈ 6 cm, while a path crossing an array almost always meets some tile. Tile
-//! legs (AP → tile, tile → user) are not tested against the other tiles.
+//! R·sin 30° ≈ 6 cm, while a path crossing an array almost always meets some tile. The
+//! wall legs of wall–tile paths are tested too; the direct tile legs (AP → tile,
+//! tile → user) are not tested against the other tiles.
 
 use glam::{DVec2, DVec3};
 use parry3d::query::{Ray, RayCast};
@@ -14,6 +15,9 @@ use tessera_shared::scenario::Tile;
 
 use crate::rt::path::WallPath;
 use crate::rt::world::TileFrame;
+
+/// How far short of its own tile's centre (metres) a wall leg's cast stops.
+const OWN_TILE_GAP_M: f64 = 0.01;
 
 /// The tiles' hexagons at rest, world frame, metres.
 #[derive(Clone)]
@@ -55,6 +59,13 @@ impl TilePlates {
             return false;
         }
         mesh.intersects_local_ray(&Ray::new(from.as_vec3(), d.as_vec3()), 1.0)
+    }
+
+    /// True when the wall leg `end` → `wall_point` → `tile_centre` (metres) crosses a
+    /// tile other than the one at `tile_centre` (the cast stops 1 cm short of it).
+    pub fn blocks_leg(&self, end: DVec3, wall_point: DVec3, tile_centre: DVec3) -> bool {
+        let short = tile_centre + (wall_point - tile_centre).normalize_or_zero() * OWN_TILE_GAP_M;
+        self.blocks(end, wall_point) || self.blocks(wall_point, short)
     }
 
     /// True when some leg of `path` from `transmitter` to `receiver` crosses a tile.

@@ -8,13 +8,15 @@
 //! A [`WallLeg`] is found at the tile centre, like the direct tile path's visibility:
 //! the line from the image to the tile centre must cross the wall face on its
 //! rectangle, both halves of the real leg (end → wall point → tile centre) must be clear
-//! of walls, and both the end and the tile centre must be in front of the face.
+//! of walls and of the other tiles, and both the end and the tile centre must be in
+//! front of the face.
 
 use glam::DVec3;
 
 use crate::rt::fresnel::fresnel_reflection;
 use crate::rt::polarization::Bounce;
 use crate::rt::scene::{Face, SURFACE_OFFSET_M, Scene};
+use crate::rt::tile_plates::TilePlates;
 
 /// Points closer than this (metres) to a face plane count as not in front of it.
 const FRONT_TOLERANCE_M: f64 = 1e-9;
@@ -43,9 +45,11 @@ pub struct WallLeg {
 }
 
 /// The reflection of the leg between `end` and `tile_centre` (metres) off face `face` of
-/// `scene`, travelled in `direction`, or `None` when the face does not give one.
+/// `scene`, travelled in `direction`, or `None` when the face does not give one or a
+/// wall or another tile of `plates` blocks it.
 pub fn wall_leg(
     scene: &Scene,
+    plates: &TilePlates,
     face: &Face,
     end: DVec3,
     tile_centre: DVec3,
@@ -61,7 +65,10 @@ pub fn wall_leg(
         return None;
     }
     let lifted = wall_point + face.normal() * SURFACE_OFFSET_M;
-    if scene.is_blocked(end, lifted) || scene.is_blocked(lifted, tile_centre) {
+    if scene.is_blocked(end, lifted)
+        || scene.is_blocked(lifted, tile_centre)
+        || plates.blocks_leg(end, lifted, tile_centre)
+    {
         return None;
     }
     let (from, to) = match direction {
@@ -89,13 +96,17 @@ pub fn wall_leg(
 /// `tile_centre`.
 pub fn wall_legs(
     scene: &Scene,
+    plates: &TilePlates,
     end: DVec3,
     tile_centre: DVec3,
     direction: LegDirection,
     out: &mut Vec<WallLeg>,
 ) {
     out.extend(
-        scene.faces().iter().filter_map(|f| wall_leg(scene, f, end, tile_centre, direction)),
+        scene
+            .faces()
+            .iter()
+            .filter_map(|f| wall_leg(scene, plates, f, end, tile_centre, direction)),
     );
 }
 
@@ -104,6 +115,10 @@ mod tests {
     use super::*;
     use tessera_shared::material::Material;
     use tessera_shared::scenario::Wall;
+
+    fn no_tiles() -> TilePlates {
+        TilePlates::new(&[], &crate::rt::tile_po::hexagon_local_vertices(0.118))
+    }
 
     /// A floor, and with `pillar` a concrete pillar standing on it over x ∈ [1.4, 1.6].
     fn floor_and_pillar(pillar: bool) -> Scene {
@@ -120,7 +135,7 @@ mod tests {
         let scene = floor_and_pillar(false);
         let (ap, tile) = (DVec3::new(-2.0, 0.0, 3.0), DVec3::new(2.0, 0.0, 1.0));
         let mut legs = Vec::new();
-        wall_legs(&scene, ap, tile, LegDirection::TowardsTile, &mut legs);
+        wall_legs(&scene, &no_tiles(), ap, tile, LegDirection::TowardsTile, &mut legs);
         assert_eq!(legs.len(), 1, "{legs:?}");
         let leg = legs[0];
         assert_eq!(leg.to_image, DVec3::new(-4.0, 0.0, -4.0));
@@ -133,7 +148,7 @@ mod tests {
         assert!(leg.bounce.incoming.z < 0.0);
         // Travelled the other way: the same wall point, the directions reversed.
         legs.clear();
-        wall_legs(&scene, ap, tile, LegDirection::FromTile, &mut legs);
+        wall_legs(&scene, &no_tiles(), ap, tile, LegDirection::FromTile, &mut legs);
         let back = legs[0];
         assert!((back.wall_point - q).length() < 1e-12);
         assert!((back.bounce.incoming + leg.bounce.outgoing).length() < 1e-12);
@@ -144,11 +159,19 @@ mod tests {
         let (ap, tile) = (DVec3::new(-2.0, 0.0, 3.0), DVec3::new(2.0, 0.0, 1.0));
         let mut legs = Vec::new();
         // The pillar stands over the second half (wall point at x = 1, tile at x = 2).
-        wall_legs(&floor_and_pillar(true), ap, tile, LegDirection::TowardsTile, &mut legs);
+        wall_legs(
+            &floor_and_pillar(true),
+            &no_tiles(),
+            ap,
+            tile,
+            LegDirection::TowardsTile,
+            &mut legs,
+        );
         assert!(legs.iter().all(|l| l.wall_point.z != 0.0), "{legs:?}");
         legs.clear();
         wall_legs(
             &floor_and_pillar(false),
+            &no_tiles(),
             DVec3::new(-2.0, 0.0, -0.5),
             tile,
             LegDirection::TowardsTile,

@@ -163,6 +163,7 @@ impl World {
                     let mut legs = Vec::new();
                     wall_legs(
                         &self.scene,
+                        &self.plates,
                         self.access_point,
                         centre,
                         LegDirection::TowardsTile,
@@ -301,7 +302,8 @@ impl World {
             );
             let start = link.image_legs.len();
             if self.options.wall_tile_paths && s.access_point_visible {
-                wall_legs(&self.scene, p, s.centre, LegDirection::FromTile, &mut link.image_legs);
+                let (scene, plates) = (&self.scene, &self.plates);
+                wall_legs(scene, plates, p, s.centre, LegDirection::FromTile, &mut link.image_legs);
             }
             let r = self.circumradius_m;
             link.image_leg_cones.extend(

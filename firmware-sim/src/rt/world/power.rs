@@ -11,12 +11,21 @@ use super::link::{TileSources, UserLink};
 use super::pose::TileFrame;
 use super::{PowerError, TileModel, UncachedError, World};
 use crate::rt::fresnel::{fresnel_reflection, power_reflectance};
+use crate::rt::path::friis_gain;
 use crate::rt::polarization::{Bounce, unpolarized_power_gain};
-use crate::rt::tile_go::{SpecularCone, go_tile_gain_over};
+use crate::rt::tile_go::{SpecularCone, go_tile_gain, hexagon_contains, specular_point};
 use crate::rt::tile_po::{ALL_FANS, po_plate_channel_over, subdivisions};
 
 /// The fan mask of a hexagon with all six fans in sight.
 const FULL_HEXAGON: u8 = 0b11_1111;
+
+/// An end (the AP or a user, world frame, metres) a tile path must see, and the tile's
+/// fans that see it.
+#[derive(Clone, Copy, Debug)]
+struct Sight {
+    end: DVec3,
+    fans: u8,
+}
 
 /// Received powers are floored here, dBm, so they are always finite.
 pub const POWER_FLOOR_DBM: f64 = -150.0;
@@ -205,7 +214,11 @@ impl World {
                         source.eirp_mw * power_reflectance(metal_eps, cos_incidence)
                     });
                     let n = || rx.subdivisions as usize;
-                    mw += scale * self.tile_gain(src, user, n, rx.fans_visible);
+                    let sights = [
+                        Sight { end: self.access_point, fans: source.fans_lit },
+                        Sight { end: link.position, fans: rx.fans_in_sight },
+                    ];
+                    mw += scale * self.tile_gain(&frame, source.centre, src, user, n, &sights);
                 }
                 // AP → wall → tile → user: the tile lit by the AP's image.
                 if rx.fans_in_sight != 0 && !image_sources.is_empty() {
@@ -215,7 +228,9 @@ impl World {
                         let d1 = image.leg.image_distance_m;
                         let n = || self.subdivisions(d1, d2);
                         let to_image = local(image.leg.to_image);
-                        let gain = self.tile_gain(to_image, user, n, rx.fans_in_sight);
+                        let sights = [Sight { end: link.position, fans: rx.fans_in_sight }];
+                        let gain =
+                            self.tile_gain(&frame, source.centre, to_image, user, n, &sights);
                         if gain > 0.0 {
                             let tile = self.tile_bounce(
                                 &frame,
@@ -234,7 +249,9 @@ impl World {
                 for (leg, _) in legs.filter(|(_, c)| lit && may_hit(c)) {
                     let n =
                         || self.subdivisions(source.access_point_distance_m, leg.image_distance_m);
-                    let gain = self.tile_gain(src, local(leg.to_image), n, source.fans_lit);
+                    let sights = [Sight { end: self.access_point, fans: source.fans_lit }];
+                    let to_image = local(leg.to_image);
+                    let gain = self.tile_gain(&frame, source.centre, src, to_image, n, &sights);
                     if gain > 0.0 {
                         let arriving = -source.to_access_point / source.access_point_distance_m;
                         let tile = self.tile_bounce(&frame, arriving, leg.bounce.incoming);
@@ -252,29 +269,50 @@ impl World {
         Ok(())
     }
 
-    /// The power gain of a tile at the origin of its local frame between `source` and
-    /// `receiver` (local, metres) under the tile model, over the fan triangles `fans`
-    /// that see both ends; `subdivisions` gives PO's n.
+    /// The power gain of the tile at `centre` (world, metres) in `frame` between `source`
+    /// and `receiver` (local, metres) under the tile model; `subdivisions` gives PO's n.
+    /// Only the fans that see every end of `sights` reflect: PO integrates those, GO keeps
+    /// its path when its specular point sees each end, tested exactly by a ray from the
+    /// specular point when a tile stands on that end's shadow edge (some fans in sight,
+    /// some not).
     fn tile_gain(
         &self,
+        frame: &TileFrame,
+        centre: DVec3,
         source: DVec3,
         receiver: DVec3,
         subdivisions: impl FnOnce() -> usize,
-        fans: u8,
+        sights: &[Sight],
     ) -> f64 {
-        let fans = if fans == FULL_HEXAGON { ALL_FANS } else { fans };
+        let fans = sights.iter().fold(FULL_HEXAGON, |m, s| m & s.fans);
         match self.options.tile_model {
-            TileModel::PhysicalOptics => po_plate_channel_over(
-                &self.hexagon,
-                source,
-                receiver,
-                self.wavenumber_rad_per_m,
-                subdivisions(),
-                fans,
-            )
-            .norm_sqr(),
+            TileModel::PhysicalOptics => {
+                let fans = if fans == FULL_HEXAGON { ALL_FANS } else { fans };
+                po_plate_channel_over(
+                    &self.hexagon,
+                    source,
+                    receiver,
+                    self.wavenumber_rad_per_m,
+                    subdivisions(),
+                    fans,
+                )
+                .norm_sqr()
+            }
+            TileModel::GeometricOptics if fans == FULL_HEXAGON => {
+                go_tile_gain(self.circumradius_m, source, receiver, self.wavelength_m)
+            }
             TileModel::GeometricOptics => {
-                go_tile_gain_over(self.circumradius_m, source, receiver, self.wavelength_m, fans)
+                if sights.iter().any(|s| s.fans == 0) {
+                    return 0.0;
+                }
+                let Some((p, length)) = specular_point(source, receiver) else { return 0.0 };
+                if !hexagon_contains(self.circumradius_m, p) {
+                    return 0.0;
+                }
+                let point = centre + frame.x * p.x + frame.y * p.y;
+                let seen =
+                    |s: &Sight| s.fans == FULL_HEXAGON || self.scene.line_of_sight(point, s.end);
+                if sights.iter().all(seen) { friis_gain(self.wavelength_m, length) } else { 0.0 }
             }
         }
     }
