@@ -43,7 +43,7 @@ pub struct TracerOptions {
     /// Also trace the tile paths with one wall reflection beside the tile,
     /// AP → wall → tile → user and AP → tile → wall → user
     /// ([`wall_leg`](crate::rt::wall_leg)). On by default for GO; off by default for PO,
-    /// where they cost ≈ 10× the evaluation time and move the focused power by < 0.05 dB
+    /// where they cost ≈ 10× the evaluation time and move the focused power by ≈ 0.1 dB
     /// (firmware-sim/README.md, "Wall–tile paths").
     pub wall_tile_paths: bool,
 }
