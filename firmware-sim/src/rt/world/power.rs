@@ -14,7 +14,7 @@ use crate::rt::fresnel::{fresnel_reflection, power_reflectance};
 use crate::rt::path::friis_gain;
 use crate::rt::polarization::{Bounce, unpolarized_power_gain};
 use crate::rt::tile_go::{SpecularCone, go_tile_gain, hexagon_contains, specular_point};
-use crate::rt::tile_po::{ALL_FANS, po_plate_channel_over, subdivisions};
+use crate::rt::tile_po::{po_plate_channel_over, subdivisions};
 
 /// The fan mask of a hexagon with all six fans in sight.
 const FULL_HEXAGON: u8 = 0b11_1111;
@@ -198,8 +198,7 @@ impl World {
             let local = |v: DVec3| frame.to_local(v);
             let src = local(source.to_access_point);
             let lit = source.access_point_visible && src.z > 0.0;
-            // The metal's reflectance and the tile → user vectors are formed only when a
-            // path may need them.
+            // The metal's reflectance is formed only when a direct path may need it.
             let mut scale = None;
             let image_sources = source.images.of(&sources.images);
             // Under GO, a pose outside a path's specular cone has nothing on it.
@@ -286,18 +285,15 @@ impl World {
     ) -> f64 {
         let fans = sights.iter().fold(FULL_HEXAGON, |m, s| m & s.fans);
         match self.options.tile_model {
-            TileModel::PhysicalOptics => {
-                let fans = if fans == FULL_HEXAGON { ALL_FANS } else { fans };
-                po_plate_channel_over(
-                    &self.hexagon,
-                    source,
-                    receiver,
-                    self.wavenumber_rad_per_m,
-                    subdivisions(),
-                    fans,
-                )
-                .norm_sqr()
-            }
+            TileModel::PhysicalOptics => po_plate_channel_over(
+                &self.hexagon,
+                source,
+                receiver,
+                self.wavenumber_rad_per_m,
+                subdivisions(),
+                fans,
+            )
+            .norm_sqr(),
             TileModel::GeometricOptics if fans == FULL_HEXAGON => {
                 go_tile_gain(self.circumradius_m, source, receiver, self.wavelength_m)
             }
