@@ -19,8 +19,11 @@ const GEMM_SIZE: usize = 1024;
 /// Rounds of the GEMM reference; the fastest is reported (this machine's rate moves by up
 /// to 2× between short rounds when its host is busy).
 const GEMM_ROUNDS: usize = 6;
-/// Products per round (≈ 2 GFLOP each).
-const GEMM_REPEATS: usize = 4;
+/// Arithmetic per round of a GEMM reference, FLOP (≈ 4 products of `1024³`).
+const GEMM_ROUND_FLOP: f64 = 8.0e9;
+/// Width of the focal-point actors' hidden layers: the update's largest products are
+/// `[minibatch × 256] · [256 × 256]`.
+const HIDDEN_WIDTH: usize = 256;
 
 /// What `bench` measured (`--json` prints it as is).
 #[derive(Clone, Debug, serde::Serialize)]
@@ -65,6 +68,15 @@ pub struct BenchReport {
     pub gemm_gflops: f64,
     /// `update_gflops / gemm_gflops`.
     pub update_fraction_of_gemm: f64,
+    /// f32 GEMM GFLOP/s of all cores at the update's largest product, `[minibatch × 256] ·
+    /// [256 × 256]` (the fastest of a few rounds).
+    pub gemm_gflops_update_shape: f64,
+    /// `update_gflop / gemm_gflops_update_shape`: the update if all its arithmetic ran at
+    /// the rate of its largest product, with no other work — what a fused update built on
+    /// these kernels can at best approach.
+    pub update_at_gemm_rate_s: f64,
+    /// `rollout_s + update_at_gemm_rate_s`.
+    pub iteration_at_gemm_rate_s: f64,
 }
 
 impl BenchReport {
@@ -98,6 +110,21 @@ impl BenchReport {
                 ),
             ),
             ("update / GEMM", format!("{:.1} %", 100.0 * self.update_fraction_of_gemm)),
+            (
+                "f32 GEMM at the update's shape",
+                format!(
+                    "{:.1} GFLOP/s ([{} x {HIDDEN_WIDTH}] x [{HIDDEN_WIDTH} x {HIDDEN_WIDTH}])",
+                    self.gemm_gflops_update_shape,
+                    self.batch / self.num_minibatches.max(1)
+                ),
+            ),
+            (
+                "  update / iteration at that rate",
+                format!(
+                    "{:.2} s / {:.2} s",
+                    self.update_at_gemm_rate_s, self.iteration_at_gemm_rate_s
+                ),
+            ),
         ];
         let mut out = format!(
             "scenario {}  tile model {}  envs {}  ({} timed iterations)\n",
@@ -165,8 +192,12 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let iteration_s = rollout_s + update_s;
 
     let cores = std::thread::available_parallelism().map_or(1, usize::from);
-    let gemm_gflops_one_core = gemm_gflops(1);
-    let gemm_gflops = gemm_gflops(cores);
+    let square = [GEMM_SIZE; 3];
+    let gemm_gflops_one_core = gemm_gflops(1, square);
+    let gemm_gflops_update_shape =
+        gemm_gflops(cores, [ppo.minibatch_size(), HIDDEN_WIDTH, HIDDEN_WIDTH]);
+    let gemm_gflops = gemm_gflops(cores, square);
+    let update_at_gemm_rate_s = update_gflop / gemm_gflops_update_shape;
     let paper_run_iterations = 320_000 / ppo.batch_size() as u64;
     Ok(BenchReport {
         scenario: scenario.name.as_str().to_string(),
@@ -188,6 +219,9 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         gemm_gflops_one_core,
         gemm_gflops,
         update_fraction_of_gemm: update_gflop / update_s / gemm_gflops,
+        gemm_gflops_update_shape,
+        update_at_gemm_rate_s,
+        iteration_at_gemm_rate_s: rollout_s + update_at_gemm_rate_s,
     })
 }
 
@@ -210,36 +244,37 @@ fn env_steps_per_s(mut env: ReflectorEnv<RandomAllocation>, steps: usize) -> f64
 }
 
 /// f32 GEMM GFLOP/s of `gemm::gemm` (the kernels burn's flex backend calls) on `threads`
-/// threads: the fastest of [`GEMM_ROUNDS`] rounds of [`GEMM_REPEATS`] products of
-/// `GEMM_SIZE²` matrices after one untimed product, gemm's own rayon parallelism for more
-/// than one thread.
-fn gemm_gflops(threads: usize) -> f64 {
-    let n = GEMM_SIZE;
-    let a: Vec<f32> = (0..n * n).map(|i| ((i % 17) as f32 - 8.0) / 8.0).collect();
-    let b: Vec<f32> = (0..n * n).map(|i| ((i % 13) as f32 - 6.0) / 6.0).collect();
-    let mut c = vec![0.0f32; n * n];
+/// threads for row-major `[m × k] · [k × n]`: the fastest of [`GEMM_ROUNDS`] rounds of
+/// ≈ [`GEMM_ROUND_FLOP`] each after one untimed product, gemm's own rayon parallelism for
+/// more than one thread.
+fn gemm_gflops(threads: usize, [m, k, n]: [usize; 3]) -> f64 {
+    let a: Vec<f32> = (0..m * k).map(|i| ((i % 17) as f32 - 8.0) / 8.0).collect();
+    let b: Vec<f32> = (0..k * n).map(|i| ((i % 13) as f32 - 6.0) / 6.0).collect();
+    let mut c = vec![0.0f32; m * n];
     let parallelism =
         if threads > 1 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
+    let flop = 2.0 * (m * k * n) as f64;
+    let repeats = (GEMM_ROUND_FLOP / flop).ceil().max(1.0) as usize;
     let mut product = || {
-        let stride = n as isize;
-        // SAFETY: `a`, `b` and `c` are live, distinct row-major `n × n` buffers, so every
-        // element the strides (row `n`, column 1) reach is in bounds and `c` aliases neither.
+        // SAFETY: `a` (`m × k`), `b` (`k × n`) and `c` (`m × n`) are live, distinct
+        // row-major buffers, so every element the strides (rows `k`, `n`, `n`; columns 1)
+        // reach is in bounds and `c` aliases neither.
         #[allow(unsafe_code)]
         unsafe {
             gemm::gemm(
+                m,
                 n,
-                n,
-                n,
+                k,
                 c.as_mut_ptr(),
                 1,
-                stride,
+                n as isize,
                 false,
                 a.as_ptr(),
                 1,
-                stride,
+                k as isize,
                 b.as_ptr(),
                 1,
-                stride,
+                n as isize,
                 0.0f32,
                 1.0f32,
                 false,
@@ -253,11 +288,11 @@ fn gemm_gflops(threads: usize) -> f64 {
     let fastest = (0..GEMM_ROUNDS)
         .map(|_| {
             let t = Instant::now();
-            for _ in 0..GEMM_REPEATS {
+            for _ in 0..repeats {
                 product();
             }
             t.elapsed().as_secs_f64()
         })
         .fold(f64::INFINITY, f64::min);
-    2.0 * (n as f64).powi(3) * GEMM_REPEATS as f64 / fastest / 1e9
+    flop * repeats as f64 / fastest / 1e9
 }

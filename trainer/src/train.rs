@@ -17,13 +17,15 @@ use tessera_shared::Scenario;
 use tessera_shared::image::Quantization;
 
 use crate::algos::allocator_q::QAllocator;
-use crate::algos::central_ppo::{self, CentralEnv, SystemRewardTap};
+use crate::algos::central_ppo::{self, CentralEnv, CentralExpert, SystemRewardTap};
 use crate::algos::mappo;
 use crate::algos::ppo::{Learner, PpoArgs};
 use crate::args::{TrainArgs, TrainMethod, tracked_scenario, world_for};
 use crate::checkpoint;
 use crate::envs::VecEnv;
-use crate::envs::reflector::{EnvConfig, RandomAllocation, ReflectorEnv};
+use crate::envs::reflector::{
+    EnvConfig, REWARD_CENTRE_DBM, REWARD_SCALE_DB, RandomAllocation, ReflectorEnv,
+};
 use crate::metrics::{Column, Metrics, MetricsCsv};
 use crate::nets::critic::Critic;
 use crate::plot::training_curve;
@@ -54,7 +56,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
     if ppo.imitation_iterations > 0 && args.method != TrainMethod::NoAllocator {
         bail!(
             "--imitation-iterations needs an expert to imitate; only `no-allocator` has one \
-             (the heuristic's move), `{}` does not",
+             (the heuristic's move or a slot map), `{}` does not",
             args.method.name()
         );
     }
@@ -110,7 +112,10 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
             let learner =
                 central_ppo::learner(&scenario, &central, hidden, log_std, &device, ppo.seed);
             let inner = ReflectorEnv::new(world, env_cfg, SystemRewardTap::default());
-            let env = CentralEnv::new(inner, central);
+            let mut env = CentralEnv::new(inner, central);
+            if central.central_expert == CentralExpert::SlotMap && ppo.imitation_iterations > 0 {
+                choose_slot_map(&mut env, ppo.seed, &out, args.quiet)?;
+            }
             train_with(
                 args,
                 &ppo,
@@ -131,6 +136,34 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
     training_curve(&out.join("metrics.csv"), &out.join("curve.png"), episode_ticks)?;
     write_seconds(&out.join(TRAINED_MARKER), wall)?;
     Ok(out)
+}
+
+/// Episodes per environment each slot map acts for in [`choose_slot_map`].
+const SLOT_MAP_TRIAL_EPISODES: usize = 2;
+/// Mixed into the training seed for the slot-map trials' rooms.
+const SLOT_MAP_TRIAL_STREAM: u64 = 0x5107_3a9e;
+
+/// Chooses the slot-map expert of `env` on trial rollouts from `seed`
+/// ([`CentralEnv::choose_slot_map`]) and records it in `out/slot_map.json`: the map, its
+/// mean system reward and that reward as a mean RSSI (dBm). Deterministic, so a resumed run
+/// chooses the same map.
+fn choose_slot_map(env: &mut CentralEnv, seed: u64, out: &Path, quiet: bool) -> anyhow::Result<()> {
+    let (map, reward) =
+        env.choose_slot_map(seed ^ SLOT_MAP_TRIAL_STREAM, SLOT_MAP_TRIAL_EPISODES)?;
+    let rssi_dbm = REWARD_CENTRE_DBM + REWARD_SCALE_DB * reward;
+    if !quiet {
+        eprintln!(
+            "slot-map expert: segments follow slots {map:?} ({rssi_dbm:.2} dBm on its trials)"
+        );
+    }
+    let record = serde_json::json!({
+        "map": map,
+        "trial_episodes": SLOT_MAP_TRIAL_EPISODES,
+        "mean_system_reward": reward,
+        "mean_rssi_dbm": rssi_dbm,
+    });
+    fs::write(out.join("slot_map.json"), serde_json::to_string_pretty(&record)? + "\n")?;
+    Ok(())
 }
 
 /// What [`train_with`] hands the algorithm: the per-iteration logger and the

@@ -178,4 +178,9 @@ fn bench_json_splits_an_iteration_and_counts_the_update_from_the_layer_shapes() 
     let fraction = f("update_gflops") / f("gemm_gflops");
     assert!((f("update_fraction_of_gemm") - fraction).abs() < 1e-9);
     assert!(f("gemm_gflops") > 0.0 && f("gemm_gflops_one_core") > 0.0);
+    // The update's arithmetic at the rate of its own largest product, and the iteration.
+    let at_rate = f("update_gflop") / f("gemm_gflops_update_shape");
+    assert!((f("update_at_gemm_rate_s") - at_rate).abs() < 1e-9 * at_rate);
+    let iteration = f("rollout_s") + f("update_at_gemm_rate_s");
+    assert!((f("iteration_at_gemm_rate_s") - iteration).abs() < 1e-9);
 }

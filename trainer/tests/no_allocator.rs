@@ -1,5 +1,5 @@
 //! The `no-allocator` baseline through the command line: `train` writes a complete run
-//! without a flash image, `eval --run` runs its trained central actor in the evaluation
+//! without a flash image (with the slot-map warm start's chosen map), `eval --run` runs its trained central actor in the evaluation
 //! protocol, and `export` refuses with a reason.
 //!
 //! A smoke-length run cannot show the method learning (at paper scale it ends near the
@@ -39,8 +39,10 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
         "--update-epochs=2",
         "--num-minibatches=2",
         "--tile-model=go",
-        "--central-frame=relative",
+        "--central-frame=relative-sorted",
         "--central-step-m=1.5",
+        "--central-expert=slot-map",
+        "--imitation-iterations=1",
         "--quiet",
         "--out",
         out.as_str(),
@@ -51,6 +53,15 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
         assert!(dir.join(file).exists(), "{file} missing");
     }
     assert!(!dir.join("policy.tsrf").exists(), "no-allocator has no device image");
+    // The warm start's slot map: four segments, both users served, its trial score.
+    let slot: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("slot_map.json")).unwrap()).unwrap();
+    let map: Vec<u64> =
+        slot["map"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    assert_eq!(map.len(), 4);
+    assert!(map.contains(&0) && map.contains(&1), "{map:?}");
+    let trial_dbm = slot["mean_rssi_dbm"].as_f64().unwrap();
+    assert!(trial_dbm.is_finite() && trial_dbm < 0.0, "{trial_dbm}");
     let rows = fs::read_to_string(dir.join("metrics.csv")).unwrap().lines().count();
     assert_eq!(rows, 1 + 2, "header + one row per iteration (4 episodes / 2 per iteration)");
 

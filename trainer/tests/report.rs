@@ -174,9 +174,9 @@ fn report_tables_json_and_missing_runs() {
             no_allocator,
             "| allocator | 4 | 800 | 1 | -67.00 | -67.00 | -66.62 | -0.38 |",
             "| oracle | 4 | — | — | missing | — | — | — |",
-            "| per-user loss from 2 to 4 users (allocator) | 2.00 | 1.39 |",
-            "| allocator − no-compat, 2 users | — | 1.40 |",
-            "| reward exponents n = 0…4: max − min of the means | — | 0.81 |",
+            "| per-user loss from 2 to 4 users (allocator) | 2.00 | — | — | 1.39 | yes |",
+            "| allocator − no-compat, 2 users | — | — | — | 1.40 | — |",
+            "| reward exponents n = 0…4: max − min of the means | — | — | — | 0.81 | — |",
             "| r5 | 45 | — | missing | -66.43 | missing | missing | missing | missing |",
             "| r7 | 63 | 3200 | -65.00 ± 1.41 | -65.22 | -70.00 ± 3.00 | -60.00 ± 1.00 | -80.00 ± 2.00 | -100.00 ± 0.50 |",
             "| 0 | — | missing |",
@@ -402,7 +402,10 @@ fn report_aggregates_over_training_seeds() {
             "| no-compat | 2 | — | 1, 2, 3 (all missing) | missing | missing / missing / missing | -66.63 | — |",
             "| heuristic-step | 2 | — | — | -71.00 | — | — | — |",
             "| no-compat | 4 | 3200 | 1, 2, 3 (1, 3 missing) | -70.00 | missing / -70.00 / missing | -70.16 | +0.16 |",
-            "| per-user loss from 2 to 4 users (allocator) | 4.00 | 1.39 |",
+            // 4 dB against √(1² + 2) = 1.73 dB between seeds; no-compat at 4 users has one
+            // seed, so no spread to compare with.
+            "| per-user loss from 2 to 4 users (allocator) | 4.00 | 1.73 | yes | 1.39 | yes |",
+            "| allocator − no-compat, 4 users | 3.00 | — | — | 3.54 | yes |",
             "| conference-4ue__allocator__n2__sigma0__seed3 | Fresh | methods/allocator |",
         ],
     );

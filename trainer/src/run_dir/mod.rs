@@ -266,7 +266,7 @@ mod tests {
     use tessera_firmware_sim::rt::TileModel;
 
     use crate::algos::allocator_q::{AllocatorArgs, CompatSchedule};
-    use crate::algos::central_ppo::{CentralArgs, CentralFrame};
+    use crate::algos::central_ppo::{CentralArgs, CentralExpert, CentralFrame};
     use crate::algos::ppo::PpoArgs;
     use crate::envs::reflector::LowLevelArgs;
 
@@ -337,6 +337,7 @@ mod tests {
             central: CentralArgs {
                 central_frame: CentralFrame::RelativeCompat,
                 central_step_m: 1.5,
+                central_expert: CentralExpert::SlotMap,
             },
             signing: ImageSigningArgs {
                 signing_key: Some(PathBuf::from("signing.key")),

@@ -14,6 +14,10 @@
 //! - reward = the system reward, `mean_k (RSSI_k + 70 dBm) / 10 dB` — the paper's "average
 //!   RSSI across all users".
 //!
+//! The imitation warm start's expert ([`CentralExpert`]) is the heuristic's move, or
+//! (beyond the paper) a fixed map from segments to the users listed by position, the best
+//! of every map that serves all users on trial rollouts ([`CentralEnv::choose_slot_map`]).
+//!
 //! The actor is the focal-point actor widened to `input → 256 → 256 → 3L`, the critic an
 //! MLP on the same input; [`ppo::train_in_intervals`] trains them. This policy cannot go
 //! into a flash image (the image holds one 9-input policy per segment); `eval` runs it with
@@ -70,6 +74,32 @@ impl CentralFrame {
     }
 }
 
+/// The expert the central agent's imitation warm start pulls toward.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CentralExpert {
+    /// The heuristic's move ([`heuristic_move`]): the compatibility-greedy allocation, then
+    /// every focal point toward its user.
+    #[default]
+    Heuristic,
+    /// Beyond the paper: segment l always follows the user in slot σ(l) of the users
+    /// listed by position (x, then y: [`users_by_position`]), σ the best map that serves
+    /// every user on trial rollouts ([`CentralEnv::choose_slot_map`]). In the
+    /// `relative-sorted` frame this is one linear map of the input, which the actor can
+    /// represent; the greedy allocation is not (it jumps between users as they move).
+    SlotMap,
+}
+
+impl CentralExpert {
+    /// The name on the command line and in `args.toml`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Heuristic => "heuristic",
+            Self::SlotMap => "slot-map",
+        }
+    }
+}
+
 /// The central agent's input and action bound. Defaults are the paper's baseline.
 #[derive(clap::Args, Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct CentralArgs {
@@ -83,6 +113,11 @@ pub struct CentralArgs {
     /// the scenario's δmax (the paper's).
     #[arg(long, default_value_t = 0.0)]
     pub central_step_m: f32,
+    /// The expert of the `no-allocator` imitation warm start (`--imitation-iterations`):
+    /// the heuristic's move (`heuristic`), or every segment following a fixed slot of the
+    /// users listed by position (`slot-map`, beyond the paper).
+    #[arg(long, value_enum, default_value_t)]
+    pub central_expert: CentralExpert,
 }
 
 impl CentralArgs {
@@ -131,10 +166,10 @@ impl CentralArgs {
         for (i, o) in order.iter_mut().enumerate() {
             *o = i;
         }
-        let order = &mut order[..k];
         if self.central_frame == CentralFrame::RelativeSorted {
-            order.sort_by(|&a, &b| row(a)[2..4].partial_cmp(&row(b)[2..4]).unwrap_or(Equal));
+            order = users_by_position(k, global);
         }
+        let order = &order[..k];
         let segments = global.len() / ENTITY_FEATURES - k;
         let mut o = out.iter_mut();
         for l in 0..segments {
@@ -162,6 +197,39 @@ impl CentralArgs {
     }
 }
 
+/// The first `k` users of the flat global state `global` (laid out as for
+/// [`CentralArgs::write_input`]) listed by position: by normalized x, then y. Entries from
+/// `k` on are their own index.
+pub fn users_by_position(k: usize, global: &[f32]) -> [usize; MAX_USERS] {
+    let row = |i: usize| &global[i * ENTITY_FEATURES..(i + 1) * ENTITY_FEATURES];
+    let mut order = [0usize; MAX_USERS];
+    for (i, o) in order.iter_mut().enumerate() {
+        *o = i;
+    }
+    order[..k].sort_by(|&a, &b| row(a)[2..4].partial_cmp(&row(b)[2..4]).unwrap_or(Equal));
+    order
+}
+
+/// Every focal point of the flat global state `global` toward a user's held fix, at most
+/// `step_m` per axis: segment l toward user `user_of(l)`. Writes `[L][3]` metres into `out`.
+fn move_toward(
+    scenario: &Scenario,
+    global: &[f32],
+    step_m: f32,
+    user_of: impl Fn(usize) -> usize,
+    out: &mut [f32],
+) {
+    let k = scenario.user_count().min(MAX_USERS);
+    let scale = scenario.normalization.scale;
+    let row = |i: usize| &global[i * ENTITY_FEATURES..(i + 1) * ENTITY_FEATURES];
+    for (l, mv) in out.chunks_exact_mut(3).enumerate() {
+        let (user, seg) = (row(user_of(l).min(k - 1)), row(k + l));
+        for (a, m) in mv.iter_mut().enumerate() {
+            *m = ((user[2 + a] - seg[5 + a]) * scale[a]).clamp(-step_m, step_m);
+        }
+    }
+}
+
 /// The heuristic's move from the flat global state `global` (laid out as for
 /// [`CentralArgs::write_input`]) and the compatibility `compat`: the compatibility-greedy
 /// allocation ([`CompatMatrix::greedy_allocation`]), then every segment's focal point
@@ -174,16 +242,44 @@ pub fn heuristic_move(
     step_m: f32,
     out: &mut [f32],
 ) {
-    let k = scenario.user_count().min(MAX_USERS);
-    let scale = scenario.normalization.scale;
-    let row = |i: usize| &global[i * ENTITY_FEATURES..(i + 1) * ENTITY_FEATURES];
     let b = compat.greedy_allocation();
-    for (l, mv) in out.chunks_exact_mut(3).enumerate() {
-        let (user, seg) = (row(usize::from(b[l]).min(k - 1)), row(k + l));
-        for (a, m) in mv.iter_mut().enumerate() {
-            *m = ((user[2 + a] - seg[5 + a]) * scale[a]).clamp(-step_m, step_m);
+    move_toward(scenario, global, step_m, |l| usize::from(b[l]), out);
+}
+
+/// The slot-map expert's move ([`CentralExpert::SlotMap`]): segment l's focal point
+/// toward the user in slot `map[l]` of [`users_by_position`], at most `step_m` per axis.
+/// Writes `[L][3]` metres into `out`.
+pub fn slot_move(scenario: &Scenario, global: &[f32], map: &[u8], step_m: f32, out: &mut [f32]) {
+    let order = users_by_position(scenario.user_count().min(MAX_USERS), global);
+    move_toward(scenario, global, step_m, |l| order[usize::from(map[l])], out);
+}
+
+/// Most slot maps [`slot_maps`] lists before it gives up (6 users on 6 segments: 720).
+pub const MAX_SLOT_MAPS: usize = 720;
+
+/// Every map σ from `segments` segments to `users` slots that serves `min(users,
+/// segments)` distinct slots (with as many segments as users: the permutations), in
+/// lexicographic order of (σ(L−1), …, σ(0)); `None` when there are more than
+/// [`MAX_SLOT_MAPS`] (or no users).
+pub fn slot_maps(users: usize, segments: usize) -> Option<Vec<Vec<u8>>> {
+    let served = users.min(segments);
+    let total = u32::try_from(segments).ok().and_then(|l| users.checked_pow(l))?;
+    if users == 0 {
+        return None;
+    }
+    let mut maps = Vec::new();
+    for code in 0..total {
+        let map: Vec<u8> =
+            (0..segments).map(|i| ((code / users.pow(i as u32)) % users) as u8).collect();
+        let distinct = (0..users as u8).filter(|j| map.contains(j)).count();
+        if distinct == served {
+            if maps.len() == MAX_SLOT_MAPS {
+                return None;
+            }
+            maps.push(map);
         }
     }
+    Some(maps)
 }
 
 /// The central learner of `scenario`: one actor `input → 256 → 256 → 3L` with bound s
@@ -241,6 +337,8 @@ impl HighLevel for SystemRewardTap {
 pub struct CentralEnv {
     inner: ReflectorEnv<SystemRewardTap>,
     central: CentralArgs,
+    /// The slot-map expert's σ (empty until [`Self::choose_slot_map`]).
+    slot_map: Vec<u8>,
     inner_obs: Vec<f32>,
     inner_states: Vec<f32>,
     inner_step: VecStep,
@@ -257,9 +355,60 @@ impl CentralEnv {
             inner_states: vec![0.0; spec.num_envs * spec.state_dim],
             inner_step: VecStep::new(&spec),
             returns: vec![0.0; spec.num_envs],
+            slot_map: Vec::new(),
             inner,
             central,
         }
+    }
+
+    /// The slot-map expert's σ: segment l follows slot `σ[l]` of the users listed by
+    /// position (empty until [`Self::choose_slot_map`]).
+    pub fn slot_map(&self) -> &[u8] {
+        &self.slot_map
+    }
+
+    /// Chooses the slot-map expert's σ ([`CentralExpert::SlotMap`]): every map of
+    /// [`slot_maps`] acts alone for `episodes` episodes in every environment from reset
+    /// `seed`, and the one with the highest mean system reward is kept (the first on a
+    /// tie). Returns it with its mean reward; the environment is left mid-episode, so
+    /// reset it before training. Errors when the scenario has too many maps to try.
+    pub fn choose_slot_map(
+        &mut self,
+        seed: u64,
+        episodes: usize,
+    ) -> anyhow::Result<(Vec<u8>, f64)> {
+        let scenario = self.inner.world().scenario();
+        let (k, l) = (scenario.user_count(), scenario.segment_count());
+        let ticks = episodes * usize::from(scenario.control.episode_ticks.max(1));
+        let Some(maps) = slot_maps(k, l) else {
+            anyhow::bail!(
+                "the slot-map expert tries every map of {l} segments to {k} users, more than \
+                 {MAX_SLOT_MAPS} here: use --central-expert heuristic"
+            );
+        };
+        let spec = self.spec();
+        let mut obs = vec![0.0; spec.num_envs * spec.obs_dim];
+        let mut states = vec![0.0; spec.num_envs * spec.state_dim];
+        let mut actions = vec![0.0; spec.num_envs * spec.action_dim];
+        let mut step = VecStep::new(&spec);
+        let mut best: Option<(Vec<u8>, f64)> = None;
+        for map in maps {
+            self.slot_map = map;
+            self.reset(seed, &mut obs, &mut states);
+            let mut total = 0.0;
+            for _ in 0..ticks {
+                self.demonstration(&mut actions);
+                self.step(&actions, &mut step);
+                total += step.rewards.iter().map(|r| f64::from(*r)).sum::<f64>();
+            }
+            let mean = total / (ticks * spec.num_envs) as f64;
+            if best.as_ref().is_none_or(|(_, b)| mean > *b) {
+                best = Some((self.slot_map.clone(), mean));
+            }
+        }
+        let best = best.expect("slot_maps lists at least one map");
+        self.slot_map.clone_from(&best.0);
+        Ok(best)
     }
 
     /// Writes every environment's agent input from the inner flat global states and each
@@ -322,15 +471,22 @@ impl VecEnv for CentralEnv {
         self.inner_states.copy_from_slice(&self.inner_step.states);
     }
 
-    /// The heuristic's move ([`heuristic_move`]) in every environment, bounded by the
-    /// agent's step.
+    /// The expert's move in every environment, bounded by the agent's step: the heuristic's
+    /// ([`heuristic_move`]) or the slot map's ([`slot_move`]; none before
+    /// [`CentralEnv::choose_slot_map`]).
     fn demonstration(&self, actions: &mut [f32]) -> bool {
+        if self.central.central_expert == CentralExpert::SlotMap && self.slot_map.is_empty() {
+            return false;
+        }
         let scenario = self.inner.world().scenario();
         let (state_dim, step) = (self.inner.spec().state_dim, self.central.step_m(scenario));
         let envs = self.inner_states.chunks_exact(state_dim).zip(&self.inner.high_level.compat);
         let moves = actions.chunks_exact_mut(3 * scenario.segment_count());
         for ((global, compat), out) in envs.zip(moves) {
-            heuristic_move(scenario, global, compat, step, out);
+            match self.central.central_expert {
+                CentralExpert::Heuristic => heuristic_move(scenario, global, compat, step, out),
+                CentralExpert::SlotMap => slot_move(scenario, global, &self.slot_map, step, out),
+            }
         }
         true
     }

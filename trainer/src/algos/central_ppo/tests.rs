@@ -31,7 +31,11 @@ fn env_with(num_envs: usize, central: CentralArgs) -> CentralEnv {
 fn the_relative_frame_reads_every_user_from_every_focal_point_in_steps() {
     let _rng = crate::nets::burn_rng_lock();
     let s = Scenario::preset(Preset::Conference2Ue);
-    let central = CentralArgs { central_frame: CentralFrame::Relative, central_step_m: 0.5 };
+    let central = CentralArgs {
+        central_frame: CentralFrame::Relative,
+        central_step_m: 0.5,
+        ..Default::default()
+    };
     assert_eq!(central.step_m(&s), 0.5);
     assert_eq!(CentralArgs::default().step_m(&s), s.control.max_focal_step_m);
     let n = &s.normalization;
@@ -107,7 +111,11 @@ fn the_expert_moves_each_focal_point_toward_its_greedy_user_within_the_step() {
     // A user 2.5 m away in x is reached at the bound, the others exactly.
     assert!(moves.iter().any(|m| (m.abs() - 1.0).abs() < 1e-6));
     // In the environment, the expert's move is the same rule on the current state.
-    let central = CentralArgs { central_frame: CentralFrame::RelativeSorted, central_step_m: 1.5 };
+    let central = CentralArgs {
+        central_frame: CentralFrame::RelativeSorted,
+        central_step_m: 1.5,
+        ..Default::default()
+    };
     let mut env = env_with(2, central);
     let spec = env.spec();
     let (mut obs, mut states) = (vec![0.0; 2 * spec.obs_dim], vec![0.0; 2 * spec.state_dim]);
@@ -139,7 +147,11 @@ fn the_expert_moves_each_focal_point_toward_its_greedy_user_within_the_step() {
 #[test]
 fn the_relative_central_env_acts_with_its_step_and_bootstraps_from_the_same_frame() {
     let _rng = crate::nets::burn_rng_lock();
-    let central = CentralArgs { central_frame: CentralFrame::RelativeCompat, central_step_m: 1.5 };
+    let central = CentralArgs {
+        central_frame: CentralFrame::RelativeCompat,
+        central_step_m: 1.5,
+        ..Default::default()
+    };
     let mut env = env_with(1, central);
     let spec = env.spec();
     assert_eq!((spec.obs_dim, spec.state_dim, spec.action_bound), (62, 62, 1.5));
@@ -265,4 +277,125 @@ fn central_training_resumes_exactly_from_a_checkpoint() {
         tensor_to_vec(resumed.actors[0].mean(probe()))
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_slot_maps_are_the_maps_that_serve_as_many_users_as_there_can_be() {
+    let maps = slot_maps(4, 4).unwrap();
+    assert_eq!(maps.len(), 24, "the permutations of four");
+    let distinct: std::collections::BTreeSet<&Vec<u8>> = maps.iter().collect();
+    assert_eq!(distinct.len(), 24);
+    assert!(maps.iter().all(|m| (0..4u8).all(|j| m.contains(&j))));
+    // Two users on four segments: every map but the two that serve one user only.
+    assert_eq!(slot_maps(2, 4).unwrap().len(), 14);
+    // Three users on two segments: two distinct users.
+    assert_eq!(slot_maps(3, 2).unwrap().len(), 6);
+    assert_eq!(slot_maps(6, 6).unwrap().len(), MAX_SLOT_MAPS);
+    assert_eq!(slot_maps(7, 7), None, "too many to try");
+    assert_eq!(slot_maps(0, 4), None);
+}
+
+#[test]
+fn the_slot_map_expert_is_one_linear_map_of_the_sorted_input() {
+    let _rng = crate::nets::burn_rng_lock();
+    let s = Scenario::preset(Preset::Conference2Ue);
+    let step = 1.5;
+    let central = CentralArgs {
+        central_frame: CentralFrame::RelativeSorted,
+        central_step_m: step,
+        ..Default::default()
+    };
+    let segments = crate::envs::reflector::segments(&s);
+    let centroids: Vec<Vec3> = segments.iter().map(|g| g.centroid).collect();
+    // User 1 is west of user 0, so it holds slot 0.
+    let users = [Vec3::new(1.0, -6.0, 1.5), Vec3::new(-2.0, -4.0, 1.2)];
+    let focal = [
+        Vec3::new(0.5, -5.0, 1.5),
+        Vec3::new(1.2, -6.3, 1.5),
+        Vec3::new(-1.0, -4.5, 1.0),
+        Vec3::new(-40.0, -5.0, 1.5),
+    ];
+    let mut global = vec![0.0; 6 * ENTITY_FEATURES];
+    write_state(&GlobalState::encode(&s.normalization, &users, &centroids, &focal), &mut global);
+    assert_eq!(&users_by_position(2, &global)[..2], &[1, 0]);
+    let compat = CompatMatrix::compute(&s, &users, &VisibilityMask::all_visible());
+    let mut input = vec![f32::NAN; central.input_dim(&s)];
+    central.write_input(&s, &global, &compat, &mut input);
+    let map = [1u8, 0, 0, 1];
+    let mut moves = vec![f32::NAN; 12];
+    slot_move(&s, &global, &map, step, &mut moves);
+    for (l, &slot) in map.iter().enumerate() {
+        let user = users[[1, 0][usize::from(slot)]];
+        let offset = &input[l * 12 + 3 * usize::from(slot)..][..3];
+        for a in 0..3 {
+            let want = (user[a] - focal[l][a]).clamp(-step, step);
+            assert!((moves[3 * l + a] - want).abs() < 1e-4, "segment {l} axis {a}");
+            // The input holds the move: the slot's offset in steps, times the step, clipped.
+            let from_input = (offset[a] * step).clamp(-step, step);
+            assert!((moves[3 * l + a] - from_input).abs() < 1e-4, "segment {l} axis {a}");
+        }
+    }
+    assert!(moves[9] == step, "the far focal point moves at the bound");
+}
+
+#[test]
+fn the_chosen_slot_map_is_the_best_of_its_trials_and_is_then_the_expert() {
+    let _rng = crate::nets::burn_rng_lock();
+    let central = CentralArgs {
+        central_frame: CentralFrame::RelativeSorted,
+        central_step_m: 1.5,
+        central_expert: CentralExpert::SlotMap,
+    };
+    let mut s = Scenario::preset(Preset::Conference2Ue);
+    s.control.episode_ticks = 4;
+    let world = World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
+    let cfg = EnvConfig {
+        num_envs: 2,
+        reward_exponent: 2.0,
+        loc_sigma_m: 0.0,
+        low_level: Default::default(),
+    };
+    let mut env =
+        CentralEnv::new(ReflectorEnv::new(world, cfg, SystemRewardTap::default()), central);
+    let spec = env.spec();
+    let mut demo = vec![0.0; 2 * spec.action_dim];
+    assert!(!env.demonstration(&mut demo), "no expert before a map is chosen");
+    let (map, reward) = env.choose_slot_map(7, 1).unwrap();
+    assert_eq!(env.slot_map(), &map[..]);
+    // Each map alone, from the same reset: none beats the chosen one, which scores what
+    // was returned.
+    let (mut obs, mut states) = (vec![0.0; 2 * spec.obs_dim], vec![0.0; 2 * spec.state_dim]);
+    let mut out = VecStep::new(&spec);
+    let mut trial = |env: &mut CentralEnv, m: &[u8]| {
+        env.slot_map = m.to_vec();
+        env.reset(7, &mut obs, &mut states);
+        let mut total = 0.0;
+        for _ in 0..4 {
+            assert!(env.demonstration(&mut demo));
+            env.step(&demo, &mut out);
+            total += out.rewards.iter().map(|r| f64::from(*r)).sum::<f64>();
+        }
+        total / 8.0
+    };
+    let scores: Vec<(Vec<u8>, f64)> = slot_maps(2, 4)
+        .unwrap()
+        .into_iter()
+        .map(|m| {
+            let r = trial(&mut env, &m);
+            (m, r)
+        })
+        .collect();
+    assert!(scores.iter().all(|(_, r)| *r <= reward), "{scores:?} vs {map:?} {reward}");
+    assert!((trial(&mut env, &map) - reward).abs() < 1e-12);
+    assert!(scores.iter().any(|(_, r)| *r < reward - 0.01), "the maps differ: {scores:?}");
+    // The expert is then the slot map's move on the current state.
+    env.slot_map.clone_from(&map);
+    assert!(env.demonstration(&mut demo));
+    let g = env.inner.spec().state_dim;
+    let scenario = env.inner.world().scenario().clone();
+    for e in 0..2 {
+        let mut want = vec![0.0; 12];
+        slot_move(&scenario, &env.inner_states[e * g..(e + 1) * g], &map, 1.5, &mut want);
+        assert_eq!(&demo[e * 12..(e + 1) * 12], &want[..]);
+    }
 }

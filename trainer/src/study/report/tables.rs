@@ -59,6 +59,12 @@ fn per_seed_cell(e: &Entry) -> String {
     e.per_seed_mean_dbm.iter().map(cell).collect::<Vec<_>>().join(" / ")
 }
 
+/// Whether a difference `diff` of two means is larger than the `spread` of such a
+/// difference between training seeds (both dB).
+fn beyond_spread(diff: f64, spread: f64) -> bool {
+    diff.abs() > spread
+}
+
 fn opt_cell(v: Option<f64>, signed: bool) -> String {
     match v {
         Some(v) if signed => format!("{v:+.2}"),
@@ -144,48 +150,83 @@ impl Report {
         })
     }
 
+    /// The between-seed std of the first `experiment` row matching `pred`
+    /// ([`Entry::shown_seed_std`]: `None` with fewer than two seeds with results).
+    fn seed_std(&self, experiment: Experiment, pred: impl Fn(&Row) -> bool) -> Option<f64> {
+        self.of(experiment).find(|e| pred(&e.row)).and_then(Entry::shown_seed_std)
+    }
+
+    /// The largest between-seed std of the reward-exponent rows (`None` until every run
+    /// shows one).
+    fn reward_band_spread(&self) -> Option<f64> {
+        let stds: Vec<f64> =
+            self.of(Experiment::RewardExponent).filter_map(Entry::shown_seed_std).collect();
+        let planned = self.of(Experiment::RewardExponent).count();
+        (planned > 0 && stds.len() == planned).then(|| stds.iter().copied().fold(0.0, f64::max))
+    }
+
     pub(super) fn derived_table(&self, md: &mut String) {
         let m = |method: &str, users: usize| {
-            self.mean(Experiment::Methods, |r| r.method == method && r.users == users)
+            let row = |r: &Row| r.method == method && r.users == users;
+            (self.mean(Experiment::Methods, row), self.seed_std(Experiment::Methods, row))
         };
-        let diff = |a: Option<f64>, b: Option<f64>| a.zip(b).map(|(a, b)| a - b);
-        let band = self.reward_band();
+        // a − b of two (mean, seed std) rows, with the spread of that difference.
+        let diff = |(a, sa): (Option<f64>, Option<f64>), (b, sb): (Option<f64>, Option<f64>)| {
+            (a.zip(b).map(|(a, b)| a - b), sa.zip(sb).map(|(sa, sb)| sa.hypot(sb)))
+        };
         let _ = writeln!(md, "## Scaling and sensitivity\n");
-        let _ = writeln!(md, "| quantity | ours (dB) | paper (dB) |\n|---|---|---|");
+        let _ = writeln!(
+            md,
+            "A difference of two rows' means is beyond the spread when it is larger than the \
+             std a difference of single training seeds would have, √(s₁² + s₂²) with s the \
+             rows' between-seed stds (— with fewer than two seeds per row); the band of the \
+             reward exponents against the largest of their stds. `same sign` compares with \
+             the paper's difference.\n"
+        );
+        let _ = writeln!(
+            md,
+            "| quantity | ours (dB) | seed spread (dB) | beyond the spread | paper (dB) | same sign as the paper |\n|---|---|---|---|---|---|"
+        );
         let rows = [
             (
                 "per-user loss from 2 to 4 users (allocator)",
                 diff(m("allocator", 2), m("allocator", 4)),
-                Some(PAPER_PER_USER_LOSS_DB),
+                PAPER_PER_USER_LOSS_DB,
             ),
-            (
-                "allocator − no-compat, 2 users",
-                diff(m("allocator", 2), m("no-compat", 2)),
-                Some(1.40),
-            ),
-            (
-                "allocator − no-compat, 4 users",
-                diff(m("allocator", 4), m("no-compat", 4)),
-                Some(3.54),
-            ),
+            ("allocator − no-compat, 2 users", diff(m("allocator", 2), m("no-compat", 2)), 1.40),
+            ("allocator − no-compat, 4 users", diff(m("allocator", 4), m("no-compat", 4)), 3.54),
             (
                 "allocator − no-allocator, 2 users",
                 diff(m("allocator", 2), m("no-allocator", 2)),
-                Some(2.81),
+                2.81,
             ),
             (
                 "allocator − no-allocator, 4 users",
                 diff(m("allocator", 4), m("no-allocator", 4)),
-                Some(7.94),
+                7.94,
             ),
         ];
-        let band_row =
-            ("reward exponents n = 0…4: max − min of the means", band, Some(PAPER_REWARD_BAND_DB));
+        let band_row = (
+            "reward exponents n = 0…4: max − min of the means",
+            (self.reward_band(), self.reward_band_spread()),
+            PAPER_REWARD_BAND_DB,
+        );
         // (a sweep without the reward-exponent experiment has no band)
         let reward_runs = self.of(Experiment::RewardExponent).next().is_some();
-        for (name, ours, paper) in rows.into_iter().chain(reward_runs.then_some(band_row)) {
-            let _ =
-                writeln!(md, "| {name} | {} | {} |", opt_cell(ours, false), opt_cell(paper, false));
+        for (name, (ours, spread), paper) in rows.into_iter().chain(reward_runs.then_some(band_row))
+        {
+            let yes_no = |b: Option<bool>| b.map_or("—", |b| if b { "yes" } else { "no" });
+            let beyond = ours.zip(spread).map(|(d, s)| beyond_spread(d, s));
+            let same_sign = ours.map(|d| d.signum() == paper.signum());
+            let _ = writeln!(
+                md,
+                "| {name} | {} | {} | {} | {} | {} |",
+                opt_cell(ours, false),
+                opt_cell(spread, false),
+                yes_no(beyond),
+                opt_cell(Some(paper), false),
+                yes_no(same_sign)
+            );
         }
         md.push('\n');
     }
