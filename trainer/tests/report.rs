@@ -213,6 +213,8 @@ fn report_tables_json_and_missing_runs() {
         "training_2ue.png",
         "training_4ue.png",
         "eval_methods_2ue.png",
+        "methods_2ue.png",
+        "methods_4ue.png",
         "eval_aperture.png",
         "localization_loss.png",
         "eval_localization_tracked.png",

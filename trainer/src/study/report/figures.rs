@@ -1,14 +1,122 @@
-//! The report's figures: training curves and the localization loss against σ.
+//! The report's figures: the methods as bars with their seed spread beside the paper's,
+//! training curves and the localization loss against σ.
 
 use std::path::Path;
 
 use anyhow::Context;
 
 use crate::study::plan::PAPER_LOC_SIGMAS;
-use crate::study::report::paper::PAPER_LOC_LOSS;
+use crate::study::report::paper::{PAPER_LOC_LOSS, PAPER_METHODS};
 use crate::study::report::tables::Report;
 
 impl Report {
+    /// The methods rows at `users` users as bars of their mean RSSI, each learned row with
+    /// an error bar of ± its between-seed std, and the paper's value as a marker where it
+    /// has one. `false` (nothing written) while no row at `users` has results.
+    pub(super) fn plot_methods(&self, users: usize, path: &Path) -> anyhow::Result<bool> {
+        use plotters::prelude::*;
+        use tessera_firmware_sim::report::font;
+        struct Bar {
+            method: String,
+            mean: f64,
+            seed_std: Option<f64>,
+            paper: Option<f64>,
+            learned: bool,
+        }
+        let bars: Vec<Bar> = self
+            .of(crate::study::plan::Experiment::Methods)
+            .filter(|e| e.row.users == users)
+            .filter_map(|e| {
+                let paper = PAPER_METHODS.iter().find(|p| p.0 == e.row.method && p.1 == users);
+                Some(Bar {
+                    method: e.row.method.clone(),
+                    mean: e.stats?.mean,
+                    seed_std: e.shown_seed_std(),
+                    paper: paper.map(|p| p.2),
+                    learned: !e.training_seeds.is_empty(),
+                })
+            })
+            .collect();
+        let values = || {
+            bars.iter().flat_map(|b| {
+                let s = b.seed_std.unwrap_or(0.0);
+                [Some(b.mean - s), Some(b.mean + s), b.paper].into_iter().flatten()
+            })
+        };
+        let lo = values().fold(f64::INFINITY, f64::min) - 3.0;
+        let hi = values().fold(f64::NEG_INFINITY, f64::max) + 3.0;
+        if bars.is_empty() || !(lo.is_finite() && hi.is_finite()) {
+            return Ok(false);
+        }
+        font::register();
+        let root = BitMapBackend::new(path, (1100, 560)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let n = bars.len();
+        let names: Vec<&str> = bars.iter().map(|b| b.method.as_str()).collect();
+        let label = |x: &f64| {
+            let i = x.round();
+            let on_bar = (x - i).abs() < 1e-6 && i >= 0.0;
+            on_bar.then(|| names.get(i as usize).copied()).flatten().unwrap_or("").to_string()
+        };
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("Methods, {users} users: mean RSSI ± std between training seeds"),
+                (font::FAMILY, 22),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(-0.5..(n as f64 - 0.5), lo..hi)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&label)
+            .y_desc("RSSI (dBm)")
+            .label_style((font::FAMILY, 14))
+            .draw()?;
+        for (learned, name, color) in [
+            (true, "learned", RGBColor(31, 119, 180)),
+            (false, "reference", RGBColor(150, 150, 150)),
+        ] {
+            let kind = bars.iter().enumerate().filter(|(_, b)| b.learned == learned);
+            let drawn = chart.draw_series(kind.map(|(i, b)| {
+                let x = i as f64;
+                Rectangle::new([(x - 0.35, lo), (x + 0.35, b.mean)], color.mix(0.8).filled())
+            }))?;
+            drawn.label(name).legend(move |(x, y)| {
+                Rectangle::new([(x, y - 5), (x + 16, y + 5)], color.mix(0.8).filled())
+            });
+        }
+        let whisker = ShapeStyle::from(&BLACK).stroke_width(2);
+        for (i, b) in bars.iter().enumerate() {
+            let Some(s) = b.seed_std else { continue };
+            let x = i as f64;
+            let (bottom, top) = (b.mean - s, b.mean + s);
+            chart.draw_series([
+                PathElement::new([(x, bottom), (x, top)], whisker),
+                PathElement::new([(x - 0.1, bottom), (x + 0.1, bottom)], whisker),
+                PathElement::new([(x - 0.1, top), (x + 0.1, top)], whisker),
+            ])?;
+        }
+        let paper_color = RGBColor(214, 39, 40);
+        chart
+            .draw_series(bars.iter().enumerate().filter_map(|(i, b)| {
+                Some(TriangleMarker::new((i as f64, b.paper?), 9, paper_color.filled()))
+            }))?
+            .label("paper")
+            .legend(move |(x, y)| TriangleMarker::new((x + 8, y), 7, paper_color.filled()));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font((font::FAMILY, 14))
+            .draw()?;
+        root.present().with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(true)
+    }
+
     /// Loss against σ per method and tracking, next to the paper's.
     pub(super) fn plot_localization_loss(&self, path: &Path) -> anyhow::Result<()> {
         use plotters::prelude::*;

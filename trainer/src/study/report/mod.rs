@@ -144,6 +144,14 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
         match e {
             Experiment::Methods => {
                 rep.methods_table(&mut md);
+                let mut users: Vec<usize> = rep.of(e).map(|r| r.row.users).collect();
+                users.dedup();
+                for u in users {
+                    let name = format!("methods_{u}ue.png");
+                    if rep.plot_methods(u, &figures.join(&name))? {
+                        let _ = writeln!(md, "![Methods, {u} users](figures/{name})\n");
+                    }
+                }
                 rep.derived_table(&mut md);
             }
             Experiment::Aperture => rep.aperture_table(&mut md),
