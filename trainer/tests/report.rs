@@ -215,6 +215,8 @@ fn report_tables_json_and_missing_runs() {
         "eval_methods_2ue.png",
         "methods_2ue.png",
         "methods_4ue.png",
+        "aperture.png",
+        "reward_exponent.png",
         "eval_aperture.png",
         "localization_loss.png",
         "eval_localization_tracked.png",

@@ -1,120 +1,61 @@
-//! The report's figures: the methods as bars with their seed spread beside the paper's,
-//! training curves and the localization loss against σ.
+//! The report's figures: the methods, apertures and reward exponents as bars with their
+//! seed spread beside the paper's values, training curves and the localization loss
+//! against σ.
 
 use std::path::Path;
 
 use anyhow::Context;
 
+use crate::study::plan::Experiment;
 use crate::study::plan::PAPER_LOC_SIGMAS;
-use crate::study::report::paper::{PAPER_LOC_LOSS, PAPER_METHODS};
+use crate::study::report::paper::{PAPER_APERTURES, PAPER_LOC_LOSS, PAPER_METHODS};
+use crate::study::report::results::Entry;
 use crate::study::report::tables::Report;
 
 impl Report {
-    /// The methods rows at `users` users as bars of their mean RSSI, each learned row with
-    /// an error bar of ± its between-seed std, and the paper's value as a marker where it
-    /// has one. `false` (nothing written) while no row at `users` has results.
+    /// The methods rows at `users` users as bars ([`plot_bars`]), the paper's value where
+    /// it has one. `false` (nothing written) while no row at `users` has results.
     pub(super) fn plot_methods(&self, users: usize, path: &Path) -> anyhow::Result<bool> {
-        use plotters::prelude::*;
-        use tessera_firmware_sim::report::font;
-        struct Bar {
-            method: String,
-            mean: f64,
-            seed_std: Option<f64>,
-            paper: Option<f64>,
-            learned: bool,
-        }
-        let bars: Vec<Bar> = self
-            .of(crate::study::plan::Experiment::Methods)
-            .filter(|e| e.row.users == users)
+        let rows = self.of(Experiment::Methods).filter(|e| e.row.users == users);
+        let bars: Vec<Bar> = rows
             .filter_map(|e| {
                 let paper = PAPER_METHODS.iter().find(|p| p.0 == e.row.method && p.1 == users);
-                Some(Bar {
-                    method: e.row.method.clone(),
-                    mean: e.stats?.mean,
-                    seed_std: e.shown_seed_std(),
-                    paper: paper.map(|p| p.2),
-                    learned: !e.training_seeds.is_empty(),
-                })
+                Bar::of(e, e.row.method.clone(), paper.map(|p| p.2))
             })
             .collect();
-        let values = || {
-            bars.iter().flat_map(|b| {
-                let s = b.seed_std.unwrap_or(0.0);
-                [Some(b.mean - s), Some(b.mean + s), b.paper].into_iter().flatten()
+        let title = format!("Methods, {users} users: mean RSSI ± std between training seeds");
+        plot_bars(path, &title, &bars)
+    }
+
+    /// The aperture experiment's `allocator` rows as bars ([`plot_bars`]) beside the
+    /// paper's RSSI per aperture. `false` while none has results.
+    pub(super) fn plot_aperture(&self, path: &Path) -> anyhow::Result<bool> {
+        let rows = self.of(Experiment::Aperture).filter(|e| e.row.method == "allocator");
+        let bars: Vec<Bar> = rows
+            .filter_map(|e| {
+                let paper = PAPER_APERTURES.iter().find(|p| p.0 == e.row.aperture_rows);
+                let label = format!("r{} ({} tiles)", e.row.aperture_rows, e.row.tiles_per_array);
+                Bar::of(e, label, paper.map(|p| p.1))
             })
-        };
-        let lo = values().fold(f64::INFINITY, f64::min) - 3.0;
-        let hi = values().fold(f64::NEG_INFINITY, f64::max) + 3.0;
-        if bars.is_empty() || !(lo.is_finite() && hi.is_finite()) {
-            return Ok(false);
-        }
-        font::register();
-        let root = BitMapBackend::new(path, (1100, 560)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let n = bars.len();
-        let names: Vec<&str> = bars.iter().map(|b| b.method.as_str()).collect();
-        let label = |x: &f64| {
-            let i = x.round();
-            let on_bar = (x - i).abs() < 1e-6 && i >= 0.0;
-            on_bar.then(|| names.get(i as usize).copied()).flatten().unwrap_or("").to_string()
-        };
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("Methods, {users} users: mean RSSI ± std between training seeds"),
-                (font::FAMILY, 22),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(-0.5..(n as f64 - 0.5), lo..hi)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(n)
-            .x_label_formatter(&label)
-            .y_desc("RSSI (dBm)")
-            .label_style((font::FAMILY, 14))
-            .draw()?;
-        for (learned, name, color) in [
-            (true, "learned", RGBColor(31, 119, 180)),
-            (false, "reference", RGBColor(150, 150, 150)),
-        ] {
-            let kind = bars.iter().enumerate().filter(|(_, b)| b.learned == learned);
-            let drawn = chart.draw_series(kind.map(|(i, b)| {
-                let x = i as f64;
-                Rectangle::new([(x - 0.35, lo), (x + 0.35, b.mean)], color.mix(0.8).filled())
-            }))?;
-            drawn.label(name).legend(move |(x, y)| {
-                Rectangle::new([(x, y - 5), (x + 16, y + 5)], color.mix(0.8).filled())
-            });
-        }
-        let whisker = ShapeStyle::from(&BLACK).stroke_width(2);
-        for (i, b) in bars.iter().enumerate() {
-            let Some(s) = b.seed_std else { continue };
-            let x = i as f64;
-            let (bottom, top) = (b.mean - s, b.mean + s);
-            chart.draw_series([
-                PathElement::new([(x, bottom), (x, top)], whisker),
-                PathElement::new([(x - 0.1, bottom), (x + 0.1, bottom)], whisker),
-                PathElement::new([(x - 0.1, top), (x + 0.1, top)], whisker),
-            ])?;
-        }
-        let paper_color = RGBColor(214, 39, 40);
-        chart
-            .draw_series(bars.iter().enumerate().filter_map(|(i, b)| {
-                Some(TriangleMarker::new((i as f64, b.paper?), 9, paper_color.filled()))
-            }))?
-            .label("paper")
-            .legend(move |(x, y)| TriangleMarker::new((x + 8, y), 7, paper_color.filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((font::FAMILY, 14))
-            .draw()?;
-        root.present().with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(true)
+            .collect();
+        plot_bars(path, "Aperture (allocator, 2 users): mean RSSI ± std between seeds", &bars)
+    }
+
+    /// The reward-exponent rows as bars ([`plot_bars`]; the paper gives only their band).
+    /// `false` while none has results.
+    pub(super) fn plot_reward_exponent(&self, path: &Path) -> anyhow::Result<bool> {
+        let bars: Vec<Bar> = self
+            .of(Experiment::RewardExponent)
+            .filter_map(|e| {
+                let n = e.row.reward_exponent.map_or_else(|| "—".into(), |n| n.to_string());
+                Bar::of(e, format!("n = {n}"), None)
+            })
+            .collect();
+        plot_bars(
+            path,
+            "Reward exponent (allocator, r7, 2 users): mean RSSI ± std between seeds",
+            &bars,
+        )
     }
 
     /// Loss against σ per method and tracking, next to the paper's.
@@ -218,4 +159,116 @@ pub(super) fn plot_training(
         .draw()?;
     root.present().with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
+}
+
+/// One bar of [`plot_bars`].
+struct Bar {
+    label: String,
+    /// Mean RSSI, dBm.
+    mean: f64,
+    /// Between-seed std, dB (learned rows with two or more seeds).
+    seed_std: Option<f64>,
+    /// The paper's RSSI, dBm.
+    paper: Option<f64>,
+    /// A learned row (a reference method trains nothing).
+    learned: bool,
+}
+
+impl Bar {
+    /// `entry` as a bar named `label` (`None` while it has no results).
+    fn of(entry: &Entry, label: String, paper: Option<f64>) -> Option<Self> {
+        Some(Self {
+            label,
+            mean: entry.stats?.mean,
+            seed_std: entry.shown_seed_std(),
+            paper,
+            learned: !entry.training_seeds.is_empty(),
+        })
+    }
+}
+
+/// A bar chart of mean RSSI: learned rows blue with ± their between-seed std, reference
+/// rows grey, the paper's values as red markers. `false` (nothing written) without bars.
+fn plot_bars(path: &Path, title: &str, bars: &[Bar]) -> anyhow::Result<bool> {
+    use plotters::prelude::*;
+    use tessera_firmware_sim::report::font;
+    let values = || {
+        bars.iter().flat_map(|b| {
+            let s = b.seed_std.unwrap_or(0.0);
+            [Some(b.mean - s), Some(b.mean + s), b.paper].into_iter().flatten()
+        })
+    };
+    let lo = values().fold(f64::INFINITY, f64::min) - 3.0;
+    let hi = values().fold(f64::NEG_INFINITY, f64::max) + 3.0;
+    if bars.is_empty() || !(lo.is_finite() && hi.is_finite()) {
+        return Ok(false);
+    }
+    font::register();
+    let root = BitMapBackend::new(path, (1100, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let n = bars.len();
+    let label = |x: &f64| {
+        let i = x.round();
+        let on_bar = (x - i).abs() < 1e-6 && i >= 0.0;
+        on_bar.then(|| bars.get(i as usize).map(|b| b.label.clone())).flatten().unwrap_or_default()
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (font::FAMILY, 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.5..(n as f64 - 0.5), lo..hi)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&label)
+        .y_desc("RSSI (dBm)")
+        .label_style((font::FAMILY, 14))
+        .draw()?;
+    for (learned, name, color) in
+        [(true, "learned", RGBColor(31, 119, 180)), (false, "reference", RGBColor(150, 150, 150))]
+    {
+        let kind: Vec<(usize, &Bar)> =
+            bars.iter().enumerate().filter(|(_, b)| b.learned == learned).collect();
+        if kind.is_empty() {
+            continue;
+        }
+        let drawn = chart.draw_series(kind.into_iter().map(|(i, b)| {
+            let x = i as f64;
+            Rectangle::new([(x - 0.35, lo), (x + 0.35, b.mean)], color.mix(0.8).filled())
+        }))?;
+        drawn.label(name).legend(move |(x, y)| {
+            Rectangle::new([(x, y - 5), (x + 16, y + 5)], color.mix(0.8).filled())
+        });
+    }
+    let whisker = ShapeStyle::from(&BLACK).stroke_width(2);
+    for (i, b) in bars.iter().enumerate() {
+        let Some(s) = b.seed_std else { continue };
+        let x = i as f64;
+        let (bottom, top) = (b.mean - s, b.mean + s);
+        chart.draw_series([
+            PathElement::new([(x, bottom), (x, top)], whisker),
+            PathElement::new([(x - 0.1, bottom), (x + 0.1, bottom)], whisker),
+            PathElement::new([(x - 0.1, top), (x + 0.1, top)], whisker),
+        ])?;
+    }
+    if bars.iter().any(|b| b.paper.is_some()) {
+        let paper_color = RGBColor(214, 39, 40);
+        chart
+            .draw_series(bars.iter().enumerate().filter_map(|(i, b)| {
+                Some(TriangleMarker::new((i as f64, b.paper?), 9, paper_color.filled()))
+            }))?
+            .label("paper")
+            .legend(move |(x, y)| TriangleMarker::new((x + 8, y), 7, paper_color.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((font::FAMILY, 14))
+        .draw()?;
+    root.present().with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(true)
 }

@@ -154,8 +154,18 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
                 }
                 rep.derived_table(&mut md);
             }
-            Experiment::Aperture => rep.aperture_table(&mut md),
-            Experiment::RewardExponent => rep.reward_table(&mut md),
+            Experiment::Aperture => {
+                rep.aperture_table(&mut md);
+                if rep.plot_aperture(&figures.join("aperture.png"))? {
+                    let _ = writeln!(md, "![Aperture](figures/aperture.png)\n");
+                }
+            }
+            Experiment::RewardExponent => {
+                rep.reward_table(&mut md);
+                if rep.plot_reward_exponent(&figures.join("reward_exponent.png"))? {
+                    let _ = writeln!(md, "![Reward exponent](figures/reward_exponent.png)\n");
+                }
+            }
             Experiment::Localization => {
                 rep.localization_table(&mut md);
                 rep.plot_localization_loss(&figures.join("localization_loss.png"))?;
