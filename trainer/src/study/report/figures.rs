@@ -1,6 +1,6 @@
 //! The report's figures: the methods, apertures and reward exponents as bars with their
-//! seed spread beside the paper's values, training curves and the localization loss
-//! against σ.
+//! seed spread beside the paper's values, training curves as a mean over seeds with
+//! their band, and the localization loss against σ.
 
 use std::path::Path;
 
@@ -116,18 +116,43 @@ impl Report {
     }
 }
 
-/// A line chart of several training curves (episodic return against episodes).
+/// A training curve: (episodes, episodic return) points.
+pub(super) type Curve<'a> = &'a [(f64, f64)];
+/// A method's label and its training runs' curves, one per training seed.
+pub(super) type SeedCurves<'a> = (String, Vec<Curve<'a>>);
+/// A point of a seed band: (x, mean, min, max).
+type BandPoint = (f64, f64, f64, f64);
+
+/// The mean over `runs` of curves sampled at the same x, with the min and max at each
+/// point: `(x, mean, min, max)` over the points every run has (the shortest run's length).
+fn seed_band(runs: &[Curve<'_>]) -> Vec<BandPoint> {
+    let len = runs.iter().map(|r| r.len()).min().unwrap_or(0);
+    (0..len)
+        .map(|i| {
+            let ys = runs.iter().map(|r| r[i].1);
+            let mean = ys.clone().sum::<f64>() / runs.len() as f64;
+            let lo = ys.clone().fold(f64::INFINITY, f64::min);
+            let hi = ys.fold(f64::NEG_INFINITY, f64::max);
+            (runs[0][i].0, mean, lo, hi)
+        })
+        .collect()
+}
+
+/// A line chart of training curves (episodic return against episodes): per method the
+/// mean over its training seeds, shaded between their min and max where it has several.
 pub(super) fn plot_training(
     path: &Path,
     title: &str,
-    curves: &[(String, &[(f64, f64)])],
+    curves: &[SeedCurves<'_>],
 ) -> anyhow::Result<()> {
     use plotters::prelude::*;
     use tessera_firmware_sim::report::font;
-    let points = || curves.iter().flat_map(|c| c.1.iter());
+    let bands: Vec<(String, usize, Vec<BandPoint>)> =
+        curves.iter().map(|(label, runs)| (label.clone(), runs.len(), seed_band(runs))).collect();
+    let points = || bands.iter().flat_map(|b| b.2.iter());
     let x_max = points().map(|p| p.0).fold(1.0, f64::max);
-    let lo = points().map(|p| p.1).fold(f64::INFINITY, f64::min);
-    let hi = points().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    let lo = points().map(|p| p.2).fold(f64::INFINITY, f64::min);
+    let hi = points().map(|p| p.3).fold(f64::NEG_INFINITY, f64::max);
     let pad = ((hi - lo) * 0.05).max(0.1);
     font::register();
     let root = BitMapBackend::new(path, (960, 540)).into_drawing_area();
@@ -144,11 +169,24 @@ pub(super) fn plot_training(
         .y_desc("episodic return")
         .label_style((font::FAMILY, 14))
         .draw()?;
-    for (i, (label, curve)) in curves.iter().enumerate() {
+    for (i, (label, seeds, band)) in bands.iter().enumerate() {
         let c = Palette99::pick(i).to_rgba();
+        if *seeds > 1 {
+            let outline: Vec<(f64, f64)> = band
+                .iter()
+                .map(|p| (p.0, p.3))
+                .chain(band.iter().rev().map(|p| (p.0, p.2)))
+                .collect();
+            chart.draw_series([Polygon::new(outline, c.mix(0.2).filled())])?;
+        }
+        let label = if *seeds > 1 {
+            format!("{label} (mean of {seeds} seeds, min–max)")
+        } else {
+            label.clone()
+        };
         chart
-            .draw_series(LineSeries::new(curve.iter().copied(), c.stroke_width(2)))?
-            .label(label.as_str())
+            .draw_series(LineSeries::new(band.iter().map(|p| (p.0, p.1)), c.stroke_width(2)))?
+            .label(label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c.stroke_width(2)));
     }
     chart
@@ -271,4 +309,22 @@ fn plot_bars(path: &Path, title: &str, bars: &[Bar]) -> anyhow::Result<bool> {
         .draw()?;
     root.present().with_context(|| format!("cannot write {}", path.display()))?;
     Ok(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::seed_band;
+
+    #[test]
+    fn the_seed_band_is_the_mean_and_range_over_the_points_every_run_has() {
+        let a = [(0.0, 1.0), (10.0, 3.0), (20.0, 5.0)];
+        let b = [(0.0, 3.0), (10.0, -1.0)];
+        let band = seed_band(&[&a, &b]);
+        assert_eq!(band, vec![(0.0, 2.0, 1.0, 3.0), (10.0, 1.0, -1.0, 3.0)]);
+        assert_eq!(
+            seed_band(&[&a]),
+            vec![(0.0, 1.0, 1.0, 1.0), (10.0, 3.0, 3.0, 3.0), (20.0, 5.0, 5.0, 5.0)]
+        );
+        assert!(seed_band(&[]).is_empty());
+    }
 }

@@ -255,23 +255,16 @@ pub fn report(args: &ReportArgs) -> anyhow::Result<String> {
     let mut figs: Vec<(String, String, Vec<&Entry>)> = Vec::new();
     for u in &users {
         let rows: Vec<&Entry> = rep.of(Experiment::Methods).filter(|e| e.row.users == *u).collect();
-        // One curve per training run, named by its seed when the row has several.
+        // One group of curves per row: its training runs, one per seed.
         let (jobs, outputs) = (&plan.jobs, &outputs);
-        let curves: Vec<(String, &[(f64, f64)])> = rows
+        let curves: Vec<figures::SeedCurves<'_>> = rows
             .iter()
-            .flat_map(|e| {
-                let several = e.training_seeds.len() > 1;
-                e.row.jobs.iter().filter_map(move |&j| {
-                    let seed = jobs[j].seed()?;
-                    let label = if several {
-                        format!("{} (seed {seed})", e.row.method)
-                    } else {
-                        e.row.method.clone()
-                    };
-                    Some((label, outputs[j].curve.as_slice()))
-                })
+            .map(|e| {
+                let runs = e.row.jobs.iter().filter(|&&j| jobs[j].seed().is_some());
+                let runs = runs.map(|&j| outputs[j].curve.as_slice()).filter(|c| !c.is_empty());
+                (e.row.method.clone(), runs.collect::<Vec<_>>())
             })
-            .filter(|c| !c.1.is_empty())
+            .filter(|(_, runs)| !runs.is_empty())
             .collect();
         let name = format!("training_{u}ue.png");
         if curves.is_empty() {
