@@ -162,13 +162,11 @@ impl CentralArgs {
         let row = |i: usize| &global[i * ENTITY_FEATURES..(i + 1) * ENTITY_FEATURES];
         // A user's offset from a focal point in metres, from their normalized rows.
         let offset = |u: &[f32], f: &[f32]| Vec3::from_fn(|a, _| (u[2 + a] - f[5 + a]) * scale[a]);
-        let mut order = [0usize; MAX_USERS];
-        for (i, o) in order.iter_mut().enumerate() {
-            *o = i;
-        }
-        if self.central_frame == CentralFrame::RelativeSorted {
-            order = users_by_position(k, global);
-        }
+        let order: [usize; MAX_USERS] = if self.central_frame == CentralFrame::RelativeSorted {
+            users_by_position(k, global)
+        } else {
+            core::array::from_fn(|i| i)
+        };
         let order = &order[..k];
         let segments = global.len() / ENTITY_FEATURES - k;
         let mut o = out.iter_mut();
@@ -202,10 +200,7 @@ impl CentralArgs {
 /// `k` on are their own index.
 pub fn users_by_position(k: usize, global: &[f32]) -> [usize; MAX_USERS] {
     let row = |i: usize| &global[i * ENTITY_FEATURES..(i + 1) * ENTITY_FEATURES];
-    let mut order = [0usize; MAX_USERS];
-    for (i, o) in order.iter_mut().enumerate() {
-        *o = i;
-    }
+    let mut order: [usize; MAX_USERS] = core::array::from_fn(|i| i);
     order[..k].sort_by(|&a, &b| row(a)[2..4].partial_cmp(&row(b)[2..4]).unwrap_or(Equal));
     order
 }
@@ -262,11 +257,11 @@ pub const MAX_SLOT_MAPS: usize = 720;
 /// lexicographic order of (σ(L−1), …, σ(0)); `None` when there are more than
 /// [`MAX_SLOT_MAPS`] (or no users).
 pub fn slot_maps(users: usize, segments: usize) -> Option<Vec<Vec<u8>>> {
-    let served = users.min(segments);
-    let total = u32::try_from(segments).ok().and_then(|l| users.checked_pow(l))?;
     if users == 0 {
         return None;
     }
+    let served = users.min(segments);
+    let total = u32::try_from(segments).ok().and_then(|l| users.checked_pow(l))?;
     let mut maps = Vec::new();
     for code in 0..total {
         let map: Vec<u8> =
