@@ -17,7 +17,7 @@ use tessera_shared::obs::ENTITY_FEATURES;
 use tessera_shared::scenario::Scenario;
 
 use crate::algos::allocator_q::{device_candidates, entity_tensor, greedy};
-use crate::algos::central_ppo::CentralArgs;
+use crate::algos::central_ppo::{CentralArgs, UserOrder};
 use crate::envs::reflector::{AllocationRequest, write_state};
 use crate::nets::actor::Actor;
 use crate::nets::allocator::Allocator;
@@ -205,6 +205,8 @@ struct CentralNetworks {
     actor: Actor,
     central: CentralArgs,
     compat: Option<CompatMatrix>,
+    /// The users by position, kept from tick to tick over the whole run.
+    order: UserOrder,
     device: Device,
 }
 
@@ -214,7 +216,13 @@ impl CentralCommander {
         Self {
             state: ControlState::new(scenario, 0.0),
             scenario: scenario.clone(),
-            nets: CentralNetworks { actor, central, compat: None, device: device.clone() },
+            nets: CentralNetworks {
+                actor,
+                central,
+                compat: None,
+                order: UserOrder::default(),
+                device: device.clone(),
+            },
         }
     }
 }
@@ -233,7 +241,8 @@ impl Networks for CentralNetworks {
         write_state(&global, &mut flat);
         let width = self.central.input_dim(s);
         let mut input = vec![0.0; width];
-        self.central.write_input(s, &flat, compat, &mut input);
+        self.central.update_order(s, &flat, &mut self.order);
+        self.central.write_input(s, &flat, compat, &self.order, &mut input);
         let x = Tensor::<2>::from_data(TensorData::new(input, [1, width]), &self.device);
         let d = tensor_to_vec(self.actor.deterministic_action(x));
         for (m, delta) in moves.iter_mut().zip(d.chunks_exact(3)) {

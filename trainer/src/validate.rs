@@ -43,7 +43,8 @@ pub fn check_train_args(args: &TrainArgs) -> anyhow::Result<()> {
     within("epsilon-end", a.epsilon_end, 0.0, 1.0)?;
     within("proposal-samples", a.proposal_samples, 1, 100_000)?;
     within("tracking-step-m", args.low_level.tracking_step_m, 0.0, MAX_LENGTH_M)?;
-    within("central-step-m", args.central.central_step_m, 0.0, MAX_LENGTH_M)
+    within("central-step-m", args.central.central_step_m, 0.0, MAX_LENGTH_M)?;
+    within("central-sort-margin-m", args.central.central_sort_margin_m, 0.0, MAX_LENGTH_M)
 }
 
 /// Checks PPO's settings.
@@ -158,7 +159,7 @@ mod tests {
     }
 
     /// Every numeric flag of `train`.
-    const NUMERIC_FLAGS: [&str; 33] = [
+    const NUMERIC_FLAGS: [&str; 34] = [
         "--episodes",
         "--reward-exponent",
         "--loc-sigma",
@@ -191,6 +192,7 @@ mod tests {
         "--proposal-samples",
         "--tracking-step-m",
         "--central-step-m",
+        "--central-sort-margin-m",
         "--critic-hidden",
     ];
 

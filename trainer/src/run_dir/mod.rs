@@ -338,6 +338,7 @@ mod tests {
                 central_frame: CentralFrame::RelativeCompat,
                 central_step_m: 1.5,
                 central_expert: CentralExpert::SlotMap,
+                central_sort_margin_m: 0.75,
             },
             signing: ImageSigningArgs {
                 signing_key: Some(PathBuf::from("signing.key")),

@@ -118,6 +118,12 @@ pub struct CentralArgs {
     /// users listed by position (`slot-map`, beyond the paper).
     #[arg(long, value_enum, default_value_t)]
     pub central_expert: CentralExpert,
+    /// Hysteresis of the users' order by position (`relative-sorted`, `slot-map`), metres:
+    /// once an episode has started, two users trade slots only when the one listed first
+    /// stands more than this far east (x) of the other ([`UserOrder`]); 0 re-sorts every
+    /// tick (beyond the paper either way).
+    #[arg(long, default_value_t = 0.0)]
+    pub central_sort_margin_m: f32,
 }
 
 impl CentralArgs {
@@ -140,16 +146,26 @@ impl CentralArgs {
         }
     }
 
+    /// Brings `order` up to the flat global state `global` (laid out as for
+    /// [`Self::write_input`]) with this run's margin ([`UserOrder::update`]).
+    pub fn update_order(&self, scenario: &Scenario, global: &[f32], order: &mut UserOrder) {
+        let k = scenario.user_count().min(MAX_USERS);
+        let x_scale_m = scenario.normalization.scale[0];
+        order.update(k, global, self.central_sort_margin_m, x_scale_m);
+    }
+
     /// Writes the agent's input from the flat global state `global` (K user rows, then L
     /// segment rows, [`ENTITY_FEATURES`] each, as [`write_state`](crate::envs::reflector::write_state)
-    /// lays them) and the compatibility `compat` (read by `relative-compat` only) into
-    /// `out` (`input_dim` values). Offsets are recovered in metres from the normalization;
-    /// every value is finite and bounded.
+    /// lays them), the compatibility `compat` (read by `relative-compat` only) and the
+    /// users' order (read by `relative-sorted` only; [`Self::update_order`] on `global`)
+    /// into `out` (`input_dim` values). Offsets are recovered in metres from the
+    /// normalization; every value is finite and bounded.
     pub fn write_input(
         &self,
         scenario: &Scenario,
         global: &[f32],
         compat: &CompatMatrix,
+        order: &UserOrder,
         out: &mut [f32],
     ) {
         if self.central_frame == CentralFrame::Global {
@@ -162,12 +178,10 @@ impl CentralArgs {
         let row = |i: usize| &global[i * ENTITY_FEATURES..(i + 1) * ENTITY_FEATURES];
         // A user's offset from a focal point in metres, from their normalized rows.
         let offset = |u: &[f32], f: &[f32]| Vec3::from_fn(|a, _| (u[2 + a] - f[5 + a]) * scale[a]);
-        let order: [usize; MAX_USERS] = if self.central_frame == CentralFrame::RelativeSorted {
-            users_by_position(k, global)
-        } else {
-            core::array::from_fn(|i| i)
-        };
-        let order = &order[..k];
+        let placed = UserOrder::default();
+        let order =
+            if self.central_frame == CentralFrame::RelativeSorted { order } else { &placed };
+        let order = &order.users()[..k];
         let segments = global.len() / ENTITY_FEATURES - k;
         let mut o = out.iter_mut();
         for l in 0..segments {
@@ -203,6 +217,60 @@ pub fn users_by_position(k: usize, global: &[f32]) -> [usize; MAX_USERS] {
     let mut order: [usize; MAX_USERS] = core::array::from_fn(|i| i);
     order[..k].sort_by(|&a, &b| row(a)[2..4].partial_cmp(&row(b)[2..4]).unwrap_or(Equal));
     order
+}
+
+/// The users of one environment listed by position, kept from tick to tick for the
+/// `relative-sorted` frame and the slot-map expert: by x, then y ([`users_by_position`])
+/// when an episode starts, and on every tick when there is no margin. With a margin
+/// m > 0, two neighbours in the list trade places only when the first stands more than
+/// m metres east (x) of the second, so users walking side by side do not swap slots
+/// (and their segments) on every small step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct UserOrder {
+    users: [usize; MAX_USERS],
+    started: bool,
+}
+
+impl Default for UserOrder {
+    /// The users in the order they were placed, sorted afresh on the first update.
+    fn default() -> Self {
+        Self { users: core::array::from_fn(|i| i), started: false }
+    }
+}
+
+impl UserOrder {
+    /// The user in each slot; entries from the user count on are their own index.
+    pub fn users(&self) -> &[usize; MAX_USERS] {
+        &self.users
+    }
+
+    /// Forgets the order (an episode starts): the next update sorts afresh.
+    pub fn restart(&mut self) {
+        self.started = false;
+    }
+
+    /// Brings the order of the first `k` users up to the flat global state `global`
+    /// (laid out as for [`CentralArgs::write_input`]; x normalized by `x_scale_m`
+    /// metres) with hysteresis `margin_m` metres (see the type).
+    pub fn update(&mut self, k: usize, global: &[f32], margin_m: f32, x_scale_m: f32) {
+        if !self.started || margin_m <= 0.0 {
+            self.users = users_by_position(k, global);
+            self.started = true;
+            return;
+        }
+        let x_m = |i: usize| global[i * ENTITY_FEATURES + 2] * x_scale_m;
+        // Each swap removes one pair out of x order, so this ends within k(k−1)/2 swaps.
+        let mut swapped = true;
+        while swapped {
+            swapped = false;
+            for j in 1..k {
+                if x_m(self.users[j - 1]) > x_m(self.users[j]) + margin_m {
+                    self.users.swap(j - 1, j);
+                    swapped = true;
+                }
+            }
+        }
+    }
 }
 
 /// Every focal point of the flat global state `global` toward a user's held fix, at most
@@ -242,11 +310,17 @@ pub fn heuristic_move(
 }
 
 /// The slot-map expert's move ([`CentralExpert::SlotMap`]): segment l's focal point
-/// toward the user in slot `map[l]` of [`users_by_position`], at most `step_m` per axis.
-/// Writes `[L][3]` metres into `out`.
-pub fn slot_move(scenario: &Scenario, global: &[f32], map: &[u8], step_m: f32, out: &mut [f32]) {
-    let order = users_by_position(scenario.user_count().min(MAX_USERS), global);
-    move_toward(scenario, global, step_m, |l| order[usize::from(map[l])], out);
+/// toward the user in slot `map[l]` of `order` (kept up to `global`), at most `step_m`
+/// per axis. Writes `[L][3]` metres into `out`.
+pub fn slot_move(
+    scenario: &Scenario,
+    global: &[f32],
+    order: &UserOrder,
+    map: &[u8],
+    step_m: f32,
+    out: &mut [f32],
+) {
+    move_toward(scenario, global, step_m, |l| order.users()[usize::from(map[l])], out);
 }
 
 /// Most slot maps [`slot_maps`] lists before it gives up (6 users on 6 segments: 720).
@@ -334,6 +408,8 @@ pub struct CentralEnv {
     central: CentralArgs,
     /// The slot-map expert's σ (empty until [`Self::choose_slot_map`]).
     slot_map: Vec<u8>,
+    /// Each environment's users by position, up to its current state.
+    orders: Vec<UserOrder>,
     inner_obs: Vec<f32>,
     inner_states: Vec<f32>,
     inner_step: VecStep,
@@ -351,6 +427,7 @@ impl CentralEnv {
             inner_step: VecStep::new(&spec),
             returns: vec![0.0; spec.num_envs],
             slot_map: Vec::new(),
+            orders: vec![UserOrder::default(); spec.num_envs],
             inner,
             central,
         }
@@ -406,14 +483,29 @@ impl CentralEnv {
         Ok(best)
     }
 
-    /// Writes every environment's agent input from the inner flat global states and each
-    /// environment's compatibility in `compat`.
-    fn write_inputs(&self, global: &[f32], compat: &[CompatMatrix], out: &mut [f32]) {
+    /// Writes every environment's agent input from the inner flat global states, each
+    /// environment's compatibility in `compat` and its users' order in `orders`.
+    fn write_inputs(
+        &self,
+        global: &[f32],
+        compat: &[CompatMatrix],
+        orders: &[UserOrder],
+        out: &mut [f32],
+    ) {
         let scenario = self.inner.world().scenario();
         let (from, to) = (self.inner.spec().state_dim, self.central.input_dim(scenario));
         let envs = global.chunks_exact(from).zip(out.chunks_exact_mut(to)).zip(compat);
-        for ((g, o), c) in envs {
-            self.central.write_input(scenario, g, c, o);
+        for (((g, o), c), order) in envs.zip(orders) {
+            self.central.write_input(scenario, g, c, order, o);
+        }
+    }
+
+    /// Brings each environment's order in `orders` up to its inner flat global state.
+    fn update_orders(&self, global: &[f32], orders: &mut [UserOrder]) {
+        let scenario = self.inner.world().scenario();
+        let envs = global.chunks_exact(self.inner.spec().state_dim).zip(orders);
+        for (g, order) in envs {
+            self.central.update_order(scenario, g, order);
         }
     }
 }
@@ -436,7 +528,11 @@ impl VecEnv for CentralEnv {
     fn reset(&mut self, seed: u64, obs: &mut [f32], states: &mut [f32]) {
         let mut global = core::mem::take(&mut self.inner_states);
         self.inner.reset(seed, &mut self.inner_obs, &mut global);
-        self.write_inputs(&global, &self.inner.high_level.compat, states);
+        let mut orders = core::mem::take(&mut self.orders);
+        orders.iter_mut().for_each(UserOrder::restart);
+        self.update_orders(&global, &mut orders);
+        self.write_inputs(&global, &self.inner.high_level.compat, &orders, states);
+        self.orders = orders;
         self.inner_states = global;
         obs.copy_from_slice(states);
         self.returns.fill(0.0);
@@ -453,8 +549,18 @@ impl VecEnv for CentralEnv {
         for (ret, r) in self.returns.iter_mut().zip(system) {
             *ret += f64::from(*r);
         }
-        self.write_inputs(&step.states, &self.inner.high_level.compat, &mut out.states);
-        self.write_inputs(&step.final_states, &last_compat, &mut out.final_states);
+        // An episode's last state is read in the order kept through it; the next episode's
+        // first state starts a new order.
+        let mut last_orders = self.orders.clone();
+        self.update_orders(&step.final_states, &mut last_orders);
+        self.write_inputs(&step.final_states, &last_compat, &last_orders, &mut out.final_states);
+        let mut orders = core::mem::take(&mut self.orders);
+        for e in &step.episodes {
+            orders[e.env].restart();
+        }
+        self.update_orders(&step.states, &mut orders);
+        self.write_inputs(&step.states, &self.inner.high_level.compat, &orders, &mut out.states);
+        self.orders = orders;
         out.obs.copy_from_slice(&out.states);
         out.terminated.copy_from_slice(&step.terminated);
         out.truncated.copy_from_slice(&step.truncated);
@@ -477,10 +583,12 @@ impl VecEnv for CentralEnv {
         let (state_dim, step) = (self.inner.spec().state_dim, self.central.step_m(scenario));
         let envs = self.inner_states.chunks_exact(state_dim).zip(&self.inner.high_level.compat);
         let moves = actions.chunks_exact_mut(3 * scenario.segment_count());
-        for ((global, compat), out) in envs.zip(moves) {
+        for (((global, compat), order), out) in envs.zip(&self.orders).zip(moves) {
             match self.central.central_expert {
                 CentralExpert::Heuristic => heuristic_move(scenario, global, compat, step, out),
-                CentralExpert::SlotMap => slot_move(scenario, global, &self.slot_map, step, out),
+                CentralExpert::SlotMap => {
+                    slot_move(scenario, global, order, &self.slot_map, step, out);
+                }
             }
         }
         true

@@ -50,7 +50,9 @@ fn the_relative_frame_reads_every_user_from_every_focal_point_in_steps() {
     let mut input = vec![f32::NAN; central.input_dim(&s)];
     assert_eq!(input.len(), 4 * (3 * 2 + 6) + 3 * 2);
     let compat = CompatMatrix::compute(&s, &users, &VisibilityMask::all_visible());
-    central.write_input(&s, &global, &compat, &mut input);
+    let mut order = UserOrder::default();
+    central.update_order(&s, &global, &mut order);
+    central.write_input(&s, &global, &compat, &order, &mut input);
     // Segment 0: user 0 is 1 m away in x (2 steps), user 1 −2 m in x and 1 m in y.
     let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-4);
     assert!(close(&input[0..6], &[2.0, 0.0, 0.0, -4.0, 2.0, 0.0]), "{:?}", &input[0..6]);
@@ -63,13 +65,13 @@ fn the_relative_frame_reads_every_user_from_every_focal_point_in_steps() {
     assert!(input.iter().all(|v| v.is_finite()));
     // The paper's frame is the global state itself.
     let mut paper = vec![0.0; CentralArgs::default().input_dim(&s)];
-    CentralArgs::default().write_input(&s, &global, &compat, &mut paper);
+    CentralArgs::default().write_input(&s, &global, &compat, &order, &mut paper);
     assert_eq!(paper, global);
     // With the compatibility: C[k, l] follows each user's offset.
     let with_c = CentralArgs { central_frame: CentralFrame::RelativeCompat, ..central };
     let mut input = vec![f32::NAN; with_c.input_dim(&s)];
     assert_eq!(input.len(), 4 * (4 * 2 + 6) + 3 * 2);
-    with_c.write_input(&s, &global, &compat, &mut input);
+    with_c.write_input(&s, &global, &compat, &order, &mut input);
     assert!(close(&input[0..3], &[2.0, 0.0, 0.0]) && close(&input[4..7], &[-4.0, 2.0, 0.0]));
     assert_eq!([input[3], input[7]], [compat.values[0][0], compat.values[1][0]]);
     assert_eq!(input[14 + 3], compat.values[0][1], "segment 1's first user");
@@ -78,9 +80,9 @@ fn the_relative_frame_reads_every_user_from_every_focal_point_in_steps() {
     // the user rows; the input is otherwise the relative one.
     let sorted = CentralArgs { central_frame: CentralFrame::RelativeSorted, ..central };
     let mut by_x = vec![f32::NAN; sorted.input_dim(&s)];
-    sorted.write_input(&s, &global, &compat, &mut by_x);
+    sorted.write_input(&s, &global, &compat, &order, &mut by_x);
     let mut plain = vec![f32::NAN; central.input_dim(&s)];
-    central.write_input(&s, &global, &compat, &mut plain);
+    central.write_input(&s, &global, &compat, &order, &mut plain);
     assert_eq!((&by_x[0..3], &by_x[3..6]), (&plain[3..6], &plain[0..3]));
     assert_eq!(&by_x[6..12], &plain[6..12]);
     assert_eq!((&by_x[48..51], &by_x[51..54]), (&plain[51..54], &plain[48..51]));
@@ -161,7 +163,7 @@ fn the_relative_central_env_acts_with_its_step_and_bootstraps_from_the_same_fram
     let s = env.inner.world().scenario().clone();
     let frame = |global: &[f32], compat: &CompatMatrix| {
         let mut o = vec![0.0; 62];
-        central.write_input(&s, global, compat, &mut o);
+        central.write_input(&s, global, compat, &UserOrder::default(), &mut o);
         o
     };
     let mut out = VecStep::new(&spec);
@@ -318,12 +320,15 @@ fn the_slot_map_expert_is_one_linear_map_of_the_sorted_input() {
     let mut global = vec![0.0; 6 * ENTITY_FEATURES];
     write_state(&GlobalState::encode(&s.normalization, &users, &centroids, &focal), &mut global);
     assert_eq!(&users_by_position(2, &global)[..2], &[1, 0]);
+    let mut order = UserOrder::default();
+    central.update_order(&s, &global, &mut order);
+    assert_eq!(&order.users()[..2], &[1, 0]);
     let compat = CompatMatrix::compute(&s, &users, &VisibilityMask::all_visible());
     let mut input = vec![f32::NAN; central.input_dim(&s)];
-    central.write_input(&s, &global, &compat, &mut input);
+    central.write_input(&s, &global, &compat, &order, &mut input);
     let map = [1u8, 0, 0, 1];
     let mut moves = vec![f32::NAN; 12];
-    slot_move(&s, &global, &map, step, &mut moves);
+    slot_move(&s, &global, &order, &map, step, &mut moves);
     for (l, &slot) in map.iter().enumerate() {
         let user = users[[1, 0][usize::from(slot)]];
         let offset = &input[l * 12 + 3 * usize::from(slot)..][..3];
@@ -345,6 +350,7 @@ fn the_chosen_slot_map_is_the_best_of_its_trials_and_is_then_the_expert() {
         central_frame: CentralFrame::RelativeSorted,
         central_step_m: 1.5,
         central_expert: CentralExpert::SlotMap,
+        ..Default::default()
     };
     let mut s = Scenario::preset(Preset::Conference2Ue);
     s.control.episode_ticks = 4;
@@ -395,7 +401,116 @@ fn the_chosen_slot_map_is_the_best_of_its_trials_and_is_then_the_expert() {
     let scenario = env.inner.world().scenario().clone();
     for e in 0..2 {
         let mut want = vec![0.0; 12];
-        slot_move(&scenario, &env.inner_states[e * g..(e + 1) * g], &map, 1.5, &mut want);
+        let global = &env.inner_states[e * g..(e + 1) * g];
+        slot_move(&scenario, global, &env.orders[e], &map, 1.5, &mut want);
         assert_eq!(&demo[e * 12..(e + 1) * 12], &want[..]);
+    }
+}
+
+/// A flat global state of users only, at (x, y) in normalized units.
+fn users_at(xy: &[(f32, f32)]) -> Vec<f32> {
+    let mut global = vec![0.0; xy.len() * ENTITY_FEATURES];
+    for (row, (x, y)) in global.chunks_exact_mut(ENTITY_FEATURES).zip(xy) {
+        (row[2], row[3]) = (*x, *y);
+    }
+    global
+}
+
+#[test]
+fn users_trade_slots_only_beyond_the_margin_and_an_episode_sorts_afresh() {
+    // x normalized by 10 m: 0.05 is 0.5 m.
+    let (scale, margin) = (10.0, 1.0);
+    let mut order = UserOrder::default();
+    order.update(3, &users_at(&[(0.3, 0.0), (0.0, 0.0), (0.1, 0.0)]), margin, scale);
+    assert_eq!(&order.users()[..3], &[1, 2, 0], "the first update sorts by x");
+    // User 1 walks 0.5 m east of user 2: within the margin, the slots stay.
+    let beside = users_at(&[(0.3, 0.0), (0.15, 0.0), (0.1, 0.0)]);
+    order.update(3, &beside, margin, scale);
+    assert_eq!(&order.users()[..3], &[1, 2, 0]);
+    assert_eq!(&users_by_position(3, &beside)[..3], &[2, 1, 0], "a plain sort swaps");
+    let mut plain = order;
+    plain.update(3, &beside, 0.0, scale);
+    assert_eq!(plain.users(), &users_by_position(3, &beside), "no margin: a plain sort");
+    // 1.5 m east of user 2 and 0.5 m past user 0: it passes user 2 only.
+    let past = users_at(&[(0.3, 0.0), (0.35, 0.0), (0.2, 0.0)]);
+    order.update(3, &past, margin, scale);
+    assert_eq!(&order.users()[..3], &[2, 1, 0]);
+    // Far past both: it reaches the last slot, in one update.
+    order.update(3, &users_at(&[(0.3, 0.0), (0.9, 0.0), (0.2, 0.0)]), margin, scale);
+    assert_eq!(&order.users()[..3], &[2, 0, 1]);
+    // A new episode sorts afresh (x, then y); NaN positions trade nothing.
+    order.restart();
+    let fresh = users_at(&[(0.1, 0.2), (0.4, 0.0), (0.1, -0.3)]);
+    order.update(3, &fresh, margin, scale);
+    assert_eq!(&order.users()[..3], &[2, 0, 1]);
+    let before = order;
+    order.update(3, &users_at(&[(f32::NAN, 0.0), (0.0, 0.0), (0.1, 0.0)]), margin, scale);
+    assert_eq!(order.users()[..3], before.users()[..3]);
+    assert_eq!(&order.users()[3..], &before.users()[3..], "unused slots keep their index");
+}
+
+#[test]
+fn the_sorted_env_keeps_each_episodes_order_and_reads_its_last_state_in_it() {
+    let _rng = crate::nets::burn_rng_lock();
+    let central = CentralArgs {
+        central_frame: CentralFrame::RelativeSorted,
+        central_step_m: 1.5,
+        central_expert: CentralExpert::SlotMap,
+        central_sort_margin_m: 3.0,
+    };
+    let s = Scenario::preset(Preset::Conference4Ue);
+    let world = World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
+    let cfg = EnvConfig {
+        num_envs: 2,
+        reward_exponent: 2.0,
+        loc_sigma_m: 0.0,
+        low_level: Default::default(),
+    };
+    let mut env =
+        CentralEnv::new(ReflectorEnv::new(world, cfg, SystemRewardTap::default()), central);
+    env.slot_map = vec![0, 1, 2, 3];
+    let spec = env.spec();
+    let (mut obs, mut states) = (vec![0.0; 2 * spec.obs_dim], vec![0.0; 2 * spec.state_dim]);
+    env.reset(3, &mut obs, &mut states);
+    let g = env.inner.spec().state_dim;
+    let frame = |global: &[f32], compat: &CompatMatrix, order: &UserOrder| {
+        let mut o = vec![0.0; spec.obs_dim];
+        central.write_input(&s, global, compat, order, &mut o);
+        o
+    };
+    // The test keeps its own orders, and counts the ticks they differ from a plain sort.
+    let mut mine = [UserOrder::default(); 2];
+    for (e, order) in mine.iter_mut().enumerate() {
+        central.update_order(&s, &env.inner_states[e * g..(e + 1) * g], order);
+        assert_eq!(order.users(), &users_by_position(4, &env.inner_states[e * g..]));
+    }
+    let (mut out, mut demo) = (VecStep::new(&spec), vec![0.0; 2 * spec.action_dim]);
+    let mut held = 0;
+    for t in 0..s.control.episode_ticks {
+        let compat = env.inner.high_level.compat.clone();
+        assert!(env.demonstration(&mut demo));
+        env.step(&demo, &mut out);
+        for (e, order) in mine.iter_mut().enumerate() {
+            let rows = e * g..(e + 1) * g;
+            let w = e * spec.obs_dim..(e + 1) * spec.obs_dim;
+            let now = &env.inner.high_level.compat[e];
+            if out.truncated[e] {
+                let mut last = *order;
+                central.update_order(&s, &env.inner_step.final_states[rows.clone()], &mut last);
+                let want = frame(&env.inner_step.final_states[rows.clone()], &compat[e], &last);
+                assert_eq!(out.final_states[w.clone()], want[..], "tick {t}");
+                order.restart();
+            }
+            central.update_order(&s, &env.inner_step.states[rows.clone()], order);
+            assert_eq!(out.states[w], frame(&env.inner_step.states[rows.clone()], now, order)[..]);
+            held +=
+                usize::from(order.users() != &users_by_position(4, &env.inner_step.states[rows]));
+        }
+    }
+    assert!(out.truncated.iter().all(|t| *t), "one whole episode");
+    assert!(held > 0, "the margin held an order a plain sort would have changed");
+    for (e, order) in mine.iter().enumerate() {
+        assert_eq!(order.users(), &users_by_position(4, &env.inner_states[e * g..]), "afresh");
+        assert_eq!(&env.orders[e], order);
     }
 }
