@@ -58,34 +58,44 @@ impl Report {
         )
     }
 
-    /// Loss against σ per method and tracking, next to the paper's.
+    /// Loss against σ per method and tracking, next to the paper's; the learned points
+    /// with ± the seed spread of the loss ([`Report::localization_loss_spread`]).
     pub(super) fn plot_localization_loss(&self, path: &Path) -> anyhow::Result<()> {
         use plotters::prelude::*;
         use tessera_firmware_sim::report::font;
         let sigmas = PAPER_LOC_SIGMAS;
-        let series = |method: &str, tracked: bool| -> Vec<(f64, f64)> {
+        // (σ, loss, its seed spread) of every σ with a loss.
+        let series = |method: &str, tracked: bool| -> Vec<(f64, f64, Option<f64>)> {
             sigmas
                 .iter()
-                .filter_map(|&s| Some((f64::from(s), self.localization_loss(method, s, tracked)?)))
+                .filter_map(|&s| {
+                    let loss = self.localization_loss(method, s, tracked)?;
+                    Some((f64::from(s), loss, self.localization_loss_spread(method, s, tracked)))
+                })
                 .collect()
         };
-        type Line = (String, Vec<(f64, f64)>, RGBColor);
+        type Line = (String, Vec<(f64, f64, Option<f64>)>, RGBColor);
         let mut lines: Vec<Line> = vec![
             ("allocator, held".into(), series("allocator", false), RGBColor(31, 119, 180)),
             ("allocator, tracked".into(), series("allocator", true), RGBColor(255, 127, 14)),
             ("heuristic, held".into(), series("heuristic", false), RGBColor(44, 160, 44)),
             ("heuristic, tracked".into(), series("heuristic", true), RGBColor(214, 39, 40)),
         ];
-        let paper = core::iter::once((0.0, 0.0))
-            .chain(PAPER_LOC_LOSS.iter().map(|p| (f64::from(p.0), p.1)));
+        let paper = core::iter::once((0.0, 0.0, None))
+            .chain(PAPER_LOC_LOSS.iter().map(|p| (f64::from(p.0), p.1, None)));
         lines.push(("paper (allocator)".into(), paper.collect(), RGBColor(80, 80, 80)));
-        let hi = lines.iter().flat_map(|l| l.1.iter().map(|p| p.1)).fold(1.0, f64::max);
-        let lo = lines.iter().flat_map(|l| l.1.iter().map(|p| p.1)).fold(0.0, f64::min);
+        let ends = || {
+            lines.iter().flat_map(|l| l.1.iter()).flat_map(|p| {
+                let s = p.2.unwrap_or(0.0);
+                [p.1 - s, p.1 + s]
+            })
+        };
+        let (lo, hi) = (ends().fold(0.0, f64::min), ends().fold(1.0, f64::max));
         font::register();
         let root = BitMapBackend::new(path, (960, 600)).into_drawing_area();
         root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(&root)
-            .caption("Loss against σ = 0 (dB)", (font::FAMILY, 22))
+            .caption("Loss against σ = 0 (dB), learned ± seed spread", (font::FAMILY, 22))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(55)
@@ -99,10 +109,14 @@ impl Report {
         for (label, points, color) in &lines {
             let style = ShapeStyle::from(color).stroke_width(2);
             chart
-                .draw_series(LineSeries::new(points.iter().copied(), style))?
+                .draw_series(LineSeries::new(points.iter().map(|p| (p.0, p.1)), style))?
                 .label(label.as_str())
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], style));
-            chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, style.filled())))?;
+            chart.draw_series(points.iter().map(|p| Circle::new((p.0, p.1), 3, style.filled())))?;
+            for &(x, y, spread) in points {
+                let Some(s) = spread else { continue };
+                chart.draw_series(whisker(x, y - s, y + s, 0.04, style))?;
+            }
         }
         chart
             .configure_series_labels()
@@ -199,6 +213,22 @@ pub(super) fn plot_training(
     Ok(())
 }
 
+/// An error bar at `x` from `bottom` to `top` (data units), its caps `half_width` wide.
+fn whisker(
+    x: f64,
+    bottom: f64,
+    top: f64,
+    half_width: f64,
+    style: plotters::style::ShapeStyle,
+) -> [plotters::element::PathElement<(f64, f64)>; 3] {
+    use plotters::element::PathElement;
+    [
+        PathElement::new([(x, bottom), (x, top)], style),
+        PathElement::new([(x - half_width, bottom), (x + half_width, bottom)], style),
+        PathElement::new([(x - half_width, top), (x + half_width, top)], style),
+    ]
+}
+
 /// One bar of [`plot_bars`].
 struct Bar {
     label: String,
@@ -280,16 +310,10 @@ fn plot_bars(path: &Path, title: &str, bars: &[Bar]) -> anyhow::Result<bool> {
             Rectangle::new([(x, y - 5), (x + 16, y + 5)], color.mix(0.8).filled())
         });
     }
-    let whisker = ShapeStyle::from(&BLACK).stroke_width(2);
+    let black = ShapeStyle::from(&BLACK).stroke_width(2);
     for (i, b) in bars.iter().enumerate() {
         let Some(s) = b.seed_std else { continue };
-        let x = i as f64;
-        let (bottom, top) = (b.mean - s, b.mean + s);
-        chart.draw_series([
-            PathElement::new([(x, bottom), (x, top)], whisker),
-            PathElement::new([(x - 0.1, bottom), (x + 0.1, bottom)], whisker),
-            PathElement::new([(x - 0.1, top), (x + 0.1, top)], whisker),
-        ])?;
+        chart.draw_series(whisker(i as f64, b.mean - s, b.mean + s, 0.1, black))?;
     }
     if bars.iter().any(|b| b.paper.is_some()) {
         let paper_color = RGBColor(214, 39, 40);

@@ -152,7 +152,11 @@ impl Report {
 
     /// The between-seed std of the first `experiment` row matching `pred`
     /// ([`Entry::shown_seed_std`]: `None` with fewer than two seeds with results).
-    fn seed_std(&self, experiment: Experiment, pred: impl Fn(&Row) -> bool) -> Option<f64> {
+    pub(super) fn seed_std(
+        &self,
+        experiment: Experiment,
+        pred: impl Fn(&Row) -> bool,
+    ) -> Option<f64> {
         self.of(experiment).find(|e| pred(&e.row)).and_then(Entry::shown_seed_std)
     }
 
@@ -293,6 +297,23 @@ impl Report {
     pub(super) fn localization_loss(&self, method: &str, sigma: f32, tracked: bool) -> Option<f64> {
         let at = |s: f32| self.localization_mean(method, s, tracked);
         at(0.0).zip(at(sigma)).map(|(a, b)| a - b)
+    }
+
+    /// The seed spread of [`Self::localization_loss`] at σ > 0, √(s₀² + s_σ²) with s the
+    /// two rows' between-seed stds, dB (`None` at σ = 0, for a reference method, or with
+    /// fewer than two seeds per row).
+    pub(super) fn localization_loss_spread(
+        &self,
+        method: &str,
+        sigma: f32,
+        tracked: bool,
+    ) -> Option<f64> {
+        let at = |s: f32| {
+            self.seed_std(Experiment::Localization, |r| {
+                r.method == method && r.loc_sigma_m == s && (r.track_fixes == tracked || s == 0.0)
+            })
+        };
+        (sigma > 0.0).then(|| at(0.0).zip(at(sigma)).map(|(a, b)| a.hypot(b))).flatten()
     }
 
     pub(super) fn localization_table(&self, md: &mut String) {
@@ -562,5 +583,65 @@ pub(super) fn flatness_cell(f: Flatness) -> String {
         Flatness::Moving { change, range } => {
             format!("still moving (trend {change:+.2} of range {range:.2})")
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A localization row of `method` at `sigma` whose training seeds scored `means`.
+    fn row(method: &str, sigma: f32, tracked: bool, means: &[f64]) -> Entry {
+        let learned = method == "allocator";
+        let n = means.len() as f64;
+        let mean = means.iter().sum::<f64>() / n;
+        let reward_exponent = learned.then_some(2.0);
+        Entry {
+            row: Row::new(
+                Experiment::Localization,
+                "conference-2ue",
+                method,
+                reward_exponent,
+                sigma,
+                tracked,
+                vec![],
+            )
+            .unwrap(),
+            jobs: vec![],
+            training_seeds: if learned { (1..=means.len() as u64).collect() } else { vec![] },
+            per_seed_mean_dbm: if learned {
+                means.iter().map(|m| Some(*m)).collect()
+            } else {
+                vec![]
+            },
+            stats: Some(Stats { mean, std: 5.0, seeds: 3 }),
+            seed_std_db: learned
+                .then(|| crate::study::report::results::sample_std(means))
+                .flatten(),
+            episodes: None,
+        }
+    }
+
+    #[test]
+    fn the_localization_loss_spread_combines_both_rows_seed_stds() {
+        let report = Report {
+            entries: vec![
+                row("allocator", 0.0, false, &[-62.0, -64.0]),
+                row("allocator", 0.5, false, &[-66.0, -68.0, -70.0]),
+                row("allocator", 0.5, true, &[-65.0]),
+                row("heuristic", 0.0, false, &[-63.0]),
+                row("heuristic", 0.5, false, &[-67.0]),
+            ],
+        };
+        // Loss 68 − 63 = 5 dB; stds √2 and 2 between seeds: √(2 + 4) = 2.45 dB.
+        assert_eq!(report.localization_loss("allocator", 0.5, false), Some(5.0));
+        let spread = report.localization_loss_spread("allocator", 0.5, false).unwrap();
+        assert!((spread - 6f64.sqrt()).abs() < 1e-12, "{spread}");
+        assert_eq!(report.localization_loss_spread("allocator", 0.0, false), None, "σ = 0");
+        // One tracked seed, a reference method: no spread to show.
+        assert_eq!(report.localization_loss("allocator", 0.5, true), Some(2.0));
+        assert_eq!(report.localization_loss_spread("allocator", 0.5, true), None);
+        assert_eq!(report.localization_loss("heuristic", 0.5, false), Some(4.0));
+        assert_eq!(report.localization_loss_spread("heuristic", 0.5, false), None);
     }
 }
