@@ -410,6 +410,8 @@ pub struct CentralEnv {
     slot_map: Vec<u8>,
     /// Each environment's users by position, up to its current state.
     orders: Vec<UserOrder>,
+    /// Scratch for the orders of the states episodes ended in (no allocation per step).
+    final_orders: Vec<UserOrder>,
     inner_obs: Vec<f32>,
     inner_states: Vec<f32>,
     inner_step: VecStep,
@@ -428,6 +430,7 @@ impl CentralEnv {
             returns: vec![0.0; spec.num_envs],
             slot_map: Vec::new(),
             orders: vec![UserOrder::default(); spec.num_envs],
+            final_orders: vec![UserOrder::default(); spec.num_envs],
             inner,
             central,
         }
@@ -551,9 +554,11 @@ impl VecEnv for CentralEnv {
         }
         // An episode's last state is read in the order kept through it; the next episode's
         // first state starts a new order.
-        let mut last_orders = self.orders.clone();
-        self.update_orders(&step.final_states, &mut last_orders);
-        self.write_inputs(&step.final_states, &last_compat, &last_orders, &mut out.final_states);
+        let mut final_orders = core::mem::take(&mut self.final_orders);
+        final_orders.clone_from(&self.orders);
+        self.update_orders(&step.final_states, &mut final_orders);
+        self.write_inputs(&step.final_states, &last_compat, &final_orders, &mut out.final_states);
+        self.final_orders = final_orders;
         let mut orders = core::mem::take(&mut self.orders);
         for e in &step.episodes {
             orders[e.env].restart();

@@ -16,8 +16,12 @@ fn env(num_envs: usize) -> CentralEnv {
 }
 
 fn env_with(num_envs: usize, central: CentralArgs) -> CentralEnv {
-    let s = Scenario::preset(Preset::Conference2Ue);
-    let world = World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
+    env_on(&Scenario::preset(Preset::Conference2Ue), num_envs, central)
+}
+
+/// `num_envs` worlds of scenario `s` (GO tracer) read through `central`.
+fn env_on(s: &Scenario, num_envs: usize, central: CentralArgs) -> CentralEnv {
+    let world = World::new(s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
     let cfg = EnvConfig {
         num_envs,
         reward_exponent: 2.0,
@@ -354,15 +358,7 @@ fn the_chosen_slot_map_is_the_best_of_its_trials_and_is_then_the_expert() {
     };
     let mut s = Scenario::preset(Preset::Conference2Ue);
     s.control.episode_ticks = 4;
-    let world = World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
-    let cfg = EnvConfig {
-        num_envs: 2,
-        reward_exponent: 2.0,
-        loc_sigma_m: 0.0,
-        low_level: Default::default(),
-    };
-    let mut env =
-        CentralEnv::new(ReflectorEnv::new(world, cfg, SystemRewardTap::default()), central);
+    let mut env = env_on(&s, 2, central);
     let spec = env.spec();
     let mut demo = vec![0.0; 2 * spec.action_dim];
     assert!(!env.demonstration(&mut demo), "no expert before a map is chosen");
@@ -459,15 +455,7 @@ fn the_sorted_env_keeps_each_episodes_order_and_reads_its_last_state_in_it() {
         central_sort_margin_m: 3.0,
     };
     let s = Scenario::preset(Preset::Conference4Ue);
-    let world = World::new(&s, TracerOptions::with_tile_model(TileModel::GeometricOptics)).unwrap();
-    let cfg = EnvConfig {
-        num_envs: 2,
-        reward_exponent: 2.0,
-        loc_sigma_m: 0.0,
-        low_level: Default::default(),
-    };
-    let mut env =
-        CentralEnv::new(ReflectorEnv::new(world, cfg, SystemRewardTap::default()), central);
+    let mut env = env_on(&s, 2, central);
     env.slot_map = vec![0, 1, 2, 3];
     let spec = env.spec();
     let (mut obs, mut states) = (vec![0.0; 2 * spec.obs_dim], vec![0.0; 2 * spec.state_dim]);
