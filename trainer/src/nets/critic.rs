@@ -120,6 +120,18 @@ pub struct EntityCritic {
     features: usize,
 }
 
+impl EntityCritic {
+    /// The entity encoder.
+    pub(crate) fn encoder(&self) -> &EntityEncoder {
+        &self.encoder
+    }
+
+    /// The value MLP's three layers, input first.
+    pub(crate) fn value_layers(&self) -> [&burn::nn::Linear; 3] {
+        self.value.layers()
+    }
+}
+
 impl Critic for EntityCritic {
     fn values(&self, states: Tensor<2>) -> Tensor<2> {
         let [batch, _] = states.dims();

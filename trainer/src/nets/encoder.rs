@@ -53,12 +53,12 @@ impl EncoderConfig {
 /// `h_i = LN(e_i + Dense_o(MHA(e)_i))`, `e_i = ReLU(Dense_embed(x_i))`.
 #[derive(Module, Debug)]
 pub struct EntityEncoder {
-    embed: Linear,
-    q: Linear,
-    k: Linear,
-    v: Linear,
-    o: Linear,
-    ln: LayerNorm,
+    pub(crate) embed: Linear,
+    pub(crate) q: Linear,
+    pub(crate) k: Linear,
+    pub(crate) v: Linear,
+    pub(crate) o: Linear,
+    pub(crate) ln: LayerNorm,
     heads: usize,
 }
 

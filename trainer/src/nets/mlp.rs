@@ -60,6 +60,11 @@ impl Mlp {
             + dense_macs(&self.l3, true)
     }
 
+    /// The three layers, input first.
+    pub(crate) fn layers(&self) -> [&Linear; 3] {
+        [&self.l1, &self.l2, &self.l3]
+    }
+
     /// The layers `l1, l2, l3` in the image layout (that of a low-level policy).
     pub fn export(&self) -> PolicyWeights {
         PolicyWeights {

@@ -8,6 +8,7 @@
 //! - [`critic`]: the centralized critic (per-agent values from the global state).
 //! - [`allocator`]: the high-level allocator (proposal head and Q head).
 //! - [`cost`]: the multiply-adds of a forward and backward pass, from the layer shapes.
+//! - [`fused`]: the centralized critic's training step in plain f32 (no tensor per op).
 //!
 //! Weight export: every network the device runs hands its parameters out in the image
 //! writer's own types (`tessera_shared::image::{PolicyWeights, AllocatorWeights}`: one
@@ -20,6 +21,7 @@ pub mod allocator;
 pub mod cost;
 pub mod critic;
 pub mod encoder;
+pub mod fused;
 pub mod mlp;
 
 use burn::nn::{Initializer, Linear};

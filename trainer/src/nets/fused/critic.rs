@@ -1,0 +1,692 @@
+//! [`EntityCritic`](crate::nets::critic::EntityCritic) in plain f32: the same function,
+//! its backward pass by hand, over one flat parameter vector and activation buffers that
+//! live from step to step.
+//!
+//! Rows are `r = b · N + i` (sample b, entity i of N = K users + L segments); every
+//! `Dense` weight is `[in][out]` row-major (burn's `Linear` layout), so a layer is
+//! `y = x · W + b`. The query, key and value projections are one `[D][3D]` product.
+
+use core::ops::Range;
+
+use burn::nn::Linear;
+use tessera_shared::nets::LAYER_NORM_EPS;
+
+use super::matmul::{Read, matmul};
+use crate::nets::critic::{EntityCritic, EntityCriticConfig};
+use crate::nets::tensor_to_vec;
+
+/// Where each parameter sits in [`FusedCritic::params`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Layout {
+    embed_w: Range<usize>,
+    embed_b: Range<usize>,
+    qkv_w: Range<usize>,
+    qkv_b: Range<usize>,
+    o_w: Range<usize>,
+    o_b: Range<usize>,
+    ln_gamma: Range<usize>,
+    ln_beta: Range<usize>,
+    v1_w: Range<usize>,
+    v1_b: Range<usize>,
+    v2_w: Range<usize>,
+    v2_b: Range<usize>,
+    v3_w: Range<usize>,
+    v3_b: Range<usize>,
+    len: usize,
+}
+
+impl Layout {
+    fn new(cfg: &EntityCriticConfig) -> Self {
+        let (f, d, hv) = (cfg.encoder.features, cfg.encoder.width, cfg.hidden);
+        let mut next = 0;
+        let mut take = |len: usize| {
+            next += len;
+            next - len..next
+        };
+        let (embed_w, embed_b) = (take(f * d), take(d));
+        let (qkv_w, qkv_b) = (take(d * 3 * d), take(3 * d));
+        let (o_w, o_b) = (take(d * d), take(d));
+        let (ln_gamma, ln_beta) = (take(d), take(d));
+        let (v1_w, v1_b) = (take(2 * d * hv), take(hv));
+        let (v2_w, v2_b) = (take(hv * hv), take(hv));
+        let (v3_w, v3_b) = (take(hv), take(1));
+        let len = v3_b.end;
+        Self {
+            embed_w,
+            embed_b,
+            qkv_w,
+            qkv_b,
+            o_w,
+            o_b,
+            ln_gamma,
+            ln_beta,
+            v1_w,
+            v1_b,
+            v2_w,
+            v2_b,
+            v3_w,
+            v3_b,
+            len,
+        }
+    }
+
+    /// Number of parameters.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether there are none (never, for a real critic).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// The entity critic's parameters, flat, and its sizes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FusedCritic {
+    cfg: EntityCriticConfig,
+    layout: Layout,
+    /// Every parameter in [`Layout`] order.
+    pub params: Vec<f32>,
+}
+
+/// The activations a forward pass keeps for its backward pass, and the backward pass's
+/// scratch; buffers grow to the largest batch seen and are then reused.
+#[derive(Clone, Debug, Default)]
+pub struct Tape {
+    batch: usize,
+    /// States `[B·N][F]`.
+    x: Vec<f32>,
+    /// `ReLU(embed)` `[B·N][D]`.
+    e: Vec<f32>,
+    /// Queries, keys, values `[B·N][3D]`.
+    qkv: Vec<f32>,
+    /// Attention weights `[B][H][N][N]`.
+    p: Vec<f32>,
+    /// Heads' outputs, concatenated `[B·N][D]`.
+    att: Vec<f32>,
+    /// Layer-norm input normalized `[B·N][D]`, and `1/σ` per row.
+    xhat: Vec<f32>,
+    rstd: Vec<f32>,
+    /// Encoder output `[B·N][D]`.
+    h: Vec<f32>,
+    /// Value-MLP input `[B·L][2D]` and its two hidden layers `[B·L][Hv]`.
+    z: Vec<f32>,
+    z1: Vec<f32>,
+    z2: Vec<f32>,
+    /// `V` `[B·L]` (sample-major: `V[b·L + l]`).
+    values: Vec<f32>,
+    // Backward scratch, the same shapes as the activations they belong to.
+    dz: Vec<f32>,
+    dz1: Vec<f32>,
+    dz2: Vec<f32>,
+    dh: Vec<f32>,
+    de: Vec<f32>,
+    datt: Vec<f32>,
+    dqkv: Vec<f32>,
+}
+
+fn resized(buf: &mut Vec<f32>, len: usize) -> &mut [f32] {
+    buf.resize(len, 0.0);
+    &mut buf[..len]
+}
+
+/// Every row of `out` (`[rows][bias.len()]`) set to `bias`.
+fn fill_rows(out: &mut [f32], bias: &[f32]) {
+    for row in out.chunks_exact_mut(bias.len()) {
+        row.copy_from_slice(bias);
+    }
+}
+
+/// `out[j] += Σ_r x[r][j]` over the rows of `x` (`[rows][out.len()]`).
+fn add_column_sums(out: &mut [f32], x: &[f32]) {
+    for row in x.chunks_exact(out.len()) {
+        for (o, v) in out.iter_mut().zip(row) {
+            *o += v;
+        }
+    }
+}
+
+fn relu(x: &mut [f32]) {
+    for v in x {
+        *v = v.max(0.0);
+    }
+}
+
+/// `grad[i] = 0` where `activation[i] ≤ 0` (the ReLU's backward, from its output).
+fn relu_backward(grad: &mut [f32], activation: &[f32]) {
+    for (g, &a) in grad.iter_mut().zip(activation) {
+        if a <= 0.0 {
+            *g = 0.0;
+        }
+    }
+}
+
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn axpy(out: &mut [f32], alpha: f32, x: &[f32]) {
+    for (o, v) in out.iter_mut().zip(x) {
+        *o += alpha * v;
+    }
+}
+
+impl FusedCritic {
+    /// A copy of `critic`'s parameters (sizes from `cfg`, which built it).
+    ///
+    /// # Panics
+    /// If `critic` was not built from `cfg`.
+    pub fn from_burn(cfg: &EntityCriticConfig, critic: &EntityCritic) -> Self {
+        let layout = Layout::new(cfg);
+        let mut params = vec![0.0; layout.len];
+        let d = cfg.encoder.width;
+        let enc = critic.encoder();
+        let copy = |params: &mut [f32], range: &Range<usize>, tensor: Vec<f32>| {
+            assert_eq!(range.len(), tensor.len(), "critic and config disagree");
+            params[range.clone()].copy_from_slice(&tensor);
+        };
+        let weight = |l: &Linear| tensor_to_vec(l.weight.val());
+        let bias =
+            |l: &Linear| tensor_to_vec(l.bias.as_ref().expect("every Dense has a bias").val());
+        copy(&mut params, &layout.embed_w, weight(&enc.embed));
+        copy(&mut params, &layout.embed_b, bias(&enc.embed));
+        // `[D][3D]`: row i is q's row i, then k's, then v's.
+        let (wq, wk, wv) = (weight(&enc.q), weight(&enc.k), weight(&enc.v));
+        let qkv_w = &mut params[layout.qkv_w.clone()];
+        for (i, row) in qkv_w.chunks_exact_mut(3 * d).enumerate() {
+            for (part, w) in [&wq, &wk, &wv].into_iter().enumerate() {
+                row[part * d..(part + 1) * d].copy_from_slice(&w[i * d..(i + 1) * d]);
+            }
+        }
+        let qkv_b: Vec<f32> = [&enc.q, &enc.k, &enc.v].into_iter().flat_map(bias).collect();
+        copy(&mut params, &layout.qkv_b, qkv_b);
+        copy(&mut params, &layout.o_w, weight(&enc.o));
+        copy(&mut params, &layout.o_b, bias(&enc.o));
+        copy(&mut params, &layout.ln_gamma, tensor_to_vec(enc.ln.gamma.val()));
+        let beta = enc.ln.beta.as_ref().expect("layer norm has β").val();
+        copy(&mut params, &layout.ln_beta, tensor_to_vec(beta));
+        let [v1, v2, v3] = critic.value_layers();
+        for (layer, (w, b)) in [v1, v2, v3].into_iter().zip([
+            (&layout.v1_w, &layout.v1_b),
+            (&layout.v2_w, &layout.v2_b),
+            (&layout.v3_w, &layout.v3_b),
+        ]) {
+            copy(&mut params, w, weight(layer));
+            copy(&mut params, b, bias(layer));
+        }
+        Self { cfg: *cfg, layout, params }
+    }
+
+    /// Where each parameter sits.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    fn entities(&self) -> usize {
+        self.cfg.users + self.cfg.segments
+    }
+
+    /// `V` `[batch·L]` (sample-major) of `states` `[batch][(K + L)·F]`, keeping on `tape`
+    /// what [`backward`](Self::backward) needs.
+    ///
+    /// # Panics
+    /// If `states` is not a whole number of states.
+    pub fn forward<'t>(&self, states: &[f32], tape: &'t mut Tape) -> &'t [f32] {
+        let (n, f, d) = (self.entities(), self.cfg.encoder.features, self.cfg.encoder.width);
+        let (l, hv) = (self.cfg.segments, self.cfg.hidden);
+        assert!(states.len().is_multiple_of(n * f), "states are not whole rows");
+        let batch = states.len() / (n * f);
+        let rows = batch * n;
+        let p = &self.params;
+        let lay = &self.layout;
+        tape.batch = batch;
+        resized(&mut tape.x, rows * f).copy_from_slice(states);
+
+        // Entity embedding.
+        let e = resized(&mut tape.e, rows * d);
+        fill_rows(e, &p[lay.embed_b.clone()]);
+        matmul(
+            e,
+            (&tape.x, Read::AsStored),
+            (&p[lay.embed_w.clone()], Read::AsStored),
+            [rows, f, d],
+            true,
+        );
+        relu(e);
+
+        // Self-attention.
+        let qkv = resized(&mut tape.qkv, rows * 3 * d);
+        fill_rows(qkv, &p[lay.qkv_b.clone()]);
+        matmul(
+            qkv,
+            (&tape.e, Read::AsStored),
+            (&p[lay.qkv_w.clone()], Read::AsStored),
+            [rows, d, 3 * d],
+            true,
+        );
+        self.attention_forward(tape);
+
+        // Output projection, residual, layer norm (y is built in `h`, then normalized there).
+        let y = resized(&mut tape.h, rows * d);
+        fill_rows(y, &p[lay.o_b.clone()]);
+        for (y, e) in y.iter_mut().zip(&tape.e) {
+            *y += e;
+        }
+        matmul(
+            y,
+            (&tape.att, Read::AsStored),
+            (&p[lay.o_w.clone()], Read::AsStored),
+            [rows, d, d],
+            true,
+        );
+        let xhat = resized(&mut tape.xhat, rows * d);
+        let rstd = resized(&mut tape.rstd, rows);
+        let (gamma, beta) = (&p[lay.ln_gamma.clone()], &p[lay.ln_beta.clone()]);
+        for ((y, xhat), rstd) in y.chunks_exact_mut(d).zip(xhat.chunks_exact_mut(d)).zip(rstd) {
+            let mean = y.iter().sum::<f32>() / d as f32;
+            let var = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / d as f32;
+            *rstd = 1.0 / (var + LAYER_NORM_EPS).sqrt();
+            for j in 0..d {
+                xhat[j] = (y[j] - mean) * *rstd;
+                y[j] = xhat[j] * gamma[j] + beta[j];
+            }
+        }
+
+        // Segment rows beside the mean over every entity row.
+        let z = resized(&mut tape.z, batch * l * 2 * d);
+        for (h, z) in tape.h.chunks_exact(n * d).zip(z.chunks_exact_mut(l * 2 * d)) {
+            let segment_row = |seg: usize| &h[(self.cfg.users + seg) * d..][..d];
+            let (first, rest) = z.split_at_mut(2 * d);
+            first[..d].copy_from_slice(segment_row(0));
+            let pooled = &mut first[d..];
+            pooled.fill(0.0);
+            for row in h.chunks_exact(d) {
+                axpy(pooled, 1.0 / n as f32, row);
+            }
+            for (seg, zrow) in rest.chunks_exact_mut(2 * d).enumerate() {
+                zrow[..d].copy_from_slice(segment_row(seg + 1));
+                zrow[d..].copy_from_slice(&first[d..]);
+            }
+        }
+
+        // The value MLP.
+        let bl = batch * l;
+        let z1 = resized(&mut tape.z1, bl * hv);
+        fill_rows(z1, &p[lay.v1_b.clone()]);
+        matmul(
+            z1,
+            (&tape.z, Read::AsStored),
+            (&p[lay.v1_w.clone()], Read::AsStored),
+            [bl, 2 * d, hv],
+            true,
+        );
+        relu(z1);
+        let z2 = resized(&mut tape.z2, bl * hv);
+        fill_rows(z2, &p[lay.v2_b.clone()]);
+        matmul(
+            z2,
+            (&tape.z1, Read::AsStored),
+            (&p[lay.v2_w.clone()], Read::AsStored),
+            [bl, hv, hv],
+            true,
+        );
+        relu(z2);
+        let values = resized(&mut tape.values, bl);
+        let (w3, b3) = (&p[lay.v3_w.clone()], p[lay.v3_b.start]);
+        for (v, z2) in values.iter_mut().zip(tape.z2.chunks_exact(hv)) {
+            *v = dot(z2, w3) + b3;
+        }
+        &tape.values[..bl]
+    }
+
+    /// Scaled dot-product attention of every sample's N rows in every head: `tape.p` and
+    /// `tape.att` from `tape.qkv`.
+    fn attention_forward(&self, tape: &mut Tape) {
+        let (n, d, heads) = (self.entities(), self.cfg.encoder.width, self.cfg.encoder.heads);
+        let dh = d / heads;
+        let scale = 1.0 / (dh as f32).sqrt();
+        let batch = tape.batch;
+        let p = resized(&mut tape.p, batch * heads * n * n);
+        let att = resized(&mut tape.att, batch * n * d);
+        for ((qkv, p), att) in tape
+            .qkv
+            .chunks_exact(n * 3 * d)
+            .zip(p.chunks_exact_mut(heads * n * n))
+            .zip(att.chunks_exact_mut(n * d))
+        {
+            for (h, p) in p.chunks_exact_mut(n * n).enumerate() {
+                let at = |row: usize, part: usize| {
+                    let start = row * 3 * d + part * d + h * dh;
+                    &qkv[start..start + dh]
+                };
+                for (i, p) in p.chunks_exact_mut(n).enumerate() {
+                    let q = at(i, 0);
+                    for (j, s) in p.iter_mut().enumerate() {
+                        *s = dot(q, at(j, 1)) * scale;
+                    }
+                    let max = p.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                    let mut sum = 0.0;
+                    for s in p.iter_mut() {
+                        *s = (*s - max).exp();
+                        sum += *s;
+                    }
+                    let out = &mut att[i * d + h * dh..i * d + (h + 1) * dh];
+                    out.fill(0.0);
+                    for (j, s) in p.iter_mut().enumerate() {
+                        *s /= sum;
+                        axpy(out, *s, at(j, 2));
+                    }
+                }
+            }
+        }
+    }
+
+    /// The gradient of a loss with `∂loss/∂V = d_values` (`[batch·L]`, the last
+    /// [`forward`](Self::forward)'s order) into `grads` (`[params.len()]`, overwritten).
+    ///
+    /// # Panics
+    /// If `d_values` or `grads` do not match the last forward pass and the parameters.
+    pub fn backward(&self, tape: &mut Tape, d_values: &[f32], grads: &mut [f32]) {
+        let (n, f, d) = (self.entities(), self.cfg.encoder.features, self.cfg.encoder.width);
+        let (k, l, hv) = (self.cfg.users, self.cfg.segments, self.cfg.hidden);
+        let (batch, p, lay) = (tape.batch, &self.params, &self.layout);
+        let (rows, bl) = (batch * n, batch * l);
+        assert_eq!(d_values.len(), bl, "one gradient per value of the last forward pass");
+        assert_eq!(grads.len(), lay.len, "one gradient per parameter");
+        grads.fill(0.0);
+
+        // Value head and MLP.
+        let dz2 = resized(&mut tape.dz2, bl * hv);
+        let w3 = &p[lay.v3_w.clone()];
+        for ((dz2, z2), &dv) in dz2.chunks_exact_mut(hv).zip(tape.z2.chunks_exact(hv)).zip(d_values)
+        {
+            for j in 0..hv {
+                dz2[j] = if z2[j] > 0.0 { dv * w3[j] } else { 0.0 };
+            }
+            axpy(&mut grads[lay.v3_w.clone()], dv, z2);
+            grads[lay.v3_b.start] += dv;
+        }
+        matmul(
+            &mut grads[lay.v2_w.clone()],
+            (&tape.z1, Read::Transposed),
+            (dz2, Read::AsStored),
+            [hv, bl, hv],
+            false,
+        );
+        add_column_sums(&mut grads[lay.v2_b.clone()], dz2);
+        let dz1 = resized(&mut tape.dz1, bl * hv);
+        matmul(
+            dz1,
+            (&tape.dz2, Read::AsStored),
+            (&p[lay.v2_w.clone()], Read::Transposed),
+            [bl, hv, hv],
+            false,
+        );
+        relu_backward(dz1, &tape.z1);
+        matmul(
+            &mut grads[lay.v1_w.clone()],
+            (&tape.z, Read::Transposed),
+            (dz1, Read::AsStored),
+            [2 * d, bl, hv],
+            false,
+        );
+        add_column_sums(&mut grads[lay.v1_b.clone()], dz1);
+        let dz = resized(&mut tape.dz, bl * 2 * d);
+        matmul(
+            dz,
+            (&tape.dz1, Read::AsStored),
+            (&p[lay.v1_w.clone()], Read::Transposed),
+            [bl, hv, 2 * d],
+            false,
+        );
+
+        // Back through the segment rows and the mean.
+        let dh = resized(&mut tape.dh, rows * d);
+        let mut dpooled = vec![0.0f32; d];
+        for (dh, dz) in dh.chunks_exact_mut(n * d).zip(tape.dz.chunks_exact(l * 2 * d)) {
+            dpooled.fill(0.0);
+            for dzrow in dz.chunks_exact(2 * d) {
+                axpy(&mut dpooled, 1.0 / n as f32, &dzrow[d..]);
+            }
+            for (i, dhrow) in dh.chunks_exact_mut(d).enumerate() {
+                dhrow.copy_from_slice(&dpooled);
+                if i >= k {
+                    let seg = i - k;
+                    axpy(dhrow, 1.0, &dz[seg * 2 * d..seg * 2 * d + d]);
+                }
+            }
+        }
+
+        // Layer norm: dγ, dβ, and ∂/∂y in place of ∂/∂h.
+        let gamma = &p[lay.ln_gamma.clone()];
+        for ((dh, xhat), &rstd) in
+            dh.chunks_exact_mut(d).zip(tape.xhat.chunks_exact(d)).zip(&tape.rstd)
+        {
+            let (mut mean_g, mut mean_gx) = (0.0f32, 0.0f32);
+            for j in 0..d {
+                grads[lay.ln_gamma.start + j] += dh[j] * xhat[j];
+                grads[lay.ln_beta.start + j] += dh[j];
+                let g = dh[j] * gamma[j];
+                mean_g += g;
+                mean_gx += g * xhat[j];
+            }
+            mean_g /= d as f32;
+            mean_gx /= d as f32;
+            for j in 0..d {
+                dh[j] = rstd * (dh[j] * gamma[j] - mean_g - xhat[j] * mean_gx);
+            }
+        }
+
+        // Output projection and residual.
+        matmul(
+            &mut grads[lay.o_w.clone()],
+            (&tape.att, Read::Transposed),
+            (&tape.dh, Read::AsStored),
+            [d, rows, d],
+            false,
+        );
+        add_column_sums(&mut grads[lay.o_b.clone()], &tape.dh);
+        let datt = resized(&mut tape.datt, rows * d);
+        matmul(
+            datt,
+            (&tape.dh, Read::AsStored),
+            (&p[lay.o_w.clone()], Read::Transposed),
+            [rows, d, d],
+            false,
+        );
+        self.attention_backward(tape);
+
+        // Projections and embedding.
+        matmul(
+            &mut grads[lay.qkv_w.clone()],
+            (&tape.e, Read::Transposed),
+            (&tape.dqkv, Read::AsStored),
+            [d, rows, 3 * d],
+            false,
+        );
+        add_column_sums(&mut grads[lay.qkv_b.clone()], &tape.dqkv);
+        let de = resized(&mut tape.de, rows * d);
+        de.copy_from_slice(&tape.dh);
+        matmul(
+            de,
+            (&tape.dqkv, Read::AsStored),
+            (&p[lay.qkv_w.clone()], Read::Transposed),
+            [rows, 3 * d, d],
+            true,
+        );
+        relu_backward(de, &tape.e);
+        matmul(
+            &mut grads[lay.embed_w.clone()],
+            (&tape.x, Read::Transposed),
+            (de, Read::AsStored),
+            [f, rows, d],
+            false,
+        );
+        add_column_sums(&mut grads[lay.embed_b.clone()], de);
+    }
+
+    /// `tape.dqkv` from `tape.datt` through every head's softmax attention.
+    fn attention_backward(&self, tape: &mut Tape) {
+        let (n, d, heads) = (self.entities(), self.cfg.encoder.width, self.cfg.encoder.heads);
+        let dh = d / heads;
+        let scale = 1.0 / (dh as f32).sqrt();
+        let dqkv = resized(&mut tape.dqkv, tape.batch * n * 3 * d);
+        dqkv.fill(0.0);
+        let mut dp = vec![0.0f32; n];
+        for (((qkv, p), datt), dqkv) in tape
+            .qkv
+            .chunks_exact(n * 3 * d)
+            .zip(tape.p.chunks_exact(heads * n * n))
+            .zip(tape.datt.chunks_exact(n * d))
+            .zip(dqkv.chunks_exact_mut(n * 3 * d))
+        {
+            for (h, p) in p.chunks_exact(n * n).enumerate() {
+                let at = |row: usize, part: usize| row * 3 * d + part * d + h * dh;
+                for (i, p) in p.chunks_exact(n).enumerate() {
+                    let da = &datt[i * d + h * dh..i * d + (h + 1) * dh];
+                    for j in 0..n {
+                        dp[j] = dot(da, &qkv[at(j, 2)..at(j, 2) + dh]);
+                        axpy(&mut dqkv[at(j, 2)..at(j, 2) + dh], p[j], da);
+                    }
+                    let weighted = dot(p, &dp);
+                    for j in 0..n {
+                        let ds = p[j] * (dp[j] - weighted) * scale;
+                        let (qi, kj) = (at(i, 0), at(j, 1));
+                        for c in 0..dh {
+                            dqkv[qi + c] += ds * qkv[kj + c];
+                            dqkv[kj + c] += ds * qkv[qi + c];
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::module::Param;
+    use burn::optim::GradientsParams;
+    use burn::prelude::*;
+    use burn::tensor::Distribution;
+
+    use super::*;
+    use crate::nets::critic::Critic;
+
+    /// The largest difference between `a` and `b`, relative to `b`'s largest magnitude.
+    fn relative_error(a: &[f32], b: &[f32]) -> f32 {
+        assert_eq!(a.len(), b.len());
+        let scale = b.iter().fold(0.0f32, |m, x| m.max(x.abs())).max(1e-30);
+        a.iter().zip(b).fold(0.0f32, |m, (x, y)| m.max((x - y).abs())) / scale
+    }
+
+    /// burn's gradient of `param` in the fused layout of a `[in][out]` weight or a bias.
+    fn grad_of<const D: usize>(grads: &GradientsParams, param: &Param<Tensor<D>>) -> Vec<f32> {
+        tensor_to_vec(grads.get::<D>(param.id).expect("every parameter has a gradient"))
+    }
+
+    #[test]
+    fn values_and_every_gradient_match_burns_autodiff() {
+        let _rng = crate::nets::burn_rng_lock();
+        let device = Device::flex().autodiff();
+        device.seed(11);
+        // 3 users and 5 segments: N = 8 entities, so no size is the default's by accident.
+        let cfg = EntityCriticConfig::new(3, 5);
+        let critic = cfg.init(&device);
+        let batch = 13;
+        let states = Tensor::<2>::random(
+            [batch, cfg.state_dim()],
+            Distribution::Uniform(-2.0, 2.0),
+            &device,
+        );
+        let weights = Tensor::<2>::random([batch, cfg.segments], Distribution::Default, &device);
+
+        let values = critic.values(states.clone());
+        let mut grads = (values.clone() * weights.clone()).sum().backward();
+        let grads = GradientsParams::from_module(&mut grads, &critic);
+
+        let fused = FusedCritic::from_burn(&cfg, &critic);
+        let mut tape = Tape::default();
+        let fused_values = fused.forward(&tensor_to_vec(states), &mut tape).to_vec();
+        let err = relative_error(&fused_values, &tensor_to_vec(values));
+        assert!(err < 1e-5, "values differ by {err:e}");
+        let mut fused_grads = vec![0.0; fused.layout().len()];
+        fused.backward(&mut tape, &tensor_to_vec(weights), &mut fused_grads);
+
+        let lay = fused.layout();
+        let enc = critic.encoder();
+        let d = cfg.encoder.width;
+        // The fused `[D][3D]` block's columns `part·D..(part+1)·D` are q's, k's, v's.
+        let qkv_w = &fused_grads[lay.qkv_w.clone()];
+        let column_block = |part: usize| -> Vec<f32> {
+            qkv_w
+                .chunks_exact(3 * d)
+                .flat_map(|row| row[part * d..(part + 1) * d].to_vec())
+                .collect()
+        };
+        let qkv_b = &fused_grads[lay.qkv_b.clone()];
+        fn bias(l: &Linear) -> &Param<Tensor<1>> {
+            l.bias.as_ref().expect("bias")
+        }
+        let [v1, v2, v3] = critic.value_layers();
+        let mut checks: Vec<(&str, Vec<f32>, Vec<f32>)> = vec![
+            (
+                "embed.w",
+                fused_grads[lay.embed_w.clone()].to_vec(),
+                grad_of(&grads, &enc.embed.weight),
+            ),
+            (
+                "embed.b",
+                fused_grads[lay.embed_b.clone()].to_vec(),
+                grad_of(&grads, bias(&enc.embed)),
+            ),
+            ("o.w", fused_grads[lay.o_w.clone()].to_vec(), grad_of(&grads, &enc.o.weight)),
+            ("o.b", fused_grads[lay.o_b.clone()].to_vec(), grad_of(&grads, bias(&enc.o))),
+            (
+                "ln.gamma",
+                fused_grads[lay.ln_gamma.clone()].to_vec(),
+                grad_of(&grads, &enc.ln.gamma),
+            ),
+            (
+                "ln.beta",
+                fused_grads[lay.ln_beta.clone()].to_vec(),
+                grad_of(&grads, enc.ln.beta.as_ref().expect("β")),
+            ),
+        ];
+        for (part, (name, layer)) in
+            [("q", &enc.q), ("k", &enc.k), ("v", &enc.v)].into_iter().enumerate()
+        {
+            checks.push((name, column_block(part), grad_of(&grads, &layer.weight)));
+            if name != "k" {
+                checks.push((
+                    name,
+                    qkv_b[part * d..(part + 1) * d].to_vec(),
+                    grad_of(&grads, bias(layer)),
+                ));
+            }
+        }
+        // A key bias adds the same `q_i · b` to every score of row i, which the softmax
+        // ignores: its gradient is zero up to rounding in both, against the key weights'.
+        let key_scale = grad_of(&grads, &enc.k.weight).iter().fold(0.0f32, |m, g| m.max(g.abs()));
+        let burn_key_bias = grad_of(&grads, bias(&enc.k));
+        let key_bias = qkv_b[d..2 * d].iter().chain(&burn_key_bias);
+        assert!(key_bias.fold(0.0f32, |m, g| m.max(g.abs())) < 1e-5 * key_scale);
+        for (layer, (w, b)) in [v1, v2, v3].into_iter().zip([
+            (&lay.v1_w, &lay.v1_b),
+            (&lay.v2_w, &lay.v2_b),
+            (&lay.v3_w, &lay.v3_b),
+        ]) {
+            checks.push((
+                "value.w",
+                fused_grads[w.clone()].to_vec(),
+                grad_of(&grads, &layer.weight),
+            ));
+            checks.push(("value.b", fused_grads[b.clone()].to_vec(), grad_of(&grads, bias(layer))));
+        }
+        for (name, fused, burn) in checks {
+            let err = relative_error(&fused, &burn);
+            assert!(err < 1e-5, "{name}: gradients differ by {err:e}");
+        }
+    }
+}
