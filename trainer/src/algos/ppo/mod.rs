@@ -601,6 +601,8 @@ pub fn train_in_intervals<E: VecEnv, C: Critic>(
     learner
 }
 
+pub mod fused_critic;
+
 #[cfg(test)]
 pub(crate) mod smoke;
 
