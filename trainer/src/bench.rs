@@ -5,14 +5,18 @@
 
 use std::time::Instant;
 
+use burn::optim::AdamConfig;
 use burn::prelude::*;
 
 use crate::algos::allocator_q::{AllocatorArgs, QAllocator};
 use crate::algos::mappo;
+use crate::algos::ppo::fused_critic::FusedCriticLearner;
+use crate::algos::ppo::{PpoArgs, Rollout, critic_step};
 use crate::args::{BenchArgs, load_scenario, world_for};
 use crate::envs::reflector::{EnvConfig, LowLevelArgs, RandomAllocation, ReflectorEnv};
 use crate::metrics::Metrics;
-use crate::nets::critic::Critic;
+use crate::nets::critic::{Critic, EntityCritic};
+use crate::nets::fused::critic::FusedCritic;
 
 /// Side of the square matrices of the GEMM reference.
 const GEMM_SIZE: usize = 1024;
@@ -21,6 +25,8 @@ const GEMM_SIZE: usize = 1024;
 const GEMM_ROUNDS: usize = 6;
 /// Arithmetic per round of a GEMM reference, FLOP (≈ 4 products of `1024³`).
 const GEMM_ROUND_FLOP: f64 = 8.0e9;
+/// Timed critic gradient steps of each kind (burn's and the fused one).
+const CRITIC_STEPS: usize = 5;
 /// Width of the focal-point actors' hidden layers: the update's largest products are
 /// `[minibatch × 256] · [256 × 256]`.
 const HIDDEN_WIDTH: usize = 256;
@@ -77,6 +83,14 @@ pub struct BenchReport {
     pub update_at_gemm_rate_s: f64,
     /// `rollout_s + update_at_gemm_rate_s`.
     pub iteration_at_gemm_rate_s: f64,
+    /// Mean wall seconds of one critic gradient step at the minibatch size with burn's
+    /// autodiff (`algos::ppo::critic_step`, as training runs it), on one thread.
+    pub critic_step_burn_s: f64,
+    /// The same step on the fused f32 critic (`algos::ppo::fused_critic`), interleaved with
+    /// burn's, on one thread.
+    pub critic_step_fused_s: f64,
+    /// The critic's useful GFLOP per step divided by `critic_step_fused_s`.
+    pub critic_step_fused_gflops: f64,
 }
 
 impl BenchReport {
@@ -123,6 +137,16 @@ impl BenchReport {
                 format!(
                     "{:.2} s / {:.2} s",
                     self.update_at_gemm_rate_s, self.iteration_at_gemm_rate_s
+                ),
+            ),
+            (
+                "critic gradient step: burn / fused f32",
+                format!(
+                    "{:.1} ms / {:.1} ms ({:.1}x; fused {:.1} GFLOP/s on one core)",
+                    1e3 * self.critic_step_burn_s,
+                    1e3 * self.critic_step_fused_s,
+                    self.critic_step_burn_s / self.critic_step_fused_s,
+                    self.critic_step_fused_gflops
                 ),
             ),
         ];
@@ -182,6 +206,8 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     );
     let macs = learner.actors.iter().map(|a| a.macs()).sum::<crate::nets::cost::Macs>()
         + learner.critic.macs();
+    let critic_gflop = learner.critic.macs().train_flop(ppo.minibatch_size()) as f64 / 1e9;
+    let (critic_step_burn_s, critic_step_fused_s) = critic_step_s(&learner.critic, &ppo, &device);
     let gradient_steps = ppo.update_epochs * ppo.num_minibatches;
     let update_gflop = macs.train_flop(ppo.minibatch_size() * gradient_steps) as f64 / 1e9;
     let mut timed: Vec<Metrics> = Vec::new();
@@ -222,7 +248,42 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         gemm_gflops_update_shape,
         update_at_gemm_rate_s,
         iteration_at_gemm_rate_s: rollout_s + update_at_gemm_rate_s,
+        critic_step_burn_s,
+        critic_step_fused_s,
+        critic_step_fused_gflops: critic_gflop / critic_step_fused_s,
     })
+}
+
+/// Mean wall seconds of one gradient step of `critic` at `ppo`'s minibatch size, burn's
+/// then the fused one, interleaved over [`CRITIC_STEPS`] timed rounds after an untimed one,
+/// on a fixed synthetic minibatch (states and targets of order 1).
+fn critic_step_s(critic: &EntityCritic, ppo: &PpoArgs, device: &Device) -> (f64, f64) {
+    let cfg = critic.config();
+    let (mb, agents, state_dim) = (ppo.minibatch_size(), cfg.segments, cfg.state_dim());
+    let wave = |len: usize, k: usize| -> Vec<f32> {
+        (0..len).map(|i| (i * k % 97) as f32 / 48.5 - 1.0).collect()
+    };
+    let (states, values, returns) =
+        (wave(mb * state_dim, 31), wave(mb * agents, 7), wave(mb * agents, 13));
+    let rollout = Rollout::for_critic(&states, &values, &returns);
+    let inds: Vec<usize> = (0..mb).collect();
+    let sizes = (agents, 0, 0, state_dim);
+    let mut burn_critic = critic.clone();
+    let mut optimizer = AdamConfig::new().with_epsilon(1e-5).init();
+    let mut fused = FusedCriticLearner::new(FusedCritic::from_burn(critic));
+    let lr = ppo.learning_rate;
+    let (mut burn_s, mut fused_s) = (0.0, 0.0);
+    for round in 0..=CRITIC_STEPS {
+        let t = Instant::now();
+        critic_step(ppo, &mut burn_critic, &mut optimizer, &rollout, &inds, sizes, lr, device);
+        let burn = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        fused.step(ppo, &rollout, &inds, sizes, lr);
+        if round > 0 {
+            (burn_s, fused_s) = (burn_s + burn, fused_s + t.elapsed().as_secs_f64());
+        }
+    }
+    (burn_s / CRITIC_STEPS as f64, fused_s / CRITIC_STEPS as f64)
 }
 
 /// Steps/s of `env` under fixed small actions, over `steps` steps of every environment.

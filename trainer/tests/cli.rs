@@ -183,4 +183,10 @@ fn bench_json_splits_an_iteration_and_counts_the_update_from_the_layer_shapes() 
     assert!((f("update_at_gemm_rate_s") - at_rate).abs() < 1e-9 * at_rate);
     let iteration = f("rollout_s") + f("update_at_gemm_rate_s");
     assert!((f("iteration_at_gemm_rate_s") - iteration).abs() < 1e-9);
+    // The critic's step timed both ways, and the fused one's rate from its arithmetic
+    // (237,568 + 472,064 multiply-adds per sample, minibatches of 100).
+    assert!(f("critic_step_burn_s") > 0.0 && f("critic_step_fused_s") > 0.0);
+    let critic_gflop = (2 * (237_568 + 472_064) * 100) as f64 / 1e9;
+    let rate = critic_gflop / f("critic_step_fused_s");
+    assert!((f("critic_step_fused_gflops") - rate).abs() < 1e-9 * rate);
 }

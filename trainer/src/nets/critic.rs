@@ -121,6 +121,17 @@ pub struct EntityCritic {
 }
 
 impl EntityCritic {
+    /// The sizes this critic was built with.
+    pub fn config(&self) -> EntityCriticConfig {
+        let [_, hidden] = self.value.layers()[0].weight.dims();
+        EntityCriticConfig {
+            encoder: self.encoder.config(),
+            users: self.users,
+            segments: self.segments,
+            hidden,
+        }
+    }
+
     /// The entity encoder.
     pub(crate) fn encoder(&self) -> &EntityEncoder {
         &self.encoder

@@ -80,6 +80,12 @@ impl EntityEncoder {
         self.ln.forward(e + dense_forward(&self.o, attended))
     }
 
+    /// The sizes this encoder was built with.
+    pub fn config(&self) -> EncoderConfig {
+        let [features, width] = self.embed.weight.dims();
+        EncoderConfig { features, width, heads: self.heads }
+    }
+
     /// Multiply-adds per sample of `entities` rows of data: the embedding and the four
     /// projections per row, and the two attention products (scores `Q Kᵀ` and the weighted
     /// sum of `V`, `entities² · D` each over all heads).

@@ -35,7 +35,7 @@ impl FusedCriticLearner {
 
     /// One gradient step on the minibatch `mb_inds`; returns the value loss (before
     /// `vf_coef`), as [`critic_step`](super::critic_step) does.
-    pub(super) fn step(
+    pub(crate) fn step(
         &mut self,
         args: &PpoArgs,
         rollout: &Rollout<'_>,
@@ -124,20 +124,11 @@ mod tests {
         // Old values near the critic's own (so both branches of the clipped loss occur).
         let values = draw(samples * agents, 0.3);
         let returns = draw(samples * agents, 2.0);
-        let rollout = Rollout {
-            obs: &[],
-            states: &states,
-            pre_tanh: &[],
-            logprobs: &[],
-            values: &values,
-            advantages: &[],
-            returns: &returns,
-            demo_u: &[],
-        };
+        let rollout = Rollout::for_critic(&states, &values, &returns);
         let sizes = (agents, 0, 0, state_dim);
         let mut critic = cfg.init(&device);
         let mut optimizer = AdamConfig::new().with_epsilon(1e-5).init();
-        let mut fused = FusedCriticLearner::new(FusedCritic::from_burn(&cfg, &critic));
+        let mut fused = FusedCriticLearner::new(FusedCritic::from_burn(&critic));
         // A small clip (both branches of the clipped loss) and a tight gradient norm (the
         // clipping active), then the defaults.
         let tight = PpoArgs { clip_coef: 0.05, max_grad_norm: 0.05, ..PpoArgs::default() };
@@ -158,7 +149,7 @@ mod tests {
                 (burn_loss - fused_loss).abs() <= 1e-5 * burn_loss.abs(),
                 "step {step}: loss {burn_loss} against {fused_loss}"
             );
-            let expected = FusedCritic::from_burn(&cfg, &critic).params;
+            let expected = FusedCritic::from_burn(&critic).params;
             let worst = expected
                 .iter()
                 .zip(&fused.critic.params)

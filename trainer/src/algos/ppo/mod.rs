@@ -447,20 +447,36 @@ pub fn train_until<E: VecEnv, C: Critic>(
 
 /// One rollout's buffers, flattened as [`train_until`] stores them (sample `i = step · N +
 /// env`; its agent-`a` entries at column `i · A + a`).
-struct Rollout<'a> {
-    obs: &'a [f32],
-    states: &'a [f32],
-    pre_tanh: &'a [f32],
-    logprobs: &'a [f32],
-    values: &'a [f32],
-    advantages: &'a [f32],
-    returns: &'a [f32],
+pub(crate) struct Rollout<'a> {
+    pub(crate) obs: &'a [f32],
+    pub(crate) states: &'a [f32],
+    pub(crate) pre_tanh: &'a [f32],
+    pub(crate) logprobs: &'a [f32],
+    pub(crate) values: &'a [f32],
+    pub(crate) advantages: &'a [f32],
+    pub(crate) returns: &'a [f32],
     /// The expert's actions in units of the bound (empty without imitation).
-    demo_u: &'a [f32],
+    pub(crate) demo_u: &'a [f32],
+}
+
+impl<'a> Rollout<'a> {
+    /// A rollout of only what the critic's step reads: states, old values, returns.
+    pub(crate) fn for_critic(states: &'a [f32], values: &'a [f32], returns: &'a [f32]) -> Self {
+        Self {
+            obs: &[],
+            states,
+            pre_tanh: &[],
+            logprobs: &[],
+            values,
+            advantages: &[],
+            returns,
+            demo_u: &[],
+        }
+    }
 }
 
 /// `(agents, obs_dim, act_dim, state_dim)`.
-type Sizes = (usize, usize, usize, usize);
+pub(crate) type Sizes = (usize, usize, usize, usize);
 
 /// What the actors' step reports (sums over agents; clip fractions per agent).
 struct ActorStats {
@@ -474,7 +490,7 @@ struct ActorStats {
 /// value loss × `vf_coef`, its gradient clipped to `max_grad_norm`, Adam at `lr`. Returns
 /// the value loss.
 #[allow(clippy::too_many_arguments)]
-fn critic_step<C: Critic>(
+pub(crate) fn critic_step<C: Critic>(
     args: &PpoArgs,
     critic: &mut C,
     optimizer: &mut ModuleOptimizer,

@@ -20,8 +20,9 @@ use crate::nets::tensor_to_vec;
 pub struct Layout {
     embed_w: Range<usize>,
     embed_b: Range<usize>,
-    qkv_w: Range<usize>,
-    qkv_b: Range<usize>,
+    /// Query, key and value weights `[D][D]` and biases, in that order.
+    qkv_w: [Range<usize>; 3],
+    qkv_b: [Range<usize>; 3],
     o_w: Range<usize>,
     o_b: Range<usize>,
     ln_gamma: Range<usize>,
@@ -44,7 +45,10 @@ impl Layout {
             next - len..next
         };
         let (embed_w, embed_b) = (take(f * d), take(d));
-        let (qkv_w, qkv_b) = (take(d * 3 * d), take(3 * d));
+        let (q_w, q_b) = (take(d * d), take(d));
+        let (k_w, k_b) = (take(d * d), take(d));
+        let (v_w, v_b) = (take(d * d), take(d));
+        let (qkv_w, qkv_b) = ([q_w, k_w, v_w], [q_b, k_b, v_b]);
         let (o_w, o_b) = (take(d * d), take(d));
         let (ln_gamma, ln_beta) = (take(d), take(d));
         let (v1_w, v1_b) = (take(2 * d * hv), take(hv));
@@ -99,8 +103,8 @@ pub struct Tape {
     x: Vec<f32>,
     /// `ReLU(embed)` `[B·N][D]`.
     e: Vec<f32>,
-    /// Queries, keys, values `[B·N][3D]`.
-    qkv: Vec<f32>,
+    /// Queries, keys, values, each `[B·N][D]`.
+    qkv: [Vec<f32>; 3],
     /// Attention weights `[B][H][N][N]`.
     p: Vec<f32>,
     /// Heads' outputs, concatenated `[B·N][D]`.
@@ -120,10 +124,10 @@ pub struct Tape {
     dz: Vec<f32>,
     dz1: Vec<f32>,
     dz2: Vec<f32>,
+    /// `∂/∂h`, then `∂/∂y`, then `∂/∂e` (each used up before the next is formed).
     dh: Vec<f32>,
-    de: Vec<f32>,
     datt: Vec<f32>,
-    dqkv: Vec<f32>,
+    dqkv: [Vec<f32>; 3],
 }
 
 fn resized(buf: &mut Vec<f32>, len: usize) -> &mut [f32] {
@@ -162,8 +166,34 @@ fn relu_backward(grad: &mut [f32], activation: &[f32]) {
     }
 }
 
+/// Lanes of [`dot`]'s partial sums (independent accumulators the compiler can vectorize; a
+/// single running sum is a chain of dependent adds).
+const LANES: usize = 8;
+
+/// `Σ a_i`, summed in [`LANES`] interleaved partial sums.
+fn sum(a: &[f32]) -> f32 {
+    let chunks = a.chunks_exact(LANES);
+    let tail: f32 = chunks.remainder().iter().sum();
+    let mut lanes = [0.0f32; LANES];
+    for x in chunks {
+        for (l, x) in lanes.iter_mut().zip(x) {
+            *l += x;
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
+}
+
+/// `Σ a_i b_i`, summed in [`LANES`] interleaved partial sums.
 fn dot(a: &[f32], b: &[f32]) -> f32 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let mut lanes = [0.0f32; LANES];
+    let (a_chunks, b_chunks) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let tail: f32 = a_chunks.remainder().iter().zip(b_chunks.remainder()).map(|(x, y)| x * y).sum();
+    for (x, y) in a_chunks.zip(b_chunks) {
+        for ((l, x), y) in lanes.iter_mut().zip(x).zip(y) {
+            *l += x * y;
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
 }
 
 fn axpy(out: &mut [f32], alpha: f32, x: &[f32]) {
@@ -173,14 +203,11 @@ fn axpy(out: &mut [f32], alpha: f32, x: &[f32]) {
 }
 
 impl FusedCritic {
-    /// A copy of `critic`'s parameters (sizes from `cfg`, which built it).
-    ///
-    /// # Panics
-    /// If `critic` was not built from `cfg`.
-    pub fn from_burn(cfg: &EntityCriticConfig, critic: &EntityCritic) -> Self {
+    /// A copy of `critic`'s parameters.
+    pub fn from_burn(critic: &EntityCritic) -> Self {
+        let cfg = &critic.config();
         let layout = Layout::new(cfg);
         let mut params = vec![0.0; layout.len];
-        let d = cfg.encoder.width;
         let enc = critic.encoder();
         let copy = |params: &mut [f32], range: &Range<usize>, tensor: Vec<f32>| {
             assert_eq!(range.len(), tensor.len(), "critic and config disagree");
@@ -191,16 +218,12 @@ impl FusedCritic {
             |l: &Linear| tensor_to_vec(l.bias.as_ref().expect("every Dense has a bias").val());
         copy(&mut params, &layout.embed_w, weight(&enc.embed));
         copy(&mut params, &layout.embed_b, bias(&enc.embed));
-        // `[D][3D]`: row i is q's row i, then k's, then v's.
-        let (wq, wk, wv) = (weight(&enc.q), weight(&enc.k), weight(&enc.v));
-        let qkv_w = &mut params[layout.qkv_w.clone()];
-        for (i, row) in qkv_w.chunks_exact_mut(3 * d).enumerate() {
-            for (part, w) in [&wq, &wk, &wv].into_iter().enumerate() {
-                row[part * d..(part + 1) * d].copy_from_slice(&w[i * d..(i + 1) * d]);
-            }
+        for (layer, (w, b)) in
+            [&enc.q, &enc.k, &enc.v].into_iter().zip(layout.qkv_w.iter().zip(&layout.qkv_b))
+        {
+            copy(&mut params, w, weight(layer));
+            copy(&mut params, b, bias(layer));
         }
-        let qkv_b: Vec<f32> = [&enc.q, &enc.k, &enc.v].into_iter().flat_map(bias).collect();
-        copy(&mut params, &layout.qkv_b, qkv_b);
         copy(&mut params, &layout.o_w, weight(&enc.o));
         copy(&mut params, &layout.o_b, bias(&enc.o));
         copy(&mut params, &layout.ln_gamma, tensor_to_vec(enc.ln.gamma.val()));
@@ -256,15 +279,17 @@ impl FusedCritic {
         relu(e);
 
         // Self-attention.
-        let qkv = resized(&mut tape.qkv, rows * 3 * d);
-        fill_rows(qkv, &p[lay.qkv_b.clone()]);
-        matmul(
-            qkv,
-            (&tape.e, Read::AsStored),
-            (&p[lay.qkv_w.clone()], Read::AsStored),
-            [rows, d, 3 * d],
-            true,
-        );
+        for (out, (w, b)) in tape.qkv.iter_mut().zip(lay.qkv_w.iter().zip(&lay.qkv_b)) {
+            let out = resized(out, rows * d);
+            fill_rows(out, &p[b.clone()]);
+            matmul(
+                out,
+                (&tape.e, Read::AsStored),
+                (&p[w.clone()], Read::AsStored),
+                [rows, d, d],
+                true,
+            );
+        }
         self.attention_forward(tape);
 
         // Output projection, residual, layer norm (y is built in `h`, then normalized there).
@@ -284,12 +309,14 @@ impl FusedCritic {
         let rstd = resized(&mut tape.rstd, rows);
         let (gamma, beta) = (&p[lay.ln_gamma.clone()], &p[lay.ln_beta.clone()]);
         for ((y, xhat), rstd) in y.chunks_exact_mut(d).zip(xhat.chunks_exact_mut(d)).zip(rstd) {
-            let mean = y.iter().sum::<f32>() / d as f32;
-            let var = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / d as f32;
-            *rstd = 1.0 / (var + LAYER_NORM_EPS).sqrt();
-            for j in 0..d {
-                xhat[j] = (y[j] - mean) * *rstd;
-                y[j] = xhat[j] * gamma[j] + beta[j];
+            let mean = sum(y) / d as f32;
+            for (x, &y) in xhat.iter_mut().zip(&*y) {
+                *x = y - mean;
+            }
+            *rstd = 1.0 / (dot(xhat, xhat) / d as f32 + LAYER_NORM_EPS).sqrt();
+            for (((y, x), g), b) in y.iter_mut().zip(xhat.iter_mut()).zip(gamma).zip(beta) {
+                *x *= *rstd;
+                *y = *x * g + b;
             }
         }
 
@@ -349,21 +376,19 @@ impl FusedCritic {
         let batch = tape.batch;
         let p = resized(&mut tape.p, batch * heads * n * n);
         let att = resized(&mut tape.att, batch * n * d);
-        for ((qkv, p), att) in tape
-            .qkv
-            .chunks_exact(n * 3 * d)
-            .zip(p.chunks_exact_mut(heads * n * n))
-            .zip(att.chunks_exact_mut(n * d))
+        let [q, k, v] = tape.qkv.each_ref().map(|m| m[..batch * n * d].chunks_exact(n * d));
+        for ((p, att), ((q, k), v)) in
+            p.chunks_exact_mut(heads * n * n).zip(att.chunks_exact_mut(n * d)).zip(q.zip(k).zip(v))
         {
             for (h, p) in p.chunks_exact_mut(n * n).enumerate() {
-                let at = |row: usize, part: usize| {
-                    let start = row * 3 * d + part * d + h * dh;
-                    &qkv[start..start + dh]
-                };
-                for (i, p) in p.chunks_exact_mut(n).enumerate() {
-                    let q = at(i, 0);
-                    for (j, s) in p.iter_mut().enumerate() {
-                        *s = dot(q, at(j, 1)) * scale;
+                let cols = h * dh..(h + 1) * dh;
+                for ((p, qi), out) in p
+                    .chunks_exact_mut(n)
+                    .zip(head_rows(q, d, &cols))
+                    .zip(att.chunks_exact_mut(d).map(|row| &mut row[cols.clone()]))
+                {
+                    for (s, kj) in p.iter_mut().zip(head_rows(k, d, &cols)) {
+                        *s = dot(qi, kj) * scale;
                     }
                     let max = p.iter().copied().fold(f32::NEG_INFINITY, f32::max);
                     let mut sum = 0.0;
@@ -371,11 +396,10 @@ impl FusedCritic {
                         *s = (*s - max).exp();
                         sum += *s;
                     }
-                    let out = &mut att[i * d + h * dh..i * d + (h + 1) * dh];
                     out.fill(0.0);
-                    for (j, s) in p.iter_mut().enumerate() {
+                    for (s, vj) in p.iter_mut().zip(head_rows(v, d, &cols)) {
                         *s /= sum;
-                        axpy(out, *s, at(j, 2));
+                        axpy(out, *s, vj);
                     }
                 }
             }
@@ -460,21 +484,22 @@ impl FusedCritic {
 
         // Layer norm: dγ, dβ, and ∂/∂y in place of ∂/∂h.
         let gamma = &p[lay.ln_gamma.clone()];
+        let (dgamma, dbeta) = grads[lay.ln_gamma.start..lay.ln_beta.end].split_at_mut(d);
         for ((dh, xhat), &rstd) in
             dh.chunks_exact_mut(d).zip(tape.xhat.chunks_exact(d)).zip(&tape.rstd)
         {
-            let (mut mean_g, mut mean_gx) = (0.0f32, 0.0f32);
-            for j in 0..d {
-                grads[lay.ln_gamma.start + j] += dh[j] * xhat[j];
-                grads[lay.ln_beta.start + j] += dh[j];
-                let g = dh[j] * gamma[j];
-                mean_g += g;
-                mean_gx += g * xhat[j];
+            for (((dg, db), &g), &x) in dgamma.iter_mut().zip(dbeta.iter_mut()).zip(&*dh).zip(xhat)
+            {
+                *dg += g * x;
+                *db += g;
             }
-            mean_g /= d as f32;
-            mean_gx /= d as f32;
-            for j in 0..d {
-                dh[j] = rstd * (dh[j] * gamma[j] - mean_g - xhat[j] * mean_gx);
+            // ∂/∂x̂ = ∂/∂h · γ, in place.
+            for (g, gamma) in dh.iter_mut().zip(gamma) {
+                *g *= gamma;
+            }
+            let (mean_g, mean_gx) = (sum(dh) / d as f32, dot(dh, xhat) / d as f32);
+            for (g, x) in dh.iter_mut().zip(xhat) {
+                *g = rstd * (*g - mean_g - x * mean_gx);
             }
         }
 
@@ -497,24 +522,26 @@ impl FusedCritic {
         );
         self.attention_backward(tape);
 
-        // Projections and embedding.
-        matmul(
-            &mut grads[lay.qkv_w.clone()],
-            (&tape.e, Read::Transposed),
-            (&tape.dqkv, Read::AsStored),
-            [d, rows, 3 * d],
-            false,
-        );
-        add_column_sums(&mut grads[lay.qkv_b.clone()], &tape.dqkv);
-        let de = resized(&mut tape.de, rows * d);
-        de.copy_from_slice(&tape.dh);
-        matmul(
-            de,
-            (&tape.dqkv, Read::AsStored),
-            (&p[lay.qkv_w.clone()], Read::Transposed),
-            [rows, 3 * d, d],
-            true,
-        );
+        // Projections and embedding; `∂/∂e` starts as the residual's `∂/∂y`, in `dh`.
+        let de = &mut tape.dh[..rows * d];
+        for (dpart, (w, b)) in tape.dqkv.iter().zip(lay.qkv_w.iter().zip(&lay.qkv_b)) {
+            let dpart = &dpart[..rows * d];
+            matmul(
+                &mut grads[w.clone()],
+                (&tape.e, Read::Transposed),
+                (dpart, Read::AsStored),
+                [d, rows, d],
+                false,
+            );
+            add_column_sums(&mut grads[b.clone()], dpart);
+            matmul(
+                de,
+                (dpart, Read::AsStored),
+                (&p[w.clone()], Read::Transposed),
+                [rows, d, d],
+                true,
+            );
+        }
         relu_backward(de, &tape.e);
         matmul(
             &mut grads[lay.embed_w.clone()],
@@ -531,37 +558,64 @@ impl FusedCritic {
         let (n, d, heads) = (self.entities(), self.cfg.encoder.width, self.cfg.encoder.heads);
         let dh = d / heads;
         let scale = 1.0 / (dh as f32).sqrt();
-        let dqkv = resized(&mut tape.dqkv, tape.batch * n * 3 * d);
-        dqkv.fill(0.0);
+        let len = tape.batch * n * d;
+        let [dq, dk, dv] = tape.dqkv.each_mut().map(|buf| {
+            let buf = resized(buf, len);
+            buf.fill(0.0);
+            buf.chunks_exact_mut(n * d)
+        });
+        let [q, k, v] = tape.qkv.each_ref().map(|m| m[..len].chunks_exact(n * d));
         let mut dp = vec![0.0f32; n];
-        for (((qkv, p), datt), dqkv) in tape
-            .qkv
-            .chunks_exact(n * 3 * d)
-            .zip(tape.p.chunks_exact(heads * n * n))
+        for (((p, datt), ((q, k), v)), ((dq, dk), dv)) in tape
+            .p
+            .chunks_exact(heads * n * n)
             .zip(tape.datt.chunks_exact(n * d))
-            .zip(dqkv.chunks_exact_mut(n * 3 * d))
+            .zip(q.zip(k).zip(v))
+            .zip(dq.zip(dk).zip(dv))
         {
             for (h, p) in p.chunks_exact(n * n).enumerate() {
-                let at = |row: usize, part: usize| row * 3 * d + part * d + h * dh;
-                for (i, p) in p.chunks_exact(n).enumerate() {
-                    let da = &datt[i * d + h * dh..i * d + (h + 1) * dh];
-                    for j in 0..n {
-                        dp[j] = dot(da, &qkv[at(j, 2)..at(j, 2) + dh]);
-                        axpy(&mut dqkv[at(j, 2)..at(j, 2) + dh], p[j], da);
+                let cols = h * dh..(h + 1) * dh;
+                for ((p, da), (qi, dqi)) in p
+                    .chunks_exact(n)
+                    .zip(head_rows(datt, d, &cols))
+                    .zip(head_rows(q, d, &cols).zip(head_rows_mut(dq, d, &cols)))
+                {
+                    for ((dp, &p), (vj, dvj)) in dp
+                        .iter_mut()
+                        .zip(p)
+                        .zip(head_rows(v, d, &cols).zip(head_rows_mut(dv, d, &cols)))
+                    {
+                        *dp = dot(da, vj);
+                        axpy(dvj, p, da);
                     }
                     let weighted = dot(p, &dp);
-                    for j in 0..n {
-                        let ds = p[j] * (dp[j] - weighted) * scale;
-                        let (qi, kj) = (at(i, 0), at(j, 1));
-                        for c in 0..dh {
-                            dqkv[qi + c] += ds * qkv[kj + c];
-                            dqkv[kj + c] += ds * qkv[qi + c];
-                        }
+                    for ((&p, &dp), (kj, dkj)) in p
+                        .iter()
+                        .zip(&dp)
+                        .zip(head_rows(k, d, &cols).zip(head_rows_mut(dk, d, &cols)))
+                    {
+                        let ds = p * (dp - weighted) * scale;
+                        axpy(dqi, ds, kj);
+                        axpy(dkj, ds, qi);
                     }
                 }
             }
         }
     }
+}
+
+/// The columns `cols` (one head's) of every `d`-wide row of `m`.
+fn head_rows<'a>(m: &'a [f32], d: usize, cols: &Range<usize>) -> impl Iterator<Item = &'a [f32]> {
+    m.chunks_exact(d).map(move |row| &row[cols.clone()])
+}
+
+/// [`head_rows`], writable.
+fn head_rows_mut<'a>(
+    m: &'a mut [f32],
+    d: usize,
+    cols: &Range<usize>,
+) -> impl Iterator<Item = &'a mut [f32]> {
+    m.chunks_exact_mut(d).map(move |row| &mut row[cols.clone()])
 }
 
 #[cfg(test)]
@@ -606,7 +660,7 @@ mod tests {
         let mut grads = (values.clone() * weights.clone()).sum().backward();
         let grads = GradientsParams::from_module(&mut grads, &critic);
 
-        let fused = FusedCritic::from_burn(&cfg, &critic);
+        let fused = FusedCritic::from_burn(&critic);
         let mut tape = Tape::default();
         let fused_values = fused.forward(&tensor_to_vec(states), &mut tape).to_vec();
         let err = relative_error(&fused_values, &tensor_to_vec(values));
@@ -616,16 +670,6 @@ mod tests {
 
         let lay = fused.layout();
         let enc = critic.encoder();
-        let d = cfg.encoder.width;
-        // The fused `[D][3D]` block's columns `part·D..(part+1)·D` are q's, k's, v's.
-        let qkv_w = &fused_grads[lay.qkv_w.clone()];
-        let column_block = |part: usize| -> Vec<f32> {
-            qkv_w
-                .chunks_exact(3 * d)
-                .flat_map(|row| row[part * d..(part + 1) * d].to_vec())
-                .collect()
-        };
-        let qkv_b = &fused_grads[lay.qkv_b.clone()];
         fn bias(l: &Linear) -> &Param<Tensor<1>> {
             l.bias.as_ref().expect("bias")
         }
@@ -657,11 +701,15 @@ mod tests {
         for (part, (name, layer)) in
             [("q", &enc.q), ("k", &enc.k), ("v", &enc.v)].into_iter().enumerate()
         {
-            checks.push((name, column_block(part), grad_of(&grads, &layer.weight)));
+            checks.push((
+                name,
+                fused_grads[lay.qkv_w[part].clone()].to_vec(),
+                grad_of(&grads, &layer.weight),
+            ));
             if name != "k" {
                 checks.push((
                     name,
-                    qkv_b[part * d..(part + 1) * d].to_vec(),
+                    fused_grads[lay.qkv_b[part].clone()].to_vec(),
                     grad_of(&grads, bias(layer)),
                 ));
             }
@@ -670,7 +718,7 @@ mod tests {
         // ignores: its gradient is zero up to rounding in both, against the key weights'.
         let key_scale = grad_of(&grads, &enc.k.weight).iter().fold(0.0f32, |m, g| m.max(g.abs()));
         let burn_key_bias = grad_of(&grads, bias(&enc.k));
-        let key_bias = qkv_b[d..2 * d].iter().chain(&burn_key_bias);
+        let key_bias = fused_grads[lay.qkv_b[1].clone()].iter().chain(&burn_key_bias);
         assert!(key_bias.fold(0.0f32, |m, g| m.max(g.abs())) < 1e-5 * key_scale);
         for (layer, (w, b)) in [v1, v2, v3].into_iter().zip([
             (&lay.v1_w, &lay.v1_b),
