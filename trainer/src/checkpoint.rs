@@ -2,7 +2,10 @@
 //! format, plus the progress counters, in one directory.
 //!
 //! Layout: `actor_{a}.bpk`, `actor_{a}.optim.bpk` per agent, `critic.bpk`,
-//! `critic.optim.bpk`, and `progress.txt` (`iteration global_step`). Loading needs
+//! `critic.optim.bpk`, `progress.txt` (`iteration global_step`), and with the fused critic
+//! update `critic.adam.bin`: its Adam moments ([`FUSED_ADAM_MAGIC`], the step count as
+//! `u32`, the parameter count as `u64`, then both moment vectors as `f32`, all
+//! little-endian). Loading needs
 //! networks of the same shapes to load into (built from the same configs); parameter ids
 //! are restored from the file, so the optimizer state finds its parameters again.
 
@@ -14,7 +17,9 @@ use burn::module::Module;
 use burn::store::RecordError;
 
 use crate::algos::ppo::Learner;
+use crate::algos::ppo::fused_critic::FusedCriticLearner;
 use crate::nets::critic::Critic;
+use crate::nets::fused::adam::Adam;
 
 /// Why a checkpoint could not be written or read.
 #[derive(Debug)]
@@ -25,6 +30,8 @@ pub enum CheckpointError {
     Record(RecordError),
     /// `progress.txt` is not two integers.
     Progress(String),
+    /// `critic.adam.bin` is not a fused critic's Adam state for this critic.
+    FusedAdam(String),
     /// The checkpoint holds a different number of actors than the template.
     Agents {
         /// Actors in the template.
@@ -42,6 +49,7 @@ impl fmt::Display for CheckpointError {
             Self::Progress(s) => {
                 write!(f, "checkpoint progress.txt is not `iteration global_step`: {s:?}")
             }
+            Self::FusedAdam(why) => write!(f, "checkpoint critic.adam.bin: {why}"),
             Self::Agents { expected, found } => {
                 write!(
                     f,
@@ -67,6 +75,51 @@ impl From<RecordError> for CheckpointError {
 }
 
 const PROGRESS: &str = "progress.txt";
+const FUSED_ADAM: &str = "critic.adam.bin";
+/// The first bytes of `critic.adam.bin` (format version 1).
+pub const FUSED_ADAM_MAGIC: &[u8; 8] = b"TSADAM01";
+
+fn fused_adam_bytes(adam: &Adam) -> Vec<u8> {
+    let mut out = FUSED_ADAM_MAGIC.to_vec();
+    out.extend_from_slice(&(adam.time as u32).to_le_bytes());
+    out.extend_from_slice(&(adam.moment_1.len() as u64).to_le_bytes());
+    for x in adam.moment_1.iter().chain(&adam.moment_2) {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+    out
+}
+
+/// The Adam state in `bytes` for a critic of `params` parameters.
+fn fused_adam_from_bytes(bytes: &[u8], params: usize) -> Result<Adam, CheckpointError> {
+    let bad = |why: String| Err(CheckpointError::FusedAdam(why));
+    let Some(body) = bytes.strip_prefix(FUSED_ADAM_MAGIC.as_slice()) else {
+        return bad("does not start with the format's magic (TSADAM01)".into());
+    };
+    if body.len() < 12 {
+        return bad(format!("truncated header ({} bytes)", bytes.len()));
+    }
+    let time = u32::from_le_bytes(body[..4].try_into().expect("4 bytes"));
+    let len = u64::from_le_bytes(body[4..12].try_into().expect("8 bytes"));
+    if len != params as u64 {
+        return bad(format!("holds {len} parameters, the critic has {params}"));
+    }
+    let moments = &body[12..];
+    if moments.len() != 8 * params {
+        return bad(format!("{} bytes of moments, expected {}", moments.len(), 8 * params));
+    }
+    let floats: Vec<f32> = moments
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().expect("4 bytes")))
+        .collect();
+    let Ok(time) = i32::try_from(time) else {
+        return bad(format!("step count {time} out of range"));
+    };
+    let mut adam = Adam::new(params, 1e-5);
+    adam.time = time;
+    adam.moment_1.copy_from_slice(&floats[..params]);
+    adam.moment_2.copy_from_slice(&floats[params..]);
+    Ok(adam)
+}
 
 /// Writes `learner` into `dir` (created if missing; existing files are replaced).
 pub fn save<C: Critic>(learner: &Learner<C>, dir: &Path) -> Result<(), CheckpointError> {
@@ -77,6 +130,11 @@ pub fn save<C: Critic>(learner: &Learner<C>, dir: &Path) -> Result<(), Checkpoin
     }
     learner.critic.clone().save_file(dir.join("critic.bpk"))?;
     learner.critic_optimizer.save(dir.join("critic.optim.bpk"))?;
+    match &learner.fused_critic {
+        Some(fused) => fs::write(dir.join(FUSED_ADAM), fused_adam_bytes(&fused.adam))?,
+        None if dir.join(FUSED_ADAM).exists() => fs::remove_file(dir.join(FUSED_ADAM))?,
+        None => {}
+    }
     fs::write(dir.join(PROGRESS), format!("{} {}\n", learner.iteration, learner.global_step))?;
     Ok(())
 }
@@ -101,11 +159,25 @@ pub fn load<C: Critic>(template: Learner<C>, dir: &Path) -> Result<Learner<C>, C
         actors.push(actor.try_load_file(dir.join(format!("actor_{a}.bpk")))?);
         actor_optimizers.push(optim.load(dir.join(format!("actor_{a}.optim.bpk")))?);
     }
+    let critic = template.critic.try_load_file(dir.join("critic.bpk"))?;
+    let fused_critic = match (dir.join(FUSED_ADAM).exists(), critic.to_fused()) {
+        (true, Some(fused)) => {
+            let adam = fused_adam_from_bytes(&fs::read(dir.join(FUSED_ADAM))?, fused.params.len())?;
+            Some(FusedCriticLearner::with_adam(fused, adam))
+        }
+        (true, None) => {
+            return Err(CheckpointError::FusedAdam(
+                "this kind of critic has no fused update".into(),
+            ));
+        }
+        (false, _) => None,
+    };
     Ok(Learner {
         actors,
         actor_optimizers,
-        critic: template.critic.try_load_file(dir.join("critic.bpk"))?,
+        critic,
         critic_optimizer: template.critic_optimizer.load(dir.join("critic.optim.bpk"))?,
+        fused_critic,
         iteration,
         global_step,
     })
@@ -168,5 +240,25 @@ mod tests {
         two.actors.push(two.actors[0].clone());
         assert!(matches!(load(two, &dir), Err(CheckpointError::Agents { expected: 2, found: 1 })));
         fs::remove_dir_all(&dir).expect("clean up");
+    }
+
+    #[test]
+    fn the_fused_adam_file_round_trips_and_a_damaged_one_is_refused_with_the_reason() {
+        let mut adam = Adam::new(3, 1e-5);
+        adam.step(1e-2, &mut [1.0, 2.0, 3.0], &[0.5, -1.0, 1e-9]);
+        adam.step(1e-2, &mut [1.0, 2.0, 3.0], &[0.25, 2.0, -3.0]);
+        let bytes = fused_adam_bytes(&adam);
+        assert_eq!(bytes.len(), 8 + 4 + 8 + 2 * 3 * 4);
+        assert_eq!(fused_adam_from_bytes(&bytes, 3).expect("reads back"), adam);
+        let why = |bytes: &[u8], params: usize| match fused_adam_from_bytes(bytes, params) {
+            Err(CheckpointError::FusedAdam(why)) => why,
+            other => panic!("{other:?}"),
+        };
+        assert!(why(&bytes, 4).contains("holds 3 parameters, the critic has 4"));
+        assert!(why(&bytes[..bytes.len() - 1], 3).contains("bytes of moments"));
+        assert!(why(&bytes[..10], 3).contains("truncated header"));
+        let mut wrong = bytes.clone();
+        wrong[0] = b'X';
+        assert!(why(&wrong, 3).contains("magic"));
     }
 }

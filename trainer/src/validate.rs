@@ -44,7 +44,14 @@ pub fn check_train_args(args: &TrainArgs) -> anyhow::Result<()> {
     within("proposal-samples", a.proposal_samples, 1, 100_000)?;
     within("tracking-step-m", args.low_level.tracking_step_m, 0.0, MAX_LENGTH_M)?;
     within("central-step-m", args.central.central_step_m, 0.0, MAX_LENGTH_M)?;
-    within("central-sort-margin-m", args.central.central_sort_margin_m, 0.0, MAX_LENGTH_M)
+    within("central-sort-margin-m", args.central.central_sort_margin_m, 0.0, MAX_LENGTH_M)?;
+    if args.ppo.fused_critic && args.method == crate::args::TrainMethod::NoAllocator {
+        anyhow::bail!(
+            "--fused-critic steps the entity critic of allocator, no-compat and random; \
+             no-allocator's critic is an MLP with no fused update"
+        );
+    }
+    Ok(())
 }
 
 /// Checks PPO's settings.
@@ -140,6 +147,16 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("--num-envs × --num-steps"), "{e}");
+    }
+
+    #[test]
+    fn the_fused_critic_is_refused_where_there_is_no_entity_critic() {
+        let fused = ["--fused-critic", "true"];
+        check_train_args(&train_args(&fused)).unwrap();
+        let e = check_train_args(&train_args(&[fused[0], fused[1], "--method", "no-allocator"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--fused-critic") && e.contains("no-allocator"), "{e}");
     }
 
     #[test]

@@ -87,13 +87,14 @@ mod tests {
     use tessera_shared::obs::ENTITY_FEATURES;
     use tessera_shared::scenario::Preset;
 
-    fn args() -> PpoArgs {
+    fn args(fused_critic: bool) -> PpoArgs {
         PpoArgs {
             total_timesteps: 2 * 100 * 2,
             num_envs: 2,
             num_steps: 100,
             num_minibatches: 2,
             update_epochs: 1,
+            fused_critic,
             ..PpoArgs::default()
         }
     }
@@ -111,13 +112,14 @@ mod tests {
         ReflectorEnv::new(world, cfg, RandomAllocation::new(0))
     }
 
-    /// Trains `start` up to `total_iterations`, one checkpoint interval per iteration.
+    /// Trains `start` up to `total_iterations`, one checkpoint interval per iteration, the
+    /// critic stepped by the fused update or burn's.
     fn run(
         start: Learner<EntityCritic>,
-        total_iterations: u64,
+        (total_iterations, fused_critic): (u64, bool),
         device: &Device,
     ) -> (Learner<EntityCritic>, Vec<f64>) {
-        let args = PpoArgs { total_timesteps: 200 * total_iterations, ..args() };
+        let args = PpoArgs { total_timesteps: 200 * total_iterations, ..args(fused_critic) };
         let mut returns = Vec::new();
         let mut boundaries = 0;
         let start_iteration = start.iteration;
@@ -134,22 +136,27 @@ mod tests {
         (l, returns)
     }
 
-    #[test]
-    fn mappo_on_the_reflector_resumes_exactly_from_a_checkpoint() {
+    /// Trains 2 iterations whole, and 1 + 1 with a checkpoint round trip in between;
+    /// returns the whole run's per-iteration returns and the critic's values on a probe.
+    fn resumes_exactly(fused_critic: bool) -> (Vec<f64>, Vec<f32>) {
+        use crate::nets::critic::Critic;
         let _rng = crate::nets::burn_rng_lock();
         let device = Device::flex().autodiff();
         let s = Scenario::preset(Preset::Conference2Ue);
         // The networks are initialised once (burn's init RNG is shared by parallel tests).
         let start = learner(&s, 32, ENTITY_FEATURES, 0.0, &device, 3);
-        let (full, full_returns) = run(start.clone(), 2, &device);
+        let (full, full_returns) = run(start.clone(), (2, fused_critic), &device);
         assert!(full_returns.iter().all(|r| r.is_finite()));
+        assert_eq!(full.fused_critic.is_some(), fused_critic);
 
         // "Killed" after the first interval, resumed from its checkpoint on disk.
-        let (first, mut returns) = run(start.clone(), 1, &device);
-        let dir = std::env::temp_dir().join(format!("tessera-mappo-resume-{}", std::process::id()));
+        let (first, mut returns) = run(start.clone(), (1, fused_critic), &device);
+        let dir = std::env::temp_dir()
+            .join(format!("tessera-mappo-resume-{}-{fused_critic}", std::process::id()));
         crate::checkpoint::save(&first, &dir).expect("save");
         let loaded = crate::checkpoint::load(start, &dir).expect("load");
-        let (resumed, rest) = run(loaded, 2, &device);
+        assert_eq!(loaded.fused_critic.is_some(), fused_critic);
+        let (resumed, rest) = run(loaded, (2, fused_critic), &device);
         returns.extend(rest);
         assert_eq!(full_returns, returns);
         let probe = || Tensor::<2>::from_data([[0.1f32; 9]], &device);
@@ -157,6 +164,32 @@ mod tests {
             tensor_to_vec(full.actors[0].mean(probe())),
             tensor_to_vec(resumed.actors[0].mean(probe()))
         );
+        let states = || Tensor::<2>::from_data([[0.2f32; 6 * ENTITY_FEATURES]], &device);
+        let values = tensor_to_vec(full.critic.values(states()));
+        assert_eq!(values, tensor_to_vec(resumed.critic.values(states())));
         let _ = std::fs::remove_dir_all(&dir); // after use: burnpack reads lazily
+        (full_returns, values)
+    }
+
+    #[test]
+    fn mappo_on_the_reflector_resumes_exactly_from_a_checkpoint() {
+        resumes_exactly(false);
+    }
+
+    #[test]
+    fn the_fused_critic_resumes_exactly_and_trains_as_burns_does() {
+        let (fused_returns, fused_values) = resumes_exactly(true);
+        let (burn_returns, burn_values) = resumes_exactly(false);
+        // The first rollout precedes any update; after it the two critics differ by
+        // rounding only (parity at 1e-5 per step), so the second rollout barely moves.
+        assert_eq!(fused_returns[0], burn_returns[0]);
+        assert!((fused_returns[1] - burn_returns[1]).abs() < 1e-4 * burn_returns[1].abs());
+        for (f, b) in fused_values.iter().zip(&burn_values) {
+            assert!(
+                (f - b).abs() < 1e-4 * b.abs().max(1.0),
+                "{fused_values:?} against {burn_values:?}"
+            );
+        }
+        assert_ne!(fused_values, burn_values, "the fused update really ran");
     }
 }

@@ -12,6 +12,7 @@ use burn::prelude::*;
 use super::Init;
 use super::cost::Macs;
 use super::encoder::{EncoderConfig, EntityEncoder};
+use super::fused::critic::FusedCritic;
 use super::mlp::{Mlp, MlpConfig};
 
 /// A value function over flat global states.
@@ -21,6 +22,22 @@ pub trait Critic: Module {
 
     /// Multiply-adds per sample of [`values`](Self::values) and its backward pass.
     fn macs(&self) -> Macs;
+
+    /// This critic's parameters as a [`FusedCritic`], for the fused f32 update; `None` for
+    /// a kind of critic that has no fused path.
+    fn to_fused(&self) -> Option<FusedCritic> {
+        None
+    }
+
+    /// This critic with the parameters of `fused`, which [`to_fused`](Self::to_fused) made
+    /// from it (a critic without a fused path is returned unchanged).
+    fn with_fused(self, fused: &FusedCritic) -> Self
+    where
+        Self: Sized,
+    {
+        let _ = fused;
+        self
+    }
 }
 
 /// Sizes of an [`MlpCritic`].
@@ -113,8 +130,8 @@ impl EntityCriticConfig {
 /// `V_l(s) = Mlp([h_{K+l}, mean_i h_i])` with `h = EntityEncoder(s)`.
 #[derive(Module, Debug)]
 pub struct EntityCritic {
-    encoder: EntityEncoder,
-    value: Mlp,
+    pub(crate) encoder: EntityEncoder,
+    pub(crate) value: Mlp,
     users: usize,
     segments: usize,
     features: usize,
@@ -156,6 +173,14 @@ impl Critic for EntityCritic {
 
     fn macs(&self) -> Macs {
         self.encoder.macs(self.users + self.segments) + self.value.macs(true).times(self.segments)
+    }
+
+    fn to_fused(&self) -> Option<FusedCritic> {
+        Some(FusedCritic::from_burn(self))
+    }
+
+    fn with_fused(self, fused: &FusedCritic) -> Self {
+        fused.apply_to(self)
     }
 }
 

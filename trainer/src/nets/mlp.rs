@@ -39,9 +39,9 @@ impl MlpConfig {
 /// Two ReLU hidden layers and a linear output.
 #[derive(Module, Debug)]
 pub struct Mlp {
-    l1: Linear,
-    l2: Linear,
-    l3: Linear,
+    pub(crate) l1: Linear,
+    pub(crate) l2: Linear,
+    pub(crate) l3: Linear,
 }
 
 impl Mlp {

@@ -22,10 +22,20 @@ pub struct FusedCriticLearner {
 impl FusedCriticLearner {
     /// Fresh Adam moments for `critic`.
     pub fn new(critic: FusedCritic) -> Self {
+        let adam = Adam::new(critic.layout().len(), 1e-5);
+        Self::with_adam(critic, adam)
+    }
+
+    /// `critic` with Adam state `adam` (e.g. from a checkpoint).
+    ///
+    /// # Panics
+    /// If `adam` holds moments for a different number of parameters.
+    pub fn with_adam(critic: FusedCritic, adam: Adam) -> Self {
         let len = critic.layout().len();
+        assert_eq!(adam.moment_1.len(), len, "Adam state for a different critic");
         Self {
             critic,
-            adam: Adam::new(len, 1e-5),
+            adam,
             tape: Tape::default(),
             grads: vec![0.0; len],
             states: Vec::new(),

@@ -30,6 +30,7 @@ use crate::nets::actor::Actor;
 use crate::nets::critic::Critic;
 use crate::nets::tensor_to_vec;
 use crate::seeds;
+use fused_critic::FusedCriticLearner;
 
 /// PPO's hyper-parameters; defaults are the paper's (`DESIGN.md` §5).
 #[derive(clap::Args, Clone, Debug, PartialEq, serde::Serialize)]
@@ -95,6 +96,12 @@ pub struct PpoArgs {
     /// Factor applied to every reward before learning (episodic returns are logged raw).
     #[arg(long, default_value_t = 1.0)]
     pub reward_scale: f32,
+    /// Step the centralized entity critic with the fused f32 update (`nets::fused`: the
+    /// same loss, clipping and Adam written out over reused buffers, burn's arithmetic to
+    /// rounding) instead of burn's autodiff; its Adam moments go in the checkpoint as
+    /// `critic.adam.bin`. Only the entity critic has one (not `no-allocator`).
+    #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
+    pub fused_critic: bool,
 
     // Warm start (beyond the paper; off by default).
     /// Iterations at the start of the run in which each actor's loss also pulls its mean
@@ -161,8 +168,11 @@ pub struct Learner<C> {
     pub critic: C,
     /// One Adam per actor.
     pub actor_optimizers: Vec<ModuleOptimizer>,
-    /// The critic's Adam.
+    /// The critic's Adam (unused while the fused update steps the critic).
     pub critic_optimizer: ModuleOptimizer,
+    /// The fused update's copy of the critic and its Adam, once `--fused-critic` has
+    /// stepped it (the critic above is kept equal to it after every update).
+    pub fused_critic: Option<FusedCriticLearner>,
     /// Iterations completed.
     pub iteration: u64,
     /// Environment steps taken.
@@ -178,6 +188,7 @@ impl<C: Critic> Learner<C> {
             actors,
             critic,
             critic_optimizer: adam(),
+            fused_critic: None,
             iteration: 0,
             global_step: 0,
         }
@@ -370,19 +381,24 @@ pub fn train_until<E: VecEnv, C: Critic>(
             demo_u: &demo_u,
         };
         let sizes = (agents, obs_dim, act_dim, state_dim);
+        if args.fused_critic && learner.fused_critic.is_none() {
+            let fused = learner.critic.to_fused().expect("--fused-critic needs the entity critic");
+            learner.fused_critic = Some(FusedCriticLearner::new(fused));
+        }
         'epochs: for _epoch in 0..args.update_epochs {
             b_inds.shuffle(&mut rng);
             for mb_inds in b_inds.chunks(args.minibatch_size()) {
                 // The critic's and the actors' losses share no parameter, so their graphs
                 // are independent: the critic steps on a second thread while the actors
                 // step on this one (the same arithmetic as one backward of their sum).
-                let (critic, critic_optimizer) =
-                    (&mut learner.critic, &mut learner.critic_optimizer);
+                let (critic, critic_optimizer, fused) =
+                    (&mut learner.critic, &mut learner.critic_optimizer, &mut learner.fused_critic);
                 let (actors, actor_optimizers) =
                     (&mut learner.actors, &mut learner.actor_optimizers);
                 let (critic_loss, actor_stats) = std::thread::scope(|scope| {
-                    let critic_step = scope.spawn(|| {
-                        critic_step(
+                    let critic_step = scope.spawn(|| match fused {
+                        Some(fused) => fused.step(args, &rollout, mb_inds, sizes, lr),
+                        None => critic_step(
                             args,
                             critic,
                             critic_optimizer,
@@ -391,7 +407,7 @@ pub fn train_until<E: VecEnv, C: Critic>(
                             sizes,
                             lr,
                             device,
-                        )
+                        ),
                     });
                     let actor_stats = actors_step(
                         args,
@@ -418,6 +434,9 @@ pub fn train_until<E: VecEnv, C: Critic>(
             }
         }
 
+        if let Some(fused) = &learner.fused_critic {
+            learner.critic = learner.critic.clone().with_fused(&fused.critic);
+        }
         let update_s = update_start.elapsed().as_secs_f64();
 
         // TRY NOT TO MODIFY: record the iteration.

@@ -8,7 +8,9 @@
 
 use core::ops::Range;
 
+use burn::module::Param;
 use burn::nn::Linear;
+use burn::prelude::*;
 use tessera_shared::nets::LAYER_NORM_EPS;
 
 use super::matmul::{Read, matmul};
@@ -130,6 +132,15 @@ pub struct Tape {
     dqkv: [Vec<f32>; 3],
 }
 
+/// `param`'s value replaced by `values` (its shape, device, id and gradient setting kept).
+fn replace_param<const D: usize>(param: &mut Param<Tensor<D>>, values: &[f32]) {
+    let old = param.val();
+    let replaced =
+        Tensor::<D>::from_data(TensorData::new(values.to_vec(), old.shape()), &old.device())
+            .set_require_grad(old.is_require_grad());
+    *param = param.clone().map(|_| replaced);
+}
+
 fn resized(buf: &mut Vec<f32>, len: usize) -> &mut [f32] {
     buf.resize(len, 0.0);
     &mut buf[..len]
@@ -239,6 +250,34 @@ impl FusedCritic {
             copy(&mut params, b, bias(layer));
         }
         Self { cfg: *cfg, layout, params }
+    }
+
+    /// `critic` (the one [`from_burn`](Self::from_burn) read, or one of its shape) with
+    /// these parameters; each parameter keeps its id and its gradient setting.
+    ///
+    /// # Panics
+    /// If `critic` does not have this critic's sizes.
+    pub fn apply_to(&self, mut critic: EntityCritic) -> EntityCritic {
+        assert_eq!(critic.config(), self.cfg, "critic and fused critic differ in sizes");
+        let lay = &self.layout;
+        let values = |range: &Range<usize>| &self.params[range.clone()];
+        let set_dense = |layer: &mut Linear, (w, b): (&Range<usize>, &Range<usize>)| {
+            replace_param(&mut layer.weight, values(w));
+            replace_param(layer.bias.as_mut().expect("every Dense has a bias"), values(b));
+        };
+        let enc = &mut critic.encoder;
+        set_dense(&mut enc.embed, (&lay.embed_w, &lay.embed_b));
+        for (layer, part) in [&mut enc.q, &mut enc.k, &mut enc.v].into_iter().zip(0..3) {
+            set_dense(layer, (&lay.qkv_w[part], &lay.qkv_b[part]));
+        }
+        set_dense(&mut enc.o, (&lay.o_w, &lay.o_b));
+        replace_param(&mut enc.ln.gamma, values(&lay.ln_gamma));
+        replace_param(enc.ln.beta.as_mut().expect("layer norm has β"), values(&lay.ln_beta));
+        let value = &mut critic.value;
+        set_dense(&mut value.l1, (&lay.v1_w, &lay.v1_b));
+        set_dense(&mut value.l2, (&lay.v2_w, &lay.v2_b));
+        set_dense(&mut value.l3, (&lay.v3_w, &lay.v3_b));
+        critic
     }
 
     /// Where each parameter sits.
