@@ -2,10 +2,10 @@
 //! format, plus the progress counters, in one directory.
 //!
 //! Layout: `actor_{a}.bpk`, `actor_{a}.optim.bpk` per agent, `critic.bpk`,
-//! `critic.optim.bpk`, `progress.txt` (`iteration global_step`), and with the fused critic
-//! update `critic.adam.bin`: its Adam moments ([`FUSED_ADAM_MAGIC`], the step count as
-//! `u32`, the parameter count as `u64`, then both moment vectors as `f32`, all
-//! little-endian). Loading needs
+//! `critic.optim.bpk`, `progress.txt` (`iteration global_step`), and with the fused
+//! update `actor_{a}.adam.bin` and `critic.adam.bin`: their Adam moments
+//! ([`FUSED_ADAM_MAGIC`], the step count as `u32`, the parameter count as `u64`, then both
+//! moment vectors as `f32`, all little-endian). Loading needs
 //! networks of the same shapes to load into (built from the same configs); parameter ids
 //! are restored from the file, so the optimizer state finds its parameters again.
 
@@ -17,8 +17,10 @@ use burn::module::Module;
 use burn::store::RecordError;
 
 use crate::algos::ppo::Learner;
+use crate::algos::ppo::fused_actors::FusedActorsLearner;
 use crate::algos::ppo::fused_critic::FusedCriticLearner;
 use crate::nets::critic::Critic;
+use crate::nets::fused::actor::FusedActor;
 use crate::nets::fused::adam::Adam;
 
 /// Why a checkpoint could not be written or read.
@@ -30,7 +32,8 @@ pub enum CheckpointError {
     Record(RecordError),
     /// `progress.txt` is not two integers.
     Progress(String),
-    /// `critic.adam.bin` is not a fused critic's Adam state for this critic.
+    /// An `*.adam.bin` file is not the fused update's Adam state for its network (or only
+    /// some networks have one).
     FusedAdam(String),
     /// The checkpoint holds a different number of actors than the template.
     Agents {
@@ -49,7 +52,7 @@ impl fmt::Display for CheckpointError {
             Self::Progress(s) => {
                 write!(f, "checkpoint progress.txt is not `iteration global_step`: {s:?}")
             }
-            Self::FusedAdam(why) => write!(f, "checkpoint critic.adam.bin: {why}"),
+            Self::FusedAdam(why) => write!(f, "checkpoint fused Adam state: {why}"),
             Self::Agents { expected, found } => {
                 write!(
                     f,
@@ -76,6 +79,20 @@ impl From<RecordError> for CheckpointError {
 
 const PROGRESS: &str = "progress.txt";
 const FUSED_ADAM: &str = "critic.adam.bin";
+
+fn actor_adam_file(a: usize) -> String {
+    format!("actor_{a}.adam.bin")
+}
+
+/// Writes `bytes` to `dir/name`, or removes a stale `dir/name` when there are none.
+fn write_or_remove(dir: &Path, name: &str, bytes: Option<Vec<u8>>) -> std::io::Result<()> {
+    let path = dir.join(name);
+    match bytes {
+        Some(bytes) => fs::write(path, bytes),
+        None if path.exists() => fs::remove_file(path),
+        None => Ok(()),
+    }
+}
 /// The first bytes of `critic.adam.bin` (format version 1).
 pub const FUSED_ADAM_MAGIC: &[u8; 8] = b"TSADAM01";
 
@@ -130,10 +147,14 @@ pub fn save<C: Critic>(learner: &Learner<C>, dir: &Path) -> Result<(), Checkpoin
     }
     learner.critic.clone().save_file(dir.join("critic.bpk"))?;
     learner.critic_optimizer.save(dir.join("critic.optim.bpk"))?;
-    match &learner.fused_critic {
-        Some(fused) => fs::write(dir.join(FUSED_ADAM), fused_adam_bytes(&fused.adam))?,
-        None if dir.join(FUSED_ADAM).exists() => fs::remove_file(dir.join(FUSED_ADAM))?,
-        None => {}
+    write_or_remove(
+        dir,
+        FUSED_ADAM,
+        learner.fused_critic.as_ref().map(|f| fused_adam_bytes(&f.adam)),
+    )?;
+    for a in 0..learner.actors.len() {
+        let adam = learner.fused_actors.as_ref().map(|f| fused_adam_bytes(&f.adams[a]));
+        write_or_remove(dir, &actor_adam_file(a), adam)?;
     }
     fs::write(dir.join(PROGRESS), format!("{} {}\n", learner.iteration, learner.global_step))?;
     Ok(())
@@ -172,12 +193,30 @@ pub fn load<C: Critic>(template: Learner<C>, dir: &Path) -> Result<Learner<C>, C
         }
         (false, _) => None,
     };
+    let actor_adams = (0..actors.len()).filter(|&a| dir.join(actor_adam_file(a)).exists()).count();
+    let fused_actors = if actor_adams == 0 {
+        None
+    } else if actor_adams < actors.len() {
+        return Err(CheckpointError::FusedAdam(format!(
+            "{actor_adams} of {} actors have an actor_{{a}}.adam.bin",
+            actors.len()
+        )));
+    } else {
+        let fused: Vec<FusedActor> = actors.iter().map(FusedActor::from_burn).collect();
+        let adams = fused
+            .iter()
+            .enumerate()
+            .map(|(a, f)| fused_adam_from_bytes(&fs::read(dir.join(actor_adam_file(a)))?, f.len()))
+            .collect::<Result<Vec<_>, _>>()?;
+        Some(FusedActorsLearner::with_adams(fused, adams))
+    };
     Ok(Learner {
         actors,
         actor_optimizers,
         critic,
         critic_optimizer: template.critic_optimizer.load(dir.join("critic.optim.bpk"))?,
         fused_critic,
+        fused_actors,
         iteration,
         global_step,
     })

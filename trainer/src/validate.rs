@@ -45,9 +45,9 @@ pub fn check_train_args(args: &TrainArgs) -> anyhow::Result<()> {
     within("tracking-step-m", args.low_level.tracking_step_m, 0.0, MAX_LENGTH_M)?;
     within("central-step-m", args.central.central_step_m, 0.0, MAX_LENGTH_M)?;
     within("central-sort-margin-m", args.central.central_sort_margin_m, 0.0, MAX_LENGTH_M)?;
-    if args.ppo.fused_critic && args.method == crate::args::TrainMethod::NoAllocator {
+    if args.ppo.fused_update && args.method == crate::args::TrainMethod::NoAllocator {
         anyhow::bail!(
-            "--fused-critic steps the entity critic of allocator, no-compat and random; \
+            "--fused-update needs the entity critic of allocator, no-compat and random; \
              no-allocator's critic is an MLP with no fused update"
         );
     }
@@ -150,13 +150,13 @@ mod tests {
     }
 
     #[test]
-    fn the_fused_critic_is_refused_where_there_is_no_entity_critic() {
-        let fused = ["--fused-critic", "true"];
+    fn the_fused_update_is_refused_where_there_is_no_entity_critic() {
+        let fused = ["--fused-update", "true"];
         check_train_args(&train_args(&fused)).unwrap();
         let e = check_train_args(&train_args(&[fused[0], fused[1], "--method", "no-allocator"]))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("--fused-critic") && e.contains("no-allocator"), "{e}");
+        assert!(e.contains("--fused-update") && e.contains("no-allocator"), "{e}");
     }
 
     #[test]

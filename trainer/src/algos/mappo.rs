@@ -87,14 +87,14 @@ mod tests {
     use tessera_shared::obs::ENTITY_FEATURES;
     use tessera_shared::scenario::Preset;
 
-    fn args(fused_critic: bool) -> PpoArgs {
+    fn args(fused_update: bool) -> PpoArgs {
         PpoArgs {
             total_timesteps: 2 * 100 * 2,
             num_envs: 2,
             num_steps: 100,
             num_minibatches: 2,
             update_epochs: 1,
-            fused_critic,
+            fused_update,
             ..PpoArgs::default()
         }
     }
@@ -116,10 +116,10 @@ mod tests {
     /// critic stepped by the fused update or burn's.
     fn run(
         start: Learner<EntityCritic>,
-        (total_iterations, fused_critic): (u64, bool),
+        (total_iterations, fused_update): (u64, bool),
         device: &Device,
     ) -> (Learner<EntityCritic>, Vec<f64>) {
-        let args = PpoArgs { total_timesteps: 200 * total_iterations, ..args(fused_critic) };
+        let args = PpoArgs { total_timesteps: 200 * total_iterations, ..args(fused_update) };
         let mut returns = Vec::new();
         let mut boundaries = 0;
         let start_iteration = start.iteration;
@@ -138,25 +138,27 @@ mod tests {
 
     /// Trains 2 iterations whole, and 1 + 1 with a checkpoint round trip in between;
     /// returns the whole run's per-iteration returns and the critic's values on a probe.
-    fn resumes_exactly(fused_critic: bool) -> (Vec<f64>, Vec<f32>) {
+    fn resumes_exactly(fused_update: bool) -> (Vec<f64>, Vec<f32>) {
         use crate::nets::critic::Critic;
         let _rng = crate::nets::burn_rng_lock();
         let device = Device::flex().autodiff();
         let s = Scenario::preset(Preset::Conference2Ue);
         // The networks are initialised once (burn's init RNG is shared by parallel tests).
         let start = learner(&s, 32, ENTITY_FEATURES, 0.0, &device, 3);
-        let (full, full_returns) = run(start.clone(), (2, fused_critic), &device);
+        let (full, full_returns) = run(start.clone(), (2, fused_update), &device);
         assert!(full_returns.iter().all(|r| r.is_finite()));
-        assert_eq!(full.fused_critic.is_some(), fused_critic);
+        assert_eq!(full.fused_critic.is_some(), fused_update);
+        assert_eq!(full.fused_actors.is_some(), fused_update);
 
         // "Killed" after the first interval, resumed from its checkpoint on disk.
-        let (first, mut returns) = run(start.clone(), (1, fused_critic), &device);
+        let (first, mut returns) = run(start.clone(), (1, fused_update), &device);
         let dir = std::env::temp_dir()
-            .join(format!("tessera-mappo-resume-{}-{fused_critic}", std::process::id()));
+            .join(format!("tessera-mappo-resume-{}-{fused_update}", std::process::id()));
         crate::checkpoint::save(&first, &dir).expect("save");
         let loaded = crate::checkpoint::load(start, &dir).expect("load");
-        assert_eq!(loaded.fused_critic.is_some(), fused_critic);
-        let (resumed, rest) = run(loaded, (2, fused_critic), &device);
+        assert_eq!(loaded.fused_critic.is_some(), fused_update);
+        assert_eq!(loaded.fused_actors.is_some(), fused_update);
+        let (resumed, rest) = run(loaded, (2, fused_update), &device);
         returns.extend(rest);
         assert_eq!(full_returns, returns);
         let probe = || Tensor::<2>::from_data([[0.1f32; 9]], &device);
@@ -177,7 +179,7 @@ mod tests {
     }
 
     #[test]
-    fn the_fused_critic_resumes_exactly_and_trains_as_burns_does() {
+    fn the_fused_update_resumes_exactly_and_trains_as_burns_does() {
         let (fused_returns, fused_values) = resumes_exactly(true);
         let (burn_returns, burn_values) = resumes_exactly(false);
         // The first rollout precedes any update; after it the two critics differ by

@@ -122,6 +122,16 @@ impl Actor {
         self.log_std.val().sum().add_scalar(0.5 * (2.0 * PI).ln() * n as f32 + 0.5 * n as f32)
     }
 
+    /// The mean network's three layers, input first.
+    pub(crate) fn mean_layers(&self) -> [&burn::nn::Linear; 3] {
+        self.mean.layers()
+    }
+
+    /// The mean network and the log-std, to be replaced in place.
+    pub(crate) fn params_mut(&mut self) -> (&mut Mlp, &mut Param<Tensor<1>>) {
+        (&mut self.mean, &mut self.log_std)
+    }
+
     /// The current log-std (training only; not part of the image).
     pub fn log_std(&self) -> Vec<f32> {
         tensor_to_vec(self.log_std.val())

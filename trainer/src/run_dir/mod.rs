@@ -317,7 +317,7 @@ mod tests {
                 reward_scale: 0.1,
                 imitation_iterations: 100,
                 imitation_coef: 10.0,
-                fused_critic: true,
+                fused_update: true,
             },
             allocator: AllocatorArgs {
                 allocator_lr: 3e-4,

@@ -28,8 +28,10 @@ use crate::envs::{EpisodeStats, VecEnv, VecStep};
 use crate::metrics::Metrics;
 use crate::nets::actor::Actor;
 use crate::nets::critic::Critic;
+use crate::nets::fused::actor::FusedActor;
 use crate::nets::tensor_to_vec;
 use crate::seeds;
+use fused_actors::FusedActorsLearner;
 use fused_critic::FusedCriticLearner;
 
 /// PPO's hyper-parameters; defaults are the paper's (`DESIGN.md` §5).
@@ -96,12 +98,13 @@ pub struct PpoArgs {
     /// Factor applied to every reward before learning (episodic returns are logged raw).
     #[arg(long, default_value_t = 1.0)]
     pub reward_scale: f32,
-    /// Step the centralized entity critic with the fused f32 update (`nets::fused`: the
-    /// same loss, clipping and Adam written out over reused buffers, burn's arithmetic to
-    /// rounding) instead of burn's autodiff; its Adam moments go in the checkpoint as
-    /// `critic.adam.bin`. Only the entity critic has one (not `no-allocator`).
+    /// Step the actors and the centralized entity critic with the fused f32 update
+    /// (`nets::fused`: the same losses, clipping and Adam written out over reused buffers,
+    /// burn's arithmetic to rounding) instead of burn's autodiff; the Adam moments go in the
+    /// checkpoint as `actor_{a}.adam.bin` and `critic.adam.bin`. Needs the entity critic
+    /// (not `no-allocator`).
     #[arg(long, default_value_t = false, action = clap::ArgAction::Set)]
-    pub fused_critic: bool,
+    pub fused_update: bool,
 
     // Warm start (beyond the paper; off by default).
     /// Iterations at the start of the run in which each actor's loss also pulls its mean
@@ -170,9 +173,11 @@ pub struct Learner<C> {
     pub actor_optimizers: Vec<ModuleOptimizer>,
     /// The critic's Adam (unused while the fused update steps the critic).
     pub critic_optimizer: ModuleOptimizer,
-    /// The fused update's copy of the critic and its Adam, once `--fused-critic` has
+    /// The fused update's copy of the critic and its Adam, once `--fused-update` has
     /// stepped it (the critic above is kept equal to it after every update).
     pub fused_critic: Option<FusedCriticLearner>,
+    /// The fused update's copy of the actors and their Adams, likewise.
+    pub fused_actors: Option<FusedActorsLearner>,
     /// Iterations completed.
     pub iteration: u64,
     /// Environment steps taken.
@@ -189,6 +194,7 @@ impl<C: Critic> Learner<C> {
             critic,
             critic_optimizer: adam(),
             fused_critic: None,
+            fused_actors: None,
             iteration: 0,
             global_step: 0,
         }
@@ -381,9 +387,13 @@ pub fn train_until<E: VecEnv, C: Critic>(
             demo_u: &demo_u,
         };
         let sizes = (agents, obs_dim, act_dim, state_dim);
-        if args.fused_critic && learner.fused_critic.is_none() {
-            let fused = learner.critic.to_fused().expect("--fused-critic needs the entity critic");
+        if args.fused_update && learner.fused_critic.is_none() {
+            let fused = learner.critic.to_fused().expect("--fused-update needs the entity critic");
             learner.fused_critic = Some(FusedCriticLearner::new(fused));
+        }
+        if args.fused_update && learner.fused_actors.is_none() {
+            let fused = learner.actors.iter().map(FusedActor::from_burn).collect();
+            learner.fused_actors = Some(FusedActorsLearner::new(fused));
         }
         'epochs: for _epoch in 0..args.update_epochs {
             b_inds.shuffle(&mut rng);
@@ -393,8 +403,8 @@ pub fn train_until<E: VecEnv, C: Critic>(
                 // step on this one (the same arithmetic as one backward of their sum).
                 let (critic, critic_optimizer, fused) =
                     (&mut learner.critic, &mut learner.critic_optimizer, &mut learner.fused_critic);
-                let (actors, actor_optimizers) =
-                    (&mut learner.actors, &mut learner.actor_optimizers);
+                let (actors, actor_optimizers, fused_actors) =
+                    (&mut learner.actors, &mut learner.actor_optimizers, &mut learner.fused_actors);
                 let (critic_loss, actor_stats) = std::thread::scope(|scope| {
                     let critic_step = scope.spawn(|| match fused {
                         Some(fused) => fused.step(args, &rollout, mb_inds, sizes, lr),
@@ -409,15 +419,18 @@ pub fn train_until<E: VecEnv, C: Critic>(
                             device,
                         ),
                     });
-                    let actor_stats = actors_step(
-                        args,
-                        (actors, actor_optimizers),
-                        &rollout,
-                        mb_inds,
-                        sizes,
-                        (lr, imitation),
-                        device,
-                    );
+                    let actor_stats = match fused_actors {
+                        Some(fused) => fused.step(args, &rollout, mb_inds, sizes, (lr, imitation)),
+                        None => actors_step(
+                            args,
+                            (actors, actor_optimizers),
+                            &rollout,
+                            mb_inds,
+                            sizes,
+                            (lr, imitation),
+                            device,
+                        ),
+                    };
                     (critic_step.join().expect("the critic's step does not panic"), actor_stats)
                 });
                 let per_agent = agents as f32;
@@ -436,6 +449,11 @@ pub fn train_until<E: VecEnv, C: Critic>(
 
         if let Some(fused) = &learner.fused_critic {
             learner.critic = learner.critic.clone().with_fused(&fused.critic);
+        }
+        if let Some(fused) = &learner.fused_actors {
+            for (actor, fused) in learner.actors.iter_mut().zip(&fused.actors) {
+                *actor = fused.apply_to(actor.clone());
+            }
         }
         let update_s = update_start.elapsed().as_secs_f64();
 
@@ -498,11 +516,12 @@ impl<'a> Rollout<'a> {
 pub(crate) type Sizes = (usize, usize, usize, usize);
 
 /// What the actors' step reports (sums over agents; clip fractions per agent).
-struct ActorStats {
-    policy_loss: f32,
-    entropy: f32,
-    approx_kl: f32,
-    clipfracs: Vec<f32>,
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct ActorStats {
+    pub(crate) policy_loss: f32,
+    pub(crate) entropy: f32,
+    pub(crate) approx_kl: f32,
+    pub(crate) clipfracs: Vec<f32>,
 }
 
 /// One gradient step of the critic on the minibatch `mb_inds`: the (optionally clipped)
@@ -543,7 +562,7 @@ pub(crate) fn critic_step<C: Critic>(
 /// its own (per-agent normalized) advantages minus the entropy bonus, plus the imitation
 /// loss at weight `imitation` (> 0 only in the warm start); each actor's gradient clipped
 /// to `max_grad_norm`, Adam at `lr`.
-fn actors_step(
+pub(crate) fn actors_step(
     args: &PpoArgs,
     (actors, optimizers): (&mut [Actor], &mut [ModuleOptimizer]),
     rollout: &Rollout<'_>,
@@ -636,6 +655,7 @@ pub fn train_in_intervals<E: VecEnv, C: Critic>(
     learner
 }
 
+pub mod fused_actors;
 pub mod fused_critic;
 
 #[cfg(test)]

@@ -5,6 +5,8 @@
 //! rounding (parity tests against burn's autodiff at 1e-5); burn stays the reference and the
 //! home of the networks the device runs.
 
+pub mod actor;
 pub mod adam;
 pub mod critic;
 pub mod matmul;
+mod ops;
