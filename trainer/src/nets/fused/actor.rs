@@ -43,6 +43,14 @@ pub struct ActorTape {
     dh1: Vec<f32>,
 }
 
+/// `[inputs, hidden, outputs]` of `actor`'s mean MLP.
+fn widths(actor: &Actor) -> [usize; 3] {
+    let [first, _, last] = actor.mean_layers();
+    let [inputs, hidden] = first.weight.dims();
+    let [_, outputs] = last.weight.dims();
+    [inputs, hidden, outputs]
+}
+
 impl FusedActor {
     /// A copy of `actor`'s parameters.
     pub fn from_burn(actor: &Actor) -> Self {
@@ -57,15 +65,7 @@ impl FusedActor {
             (w, take(tensor_to_vec(l.bias.as_ref().expect("every Dense has a bias").val())))
         });
         let log_std = take(actor.log_std());
-        let [inputs, hidden] = dense[0].weight.dims();
-        let [_, outputs] = dense[2].weight.dims();
-        Self {
-            widths: [inputs, hidden, outputs],
-            layers,
-            log_std,
-            action_scale: actor.action_scale(),
-            params,
-        }
+        Self { widths: widths(actor), layers, log_std, action_scale: actor.action_scale(), params }
     }
 
     /// `actor` (of this one's shape) with these parameters; each keeps its id and its
@@ -74,7 +74,7 @@ impl FusedActor {
     /// # Panics
     /// If `actor` has other sizes.
     pub fn apply_to(&self, mut actor: Actor) -> Actor {
-        assert_eq!(Self::from_burn(&actor).widths, self.widths, "actor sizes differ");
+        assert_eq!(widths(&actor), self.widths, "actor sizes differ");
         let values = |range: &Range<usize>| &self.params[range.clone()];
         let set_dense = |layer: &mut Linear, (w, b): &(Range<usize>, Range<usize>)| {
             replace_param(&mut layer.weight, values(w));
@@ -220,5 +220,41 @@ impl FusedActor {
             true,
         );
         add_column_sums(&mut grads[b1.clone()], dh1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::prelude::*;
+
+    use super::*;
+    use crate::nets::actor::ActorConfig;
+
+    #[test]
+    fn new_parameters_written_back_are_what_burns_actor_then_computes() {
+        let _rng = crate::nets::burn_rng_lock();
+        let device = Device::flex().autodiff();
+        device.seed(2);
+        let config = ActorConfig { hidden: 24, ..ActorConfig::focal_point(0.4) };
+        let actor = config.init(&device);
+        let mut fused = FusedActor::from_burn(&actor);
+        for (i, p) in fused.params.iter_mut().enumerate() {
+            *p += 0.01 * ((i % 7) as f32 - 3.0);
+        }
+        let written = fused.apply_to(actor);
+        assert_eq!(FusedActor::from_burn(&written), fused);
+        assert_eq!(written.log_std(), fused.log_std());
+        let obs: Vec<f32> =
+            (0..5 * config.obs_dim).map(|i| ((i % 11) as f32 - 5.0) / 4.0).collect();
+        let burn_mean =
+            crate::nets::tensor_to_vec(written.mean(Tensor::from_data(
+                TensorData::new(obs.clone(), [5, config.obs_dim]),
+                &device,
+            )));
+        let mut tape = ActorTape::default();
+        let ours = fused.forward(&obs, &mut tape);
+        for (a, b) in ours.iter().zip(&burn_mean) {
+            assert!((a - b).abs() <= 1e-5 * b.abs().max(1.0), "{ours:?} against {burn_mean:?}");
+        }
     }
 }

@@ -696,4 +696,23 @@ mod tests {
             assert!(err < 1e-5, "{name}: gradients differ by {err:e}");
         }
     }
+
+    #[test]
+    fn new_parameters_written_back_are_what_burns_critic_then_computes() {
+        let _rng = crate::nets::burn_rng_lock();
+        let device = Device::flex().autodiff();
+        device.seed(6);
+        let cfg = EntityCriticConfig::new(2, 3);
+        let critic = cfg.init(&device);
+        let mut fused = FusedCritic::from_burn(&critic);
+        for (i, p) in fused.params.iter_mut().enumerate() {
+            *p += 0.01 * ((i % 5) as f32 - 2.0);
+        }
+        let written = fused.apply_to(critic);
+        assert_eq!(FusedCritic::from_burn(&written), fused);
+        let states = Tensor::<2>::random([4, cfg.state_dim()], Distribution::Default, &device);
+        let burn_values = tensor_to_vec(written.values(states.clone()));
+        let ours = fused.forward(&tensor_to_vec(states), &mut Tape::default()).to_vec();
+        assert!(relative_error(&ours, &burn_values) < 1e-5, "{ours:?} against {burn_values:?}");
+    }
 }
