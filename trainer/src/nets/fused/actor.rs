@@ -8,8 +8,8 @@ use core::ops::Range;
 
 use burn::nn::Linear;
 
-use super::matmul::{Read, matmul};
-use super::ops::{add_column_sums, fill_rows, relu, relu_backward, replace_param, resized};
+use super::dense;
+use super::ops::{relu, relu_backward, replace_param, resized};
 use crate::nets::actor::Actor;
 use crate::nets::tensor_to_vec;
 
@@ -126,42 +126,18 @@ impl FusedActor {
     /// # Panics
     /// If `obs` is not a whole number of observations.
     pub fn forward<'t>(&self, obs: &[f32], tape: &'t mut ActorTape) -> &'t [f32] {
-        let [i, h, o] = self.widths;
+        let [i, _, o] = self.widths;
         assert!(obs.len().is_multiple_of(i), "observations are not whole rows");
         let rows = obs.len() / i;
         tape.rows = rows;
         resized(&mut tape.obs, rows * i).copy_from_slice(obs);
-        let p = &self.params;
-        let [(w1, b1), (w2, b2), (w3, b3)] = &self.layers;
-        let h1 = resized(&mut tape.h1, rows * h);
-        fill_rows(h1, &p[b1.clone()]);
-        matmul(
-            h1,
-            (&tape.obs, Read::AsStored),
-            (&p[w1.clone()], Read::AsStored),
-            [rows, i, h],
-            true,
-        );
-        relu(h1);
-        let h2 = resized(&mut tape.h2, rows * h);
-        fill_rows(h2, &p[b2.clone()]);
-        matmul(
-            h2,
-            (&tape.h1, Read::AsStored),
-            (&p[w2.clone()], Read::AsStored),
-            [rows, h, h],
-            true,
-        );
-        relu(h2);
-        let mean = resized(&mut tape.mean, rows * o);
-        fill_rows(mean, &p[b3.clone()]);
-        matmul(
-            mean,
-            (&tape.h2, Read::AsStored),
-            (&p[w3.clone()], Read::AsStored),
-            [rows, h, o],
-            true,
-        );
+        let layer = |(w, b): &(Range<usize>, Range<usize>)| {
+            (&self.params[w.clone()], &self.params[b.clone()])
+        };
+        let [l1, l2, l3] = &self.layers;
+        relu(dense::forward(&mut tape.h1, &tape.obs, layer(l1), rows));
+        relu(dense::forward(&mut tape.h2, &tape.h1, layer(l2), rows));
+        dense::forward(&mut tape.mean, &tape.h2, layer(l3), rows);
         &tape.mean[..rows * o]
     }
 
@@ -172,54 +148,21 @@ impl FusedActor {
     /// # Panics
     /// If `d_mean` or `grads` do not match the last forward pass and the parameters.
     pub fn backward(&self, tape: &mut ActorTape, d_mean: &[f32], grads: &mut [f32]) {
-        let [i, h, o] = self.widths;
+        let [_, h, o] = self.widths;
         let rows = tape.rows;
         assert_eq!(d_mean.len(), rows * o, "one gradient per output of the last forward pass");
         assert_eq!(grads.len(), self.params.len(), "one gradient per parameter");
         let p = &self.params;
         let [(w1, b1), (w2, b2), (w3, b3)] = &self.layers;
-        matmul(
-            &mut grads[w3.clone()],
-            (&tape.h2, Read::Transposed),
-            (d_mean, Read::AsStored),
-            [h, rows, o],
-            true,
-        );
-        add_column_sums(&mut grads[b3.clone()], d_mean);
+        dense::add_param_grads(dense::split_mut(grads, (w3, b3)), &tape.h2, d_mean, rows);
         let dh2 = resized(&mut tape.dh2, rows * h);
-        matmul(
-            dh2,
-            (d_mean, Read::AsStored),
-            (&p[w3.clone()], Read::Transposed),
-            [rows, o, h],
-            false,
-        );
+        dense::input_grad(dh2, d_mean, &p[w3.clone()], rows, false);
         relu_backward(dh2, &tape.h2);
-        matmul(
-            &mut grads[w2.clone()],
-            (&tape.h1, Read::Transposed),
-            (dh2, Read::AsStored),
-            [h, rows, h],
-            true,
-        );
-        add_column_sums(&mut grads[b2.clone()], dh2);
+        dense::add_param_grads(dense::split_mut(grads, (w2, b2)), &tape.h1, dh2, rows);
         let dh1 = resized(&mut tape.dh1, rows * h);
-        matmul(
-            dh1,
-            (&tape.dh2, Read::AsStored),
-            (&p[w2.clone()], Read::Transposed),
-            [rows, h, h],
-            false,
-        );
+        dense::input_grad(dh1, &tape.dh2, &p[w2.clone()], rows, false);
         relu_backward(dh1, &tape.h1);
-        matmul(
-            &mut grads[w1.clone()],
-            (&tape.obs, Read::Transposed),
-            (dh1, Read::AsStored),
-            [i, rows, h],
-            true,
-        );
-        add_column_sums(&mut grads[b1.clone()], dh1);
+        dense::add_param_grads(dense::split_mut(grads, (w1, b1)), &tape.obs, dh1, rows);
     }
 }
 

@@ -11,10 +11,8 @@ use core::ops::Range;
 use burn::nn::Linear;
 use tessera_shared::nets::LAYER_NORM_EPS;
 
-use super::matmul::{Read, matmul};
-use super::ops::{
-    add_column_sums, axpy, dot, fill_rows, relu, relu_backward, replace_param, resized, sum,
-};
+use super::dense;
+use super::ops::{axpy, dot, fill_rows, relu, relu_backward, replace_param, resized, sum};
 use crate::nets::critic::{EntityCritic, EntityCriticConfig};
 use crate::nets::tensor_to_vec;
 
@@ -225,29 +223,14 @@ impl FusedCritic {
         tape.batch = batch;
         resized(&mut tape.x, rows * f).copy_from_slice(states);
 
+        let layer = |(w, b): (&Range<usize>, &Range<usize>)| (&p[w.clone()], &p[b.clone()]);
+
         // Entity embedding.
-        let e = resized(&mut tape.e, rows * d);
-        fill_rows(e, &p[lay.embed_b.clone()]);
-        matmul(
-            e,
-            (&tape.x, Read::AsStored),
-            (&p[lay.embed_w.clone()], Read::AsStored),
-            [rows, f, d],
-            true,
-        );
-        relu(e);
+        relu(dense::forward(&mut tape.e, &tape.x, layer((&lay.embed_w, &lay.embed_b)), rows));
 
         // Self-attention.
-        for (out, (w, b)) in tape.qkv.iter_mut().zip(lay.qkv_w.iter().zip(&lay.qkv_b)) {
-            let out = resized(out, rows * d);
-            fill_rows(out, &p[b.clone()]);
-            matmul(
-                out,
-                (&tape.e, Read::AsStored),
-                (&p[w.clone()], Read::AsStored),
-                [rows, d, d],
-                true,
-            );
+        for (out, wb) in tape.qkv.iter_mut().zip(lay.qkv_w.iter().zip(&lay.qkv_b)) {
+            dense::forward(out, &tape.e, layer(wb), rows);
         }
         self.attention_forward(tape);
 
@@ -257,13 +240,7 @@ impl FusedCritic {
         for (y, e) in y.iter_mut().zip(&tape.e) {
             *y += e;
         }
-        matmul(
-            y,
-            (&tape.att, Read::AsStored),
-            (&p[lay.o_w.clone()], Read::AsStored),
-            [rows, d, d],
-            true,
-        );
+        dense::add_product(y, &tape.att, &p[lay.o_w.clone()], rows);
         let xhat = resized(&mut tape.xhat, rows * d);
         let rstd = resized(&mut tape.rstd, rows);
         let (gamma, beta) = (&p[lay.ln_gamma.clone()], &p[lay.ln_beta.clone()]);
@@ -298,26 +275,8 @@ impl FusedCritic {
 
         // The value MLP.
         let bl = batch * l;
-        let z1 = resized(&mut tape.z1, bl * hv);
-        fill_rows(z1, &p[lay.v1_b.clone()]);
-        matmul(
-            z1,
-            (&tape.z, Read::AsStored),
-            (&p[lay.v1_w.clone()], Read::AsStored),
-            [bl, 2 * d, hv],
-            true,
-        );
-        relu(z1);
-        let z2 = resized(&mut tape.z2, bl * hv);
-        fill_rows(z2, &p[lay.v2_b.clone()]);
-        matmul(
-            z2,
-            (&tape.z1, Read::AsStored),
-            (&p[lay.v2_w.clone()], Read::AsStored),
-            [bl, hv, hv],
-            true,
-        );
-        relu(z2);
+        relu(dense::forward(&mut tape.z1, &tape.z, layer((&lay.v1_w, &lay.v1_b)), bl));
+        relu(dense::forward(&mut tape.z2, &tape.z1, layer((&lay.v2_w, &lay.v2_b)), bl));
         let values = resized(&mut tape.values, bl);
         let (w3, b3) = (&p[lay.v3_w.clone()], p[lay.v3_b.start]);
         for (v, z2) in values.iter_mut().zip(tape.z2.chunks_exact(hv)) {
@@ -371,7 +330,7 @@ impl FusedCritic {
     /// # Panics
     /// If `d_values` or `grads` do not match the last forward pass and the parameters.
     pub fn backward(&self, tape: &mut Tape, d_values: &[f32], grads: &mut [f32]) {
-        let (n, f, d) = (self.entities(), self.cfg.encoder.features, self.cfg.encoder.width);
+        let (n, d) = (self.entities(), self.cfg.encoder.width);
         let (k, l, hv) = (self.cfg.users, self.cfg.segments, self.cfg.hidden);
         let (batch, p, lay) = (tape.batch, &self.params, &self.layout);
         let (rows, bl) = (batch * n, batch * l);
@@ -390,39 +349,13 @@ impl FusedCritic {
             axpy(&mut grads[lay.v3_w.clone()], dv, z2);
             grads[lay.v3_b.start] += dv;
         }
-        matmul(
-            &mut grads[lay.v2_w.clone()],
-            (&tape.z1, Read::Transposed),
-            (dz2, Read::AsStored),
-            [hv, bl, hv],
-            false,
-        );
-        add_column_sums(&mut grads[lay.v2_b.clone()], dz2);
+        dense::add_param_grads(dense::split_mut(grads, (&lay.v2_w, &lay.v2_b)), &tape.z1, dz2, bl);
         let dz1 = resized(&mut tape.dz1, bl * hv);
-        matmul(
-            dz1,
-            (&tape.dz2, Read::AsStored),
-            (&p[lay.v2_w.clone()], Read::Transposed),
-            [bl, hv, hv],
-            false,
-        );
+        dense::input_grad(dz1, &tape.dz2, &p[lay.v2_w.clone()], bl, false);
         relu_backward(dz1, &tape.z1);
-        matmul(
-            &mut grads[lay.v1_w.clone()],
-            (&tape.z, Read::Transposed),
-            (dz1, Read::AsStored),
-            [2 * d, bl, hv],
-            false,
-        );
-        add_column_sums(&mut grads[lay.v1_b.clone()], dz1);
+        dense::add_param_grads(dense::split_mut(grads, (&lay.v1_w, &lay.v1_b)), &tape.z, dz1, bl);
         let dz = resized(&mut tape.dz, bl * 2 * d);
-        matmul(
-            dz,
-            (&tape.dz1, Read::AsStored),
-            (&p[lay.v1_w.clone()], Read::Transposed),
-            [bl, hv, 2 * d],
-            false,
-        );
+        dense::input_grad(dz, &tape.dz1, &p[lay.v1_w.clone()], bl, false);
 
         // Back through the segment rows and the mean.
         let dh = resized(&mut tape.dh, rows * d);
@@ -463,53 +396,30 @@ impl FusedCritic {
         }
 
         // Output projection and residual.
-        matmul(
-            &mut grads[lay.o_w.clone()],
-            (&tape.att, Read::Transposed),
-            (&tape.dh, Read::AsStored),
-            [d, rows, d],
-            false,
+        dense::add_param_grads(
+            dense::split_mut(grads, (&lay.o_w, &lay.o_b)),
+            &tape.att,
+            &tape.dh,
+            rows,
         );
-        add_column_sums(&mut grads[lay.o_b.clone()], &tape.dh);
         let datt = resized(&mut tape.datt, rows * d);
-        matmul(
-            datt,
-            (&tape.dh, Read::AsStored),
-            (&p[lay.o_w.clone()], Read::Transposed),
-            [rows, d, d],
-            false,
-        );
+        dense::input_grad(datt, &tape.dh, &p[lay.o_w.clone()], rows, false);
         self.attention_backward(tape);
 
         // Projections and embedding; `∂/∂e` starts as the residual's `∂/∂y`, in `dh`.
         let de = &mut tape.dh[..rows * d];
         for (dpart, (w, b)) in tape.dqkv.iter().zip(lay.qkv_w.iter().zip(&lay.qkv_b)) {
             let dpart = &dpart[..rows * d];
-            matmul(
-                &mut grads[w.clone()],
-                (&tape.e, Read::Transposed),
-                (dpart, Read::AsStored),
-                [d, rows, d],
-                false,
-            );
-            add_column_sums(&mut grads[b.clone()], dpart);
-            matmul(
-                de,
-                (dpart, Read::AsStored),
-                (&p[w.clone()], Read::Transposed),
-                [rows, d, d],
-                true,
-            );
+            dense::add_param_grads(dense::split_mut(grads, (w, b)), &tape.e, dpart, rows);
+            dense::input_grad(de, dpart, &p[w.clone()], rows, true);
         }
         relu_backward(de, &tape.e);
-        matmul(
-            &mut grads[lay.embed_w.clone()],
-            (&tape.x, Read::Transposed),
-            (de, Read::AsStored),
-            [f, rows, d],
-            false,
+        dense::add_param_grads(
+            dense::split_mut(grads, (&lay.embed_w, &lay.embed_b)),
+            &tape.x,
+            de,
+            rows,
         );
-        add_column_sums(&mut grads[lay.embed_b.clone()], de);
     }
 
     /// `tape.dqkv` from `tape.datt` through every head's softmax attention.

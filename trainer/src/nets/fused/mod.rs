@@ -8,5 +8,6 @@
 pub mod actor;
 pub mod adam;
 pub mod critic;
+mod dense;
 pub mod matmul;
 mod ops;
