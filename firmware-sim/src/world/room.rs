@@ -77,10 +77,14 @@ impl Room {
             *f = self.localizer.fix(&mut self.loc_rng, u);
         }
         let observed = self.observed_links.iter_mut().zip(&mut self.observed);
-        for ((link, held), new) in observed.zip(&self.fix.users) {
-            if let Some(p) = new.filter(|p| p != held)
-                && world.relink(link, &p).is_ok()
-            {
+        let truth = self.links.iter().zip(&self.users);
+        for (((link, held), new), (true_link, user)) in observed.zip(&self.fix.users).zip(truth) {
+            let Some(p) = new.filter(|p| p != held) else { continue };
+            // An exact fix (σ = 0) is where the true link already is: the same trace.
+            if p == *user {
+                link.clone_from(true_link);
+                *held = p;
+            } else if world.relink(link, &p).is_ok() {
                 *held = p;
             }
         }
@@ -112,5 +116,35 @@ impl Room {
     /// episode (the trainer's random initial focal points).
     pub fn users_rng(&mut self) -> &mut StdRng {
         &mut self.users_rng
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use tessera_shared::{Preset, Scenario};
+
+    use super::*;
+    use crate::rt::{TileModel, TracerOptions};
+
+    /// The device's links are the trace at its held fixes on every tick, with and without
+    /// localization error (exact fixes copy the true links instead of tracing them again).
+    #[test]
+    fn the_held_links_are_the_trace_at_the_held_fixes() {
+        let scenario = Scenario::preset(Preset::Conference2Ue);
+        let options = TracerOptions::with_tile_model(TileModel::GeometricOptics);
+        let world = World::new(&scenario, options).unwrap();
+        for sigma_m in [0.0, 0.5] {
+            let mut room = Room::new(&world, 7, Localizer::new(sigma_m, 0.2)).unwrap();
+            let mut changed = 0;
+            for tick in 1..40 {
+                let before = room.observed.clone();
+                room.advance(&world, tick).unwrap();
+                changed += usize::from(room.observed != before);
+                for (link, held) in room.observed_links.iter().zip(&room.observed) {
+                    assert_eq!(*link, world.link(held).unwrap(), "σ = {sigma_m}, tick {tick}");
+                }
+            }
+            assert!(changed >= 10, "σ = {sigma_m}: the fixes moved on {changed} ticks");
+        }
     }
 }
