@@ -9,6 +9,7 @@ use std::fs;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command as Process, Stdio};
+use std::sync::Mutex;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, bail};
@@ -149,6 +150,39 @@ impl SessionLog {
     }
 }
 
+/// The wall time left, seconds, for `left` training jobs at the mean wall time of the
+/// `done` ones (`done_s` in all), `parallel` at a time; `None` before the first finishes.
+fn time_left_s(done: usize, done_s: f64, left: usize, parallel: usize) -> Option<f64> {
+    (done > 0).then(|| done_s / done as f64 * left as f64 / parallel.max(1) as f64)
+}
+
+/// The progress of one invocation's job list: the line printed after each job.
+struct Progress {
+    jobs: usize,
+    training_jobs: usize,
+    parallel: usize,
+    /// (jobs done, training jobs done, their wall time in seconds).
+    done: Mutex<(usize, usize, f64)>,
+}
+
+impl Progress {
+    /// Records a finished job (`training`: it trained; `wall_s`: its wall time) and
+    /// returns `[done/jobs, ≈ T h left]`.
+    fn record(&self, training: bool, wall_s: f64) -> String {
+        let mut done = self.done.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        done.0 += 1;
+        if training {
+            done.1 += 1;
+            done.2 += wall_s;
+        }
+        let left = self.training_jobs.saturating_sub(done.1);
+        match time_left_s(done.1, done.2, left, self.parallel) {
+            Some(s) => format!("[{}/{}, ≈ {:.1} h left]", done.0, self.jobs, s / 3600.0),
+            None => format!("[{}/{}]", done.0, self.jobs),
+        }
+    }
+}
+
 /// Runs `exe argv` with its output appended to `dir/{phase}.log`; appends its wall
 /// time to `dir/wall_time.csv`.
 fn run_phase(exe: &Path, argv: &[String], dir: &Path, phase: &str) -> anyhow::Result<()> {
@@ -270,6 +304,13 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
     session.record(0, 0)?;
     let finished = AtomicUsize::new(0);
     let failures = AtomicUsize::new(0);
+    let trains = |j: &usize| matches!(plan.jobs[*j], Job::Train { .. });
+    let progress = Progress {
+        jobs: todo.len(),
+        training_jobs: todo.iter().filter(|j| trains(j)).count(),
+        parallel: args.jobs.max(1),
+        done: Mutex::new((0, 0, 0.0)),
+    };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.jobs.max(1)).build()?;
     let results: Vec<(usize, anyhow::Result<()>)> = pool.install(|| {
         use rayon::prelude::*;
@@ -281,7 +322,9 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
                 let t = Instant::now();
                 let r = run_job(&plan, job, &dir, exe, base);
                 let verdict = if r.is_ok() { "done" } else { "FAILED" };
-                eprintln!("{verdict:<6} {} in {:.0} s", job.id(), t.elapsed().as_secs_f64());
+                let wall_s = t.elapsed().as_secs_f64();
+                let line = progress.record(trains(&j), wall_s);
+                eprintln!("{verdict:<6} {} in {wall_s:.0} s {line}", job.id());
                 let ran = finished.fetch_add(1, Ordering::SeqCst) + 1;
                 let failed = failures.fetch_add(usize::from(r.is_err()), Ordering::SeqCst)
                     + usize::from(r.is_err());
@@ -308,4 +351,23 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
         args.out.display()
     );
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_time_left_is_the_mean_training_job_over_the_parallel_slots() {
+        assert_eq!(time_left_s(0, 0.0, 10, 2), None);
+        // Two jobs of 600 and 900 s: 750 s each for 6 more, two at a time.
+        assert_eq!(time_left_s(2, 1500.0, 6, 2), Some(2250.0));
+        assert_eq!(time_left_s(3, 900.0, 0, 2), Some(0.0));
+        let progress =
+            Progress { jobs: 3, training_jobs: 2, parallel: 1, done: Mutex::new((0, 0, 0.0)) };
+        // A reference job (no training) gives no estimate yet.
+        assert_eq!(progress.record(false, 2.0), "[1/3]");
+        assert_eq!(progress.record(true, 5400.0), "[2/3, ≈ 1.5 h left]");
+        assert_eq!(progress.record(true, 1800.0), "[3/3, ≈ 0.0 h left]");
+    }
 }
