@@ -161,24 +161,23 @@ struct Progress {
     jobs: usize,
     training_jobs: usize,
     parallel: usize,
-    /// (jobs done, training jobs done, their wall time in seconds).
-    done: Mutex<(usize, usize, f64)>,
+    /// (training jobs done, their wall time in seconds).
+    trained: Mutex<(usize, f64)>,
 }
 
 impl Progress {
-    /// Records a finished job (`training`: it trained; `wall_s`: its wall time) and
-    /// returns `[done/jobs, ≈ T h left]`.
-    fn record(&self, training: bool, wall_s: f64) -> String {
-        let mut done = self.done.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        done.0 += 1;
+    /// Records the `ran`-th finished job (`training`: it trained; `wall_s`: its wall time)
+    /// and returns `[ran/jobs, ≈ T h left]`.
+    fn record(&self, ran: usize, training: bool, wall_s: f64) -> String {
+        let mut trained = self.trained.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         if training {
-            done.1 += 1;
-            done.2 += wall_s;
+            trained.0 += 1;
+            trained.1 += wall_s;
         }
-        let left = self.training_jobs.saturating_sub(done.1);
-        match time_left_s(done.1, done.2, left, self.parallel) {
-            Some(s) => format!("[{}/{}, ≈ {:.1} h left]", done.0, self.jobs, s / 3600.0),
-            None => format!("[{}/{}]", done.0, self.jobs),
+        let left = self.training_jobs.saturating_sub(trained.0);
+        match time_left_s(trained.0, trained.1, left, self.parallel) {
+            Some(s) => format!("[{ran}/{}, ≈ {:.1} h left]", self.jobs, s / 3600.0),
+            None => format!("[{ran}/{}]", self.jobs),
         }
     }
 }
@@ -309,7 +308,7 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
         jobs: todo.len(),
         training_jobs: todo.iter().filter(|j| trains(j)).count(),
         parallel: args.jobs.max(1),
-        done: Mutex::new((0, 0, 0.0)),
+        trained: Mutex::new((0, 0.0)),
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.jobs.max(1)).build()?;
     let results: Vec<(usize, anyhow::Result<()>)> = pool.install(|| {
@@ -323,9 +322,9 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
                 let r = run_job(&plan, job, &dir, exe, base);
                 let verdict = if r.is_ok() { "done" } else { "FAILED" };
                 let wall_s = t.elapsed().as_secs_f64();
-                let line = progress.record(trains(&j), wall_s);
-                eprintln!("{verdict:<6} {} in {wall_s:.0} s {line}", job.id());
                 let ran = finished.fetch_add(1, Ordering::SeqCst) + 1;
+                let line = progress.record(ran, trains(&j), wall_s);
+                eprintln!("{verdict:<6} {} in {wall_s:.0} s {line}", job.id());
                 let failed = failures.fetch_add(usize::from(r.is_err()), Ordering::SeqCst)
                     + usize::from(r.is_err());
                 if let Err(e) = session.record(ran, failed) {
@@ -364,10 +363,10 @@ mod tests {
         assert_eq!(time_left_s(2, 1500.0, 6, 2), Some(2250.0));
         assert_eq!(time_left_s(3, 900.0, 0, 2), Some(0.0));
         let progress =
-            Progress { jobs: 3, training_jobs: 2, parallel: 1, done: Mutex::new((0, 0, 0.0)) };
+            Progress { jobs: 3, training_jobs: 2, parallel: 1, trained: Mutex::new((0, 0.0)) };
         // A reference job (no training) gives no estimate yet.
-        assert_eq!(progress.record(false, 2.0), "[1/3]");
-        assert_eq!(progress.record(true, 5400.0), "[2/3, ≈ 1.5 h left]");
-        assert_eq!(progress.record(true, 1800.0), "[3/3, ≈ 0.0 h left]");
+        assert_eq!(progress.record(1, false, 2.0), "[1/3]");
+        assert_eq!(progress.record(2, true, 5400.0), "[2/3, ≈ 1.5 h left]");
+        assert_eq!(progress.record(3, true, 1800.0), "[3/3, ≈ 0.0 h left]");
     }
 }
