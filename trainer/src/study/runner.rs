@@ -156,26 +156,47 @@ fn time_left_s(done: usize, done_s: f64, left: usize, parallel: usize) -> Option
     (done > 0).then(|| done_s / done as f64 * left as f64 / parallel.max(1) as f64)
 }
 
+/// What a job of [`Progress`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum JobKind {
+    /// Evaluated reference methods only.
+    Reference,
+    /// A training job: trained from scratch, or only finished a run begun before (its
+    /// wall time is part of a run's, so it does not enter the estimate).
+    Training { from_scratch: bool },
+}
+
+/// Training jobs finished by one invocation, and those of them timed from scratch.
+#[derive(Debug, Default)]
+struct Tally {
+    done: usize,
+    from_scratch: usize,
+    from_scratch_s: f64,
+}
+
 /// The progress of one invocation's job list: the line printed after each job.
 struct Progress {
     jobs: usize,
     training_jobs: usize,
     parallel: usize,
-    /// (training jobs done, their wall time in seconds).
-    trained: Mutex<(usize, f64)>,
+    trained: Mutex<Tally>,
 }
 
 impl Progress {
-    /// Records the `ran`-th finished job (`training`: it trained; `wall_s`: its wall time)
-    /// and returns `[ran/jobs, ≈ T h left]`.
-    fn record(&self, ran: usize, training: bool, wall_s: f64) -> String {
+    /// Records the `ran`-th finished job (`kind`; `wall_s`: its wall time) and returns
+    /// `[ran/jobs, ≈ T h left]`, the time left at the mean wall time of the training jobs
+    /// run from scratch.
+    fn record(&self, ran: usize, kind: JobKind, wall_s: f64) -> String {
         let mut trained = self.trained.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        if training {
-            trained.0 += 1;
-            trained.1 += wall_s;
+        if let JobKind::Training { from_scratch } = kind {
+            trained.done += 1;
+            if from_scratch {
+                trained.from_scratch += 1;
+                trained.from_scratch_s += wall_s;
+            }
         }
-        let left = self.training_jobs.saturating_sub(trained.0);
-        match time_left_s(trained.0, trained.1, left, self.parallel) {
+        let left = self.training_jobs.saturating_sub(trained.done);
+        match time_left_s(trained.from_scratch, trained.from_scratch_s, left, self.parallel) {
             Some(s) => format!("[{ran}/{}, ≈ {:.1} h left]", self.jobs, s / 3600.0),
             None => format!("[{ran}/{}]", self.jobs),
         }
@@ -308,7 +329,7 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
         jobs: todo.len(),
         training_jobs: todo.iter().filter(|j| trains(j)).count(),
         parallel: args.jobs.max(1),
-        trained: Mutex::new((0, 0.0)),
+        trained: Mutex::new(Tally::default()),
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(args.jobs.max(1)).build()?;
     let results: Vec<(usize, anyhow::Result<()>)> = pool.install(|| {
@@ -317,13 +338,19 @@ pub fn sweep(args: &SweepArgs, exe: &Path) -> anyhow::Result<String> {
             .map(|&j| {
                 let job = &plan.jobs[j];
                 let dir = args.out.join(job.id());
-                eprintln!("start  {} ({:?})", job.id(), job_state(job, &dir));
+                let state = job_state(job, &dir);
+                eprintln!("start  {} ({state:?})", job.id());
+                let kind = if trains(&j) {
+                    JobKind::Training { from_scratch: state == JobState::Fresh }
+                } else {
+                    JobKind::Reference
+                };
                 let t = Instant::now();
                 let r = run_job(&plan, job, &dir, exe, base);
                 let verdict = if r.is_ok() { "done" } else { "FAILED" };
                 let wall_s = t.elapsed().as_secs_f64();
                 let ran = finished.fetch_add(1, Ordering::SeqCst) + 1;
-                let line = progress.record(ran, trains(&j), wall_s);
+                let line = progress.record(ran, kind, wall_s);
                 eprintln!("{verdict:<6} {} in {wall_s:.0} s {line}", job.id());
                 let failed = failures.fetch_add(usize::from(r.is_err()), Ordering::SeqCst)
                     + usize::from(r.is_err());
@@ -362,11 +389,20 @@ mod tests {
         // Two jobs of 600 and 900 s: 750 s each for 6 more, two at a time.
         assert_eq!(time_left_s(2, 1500.0, 6, 2), Some(2250.0));
         assert_eq!(time_left_s(3, 900.0, 0, 2), Some(0.0));
-        let progress =
-            Progress { jobs: 3, training_jobs: 2, parallel: 1, trained: Mutex::new((0, 0.0)) };
-        // A reference job (no training) gives no estimate yet.
-        assert_eq!(progress.record(1, false, 2.0), "[1/3]");
-        assert_eq!(progress.record(2, true, 5400.0), "[2/3, ≈ 1.5 h left]");
-        assert_eq!(progress.record(3, true, 1800.0), "[3/3, ≈ 0.0 h left]");
+        let progress = Progress {
+            jobs: 5,
+            training_jobs: 4,
+            parallel: 1,
+            trained: Mutex::new(Tally::default()),
+        };
+        let (fresh, resumed) =
+            (JobKind::Training { from_scratch: true }, JobKind::Training { from_scratch: false });
+        // A reference job (no training) and a resumed run's last stretch give no estimate.
+        assert_eq!(progress.record(1, JobKind::Reference, 2.0), "[1/5]");
+        assert_eq!(progress.record(2, resumed, 60.0), "[2/5]");
+        // 3 training jobs left at the one full run's 1,800 s.
+        assert_eq!(progress.record(3, fresh, 1800.0), "[3/5, ≈ 1.0 h left]");
+        assert_eq!(progress.record(4, resumed, 10.0), "[4/5, ≈ 0.5 h left]");
+        assert_eq!(progress.record(5, fresh, 5400.0), "[5/5, ≈ 0.0 h left]");
     }
 }

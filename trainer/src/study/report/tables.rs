@@ -10,7 +10,7 @@ use crate::study::plan::{Experiment, Row};
 use crate::study::report::paper::{
     PAPER_APERTURES, PAPER_LOC_LOSS, PAPER_METHODS, PAPER_PER_USER_LOSS_DB, PAPER_REWARD_BAND_DB,
 };
-use crate::study::report::results::{Entry, Flatness, Results, Stats, entries_from_results};
+use crate::study::report::results::{Entry, Flatness, Results, entries_from_results};
 
 /// The README block with the methods table.
 pub const METHODS_BLOCK: &str = "results-methods";
@@ -20,17 +20,25 @@ pub const ABLATIONS_BLOCK: &str = "results-ablations";
 pub const README_COMMAND: &str =
     "cargo train report --from-json docs/results.json --readme README.md";
 
-fn stats_cell(s: Option<Stats>) -> String {
-    s.map_or_else(|| "missing".to_string(), |s| format!("{:.2} ± {:.2}", s.mean, s.std))
-}
-
-/// A methods-table cell: a learned method's mean over training seeds ± the std between
+/// A table cell of a row: a learned method's mean over training seeds ± the std between
 /// them (the mean alone with one seed), a reference method's mean.
 fn seed_mean_cell(e: &Entry) -> String {
     match (e.stats, e.shown_seed_std()) {
         (None, _) => "missing".to_string(),
         (Some(s), Some(between)) => format!("{:.2} ± {between:.2}", s.mean),
         (Some(s), None) => format!("{:.2}", s.mean),
+    }
+}
+
+/// How the ablation tables' RSSI cells read (the methods table states it at length).
+const SEED_CELLS: &str = "A learned row's RSSI: the mean of its training seeds' means ± the \
+     sample std between them (the mean alone with one seed); a reference row's: its mean.";
+
+/// A loss cell: the loss ± its seed spread where there is one, dB.
+fn loss_cell(loss: Option<f64>, spread: Option<f64>) -> String {
+    match (loss, spread) {
+        (Some(l), Some(s)) => format!("{l:.2} ± {s:.2}"),
+        (l, _) => opt_cell(l, false),
     }
 }
 
@@ -238,6 +246,7 @@ impl Report {
     pub(super) fn aperture_table(&self, md: &mut String) {
         let refs = ["heuristic", "oracle", "static", "none"];
         let _ = writeln!(md, "## Aperture (allocator, 2 users)\n");
+        let _ = writeln!(md, "{SEED_CELLS}\n");
         let _ = writeln!(
             md,
             "| aperture | tiles per array | episodes | allocator (dBm) | paper (dBm) | {} |\n|---|---|---|---|---|{}",
@@ -252,7 +261,7 @@ impl Report {
                     let found = self
                         .of(Experiment::Aperture)
                         .find(|x| x.row.scenario == e.row.scenario && x.row.method == *m);
-                    found.map_or_else(|| "—".to_string(), |x| stats_cell(x.stats))
+                    found.map_or_else(|| "—".to_string(), seed_mean_cell)
                 })
                 .collect();
             let _ = writeln!(
@@ -261,7 +270,7 @@ impl Report {
                 e.row.aperture_rows,
                 e.row.tiles_per_array,
                 episodes_cell(e.episodes),
-                stats_cell(e.stats),
+                seed_mean_cell(e),
                 opt_cell(paper, false),
                 cells.join(" | ")
             );
@@ -271,11 +280,21 @@ impl Report {
 
     pub(super) fn reward_table(&self, md: &mut String) {
         let _ = writeln!(md, "## Reward path-loss exponent (allocator, r7, 2 users)\n");
-        let _ = writeln!(md, "| n | episodes | RSSI mean ± std (dBm) |\n|---|---|---|");
+        let _ = writeln!(md, "{SEED_CELLS}\n");
+        let _ = writeln!(
+            md,
+            "| n | episodes | training seeds | RSSI mean ± between-seed std (dBm) | per seed |\n|---|---|---|---|---|"
+        );
         for e in self.of(Experiment::RewardExponent) {
             let n = e.row.reward_exponent.map_or_else(|| "—".into(), |n| n.to_string());
-            let _ =
-                writeln!(md, "| {n} | {} | {} |", episodes_cell(e.episodes), stats_cell(e.stats));
+            let _ = writeln!(
+                md,
+                "| {n} | {} | {} | {} | {} |",
+                episodes_cell(e.episodes),
+                training_seeds_cell(e),
+                seed_mean_cell(e),
+                per_seed_cell(e)
+            );
         }
         let _ = writeln!(
             md,
@@ -325,7 +344,8 @@ impl Report {
              device knows σ and tracks the fixes with the steady-state Kalman gain of the \
              users' random walk (`tessera_shared::tracking`, `train/eval --track-fixes`); \
              the allocator is trained with the same tracking. Losses are against the same \
-             method at σ = 0.\n"
+             method at σ = 0, ± their seed spread √(s₀² + s_σ²) where both rows have two \
+             or more training seeds. {SEED_CELLS}\n"
         );
         let _ = writeln!(
             md,
@@ -339,7 +359,7 @@ impl Report {
                     && (x.row.track_fixes == tracked || sigma == 0.0)
             })
         };
-        let cell = |e: Option<&Entry>| e.map_or_else(|| "—".to_string(), |x| stats_cell(x.stats));
+        let cell = |e: Option<&Entry>| e.map_or_else(|| "—".to_string(), seed_mean_cell);
         for e in self
             .of(Experiment::Localization)
             .filter(|e| e.row.method == "allocator" && !e.row.track_fixes)
@@ -350,12 +370,17 @@ impl Report {
             } else {
                 PAPER_LOC_LOSS.iter().find(|p| p.0 == sigma).map(|p| p.1)
             };
-            let loss = |m: &str, t: bool| opt_cell(self.localization_loss(m, sigma, t), false);
+            let loss = |m: &str, t: bool| {
+                loss_cell(
+                    self.localization_loss(m, sigma, t),
+                    self.localization_loss_spread(m, sigma, t),
+                )
+            };
             let _ = writeln!(
                 md,
                 "| {sigma} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 episodes_cell(e.episodes),
-                stats_cell(e.stats),
+                seed_mean_cell(e),
                 loss("allocator", false),
                 opt_cell(paper, false),
                 cell(find("allocator", sigma, true)),
@@ -589,6 +614,7 @@ pub(super) fn flatness_cell(f: Flatness) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::study::report::results::Stats;
 
     /// A localization row of `method` at `sigma` whose training seeds scored `means`.
     fn row(method: &str, sigma: f32, tracked: bool, means: &[f64]) -> Entry {
@@ -622,9 +648,10 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_localization_loss_spread_combines_both_rows_seed_stds() {
-        let report = Report {
+    /// The allocator at σ = 0 (2 seeds) and 0.5 m (3 seeds held, 1 tracked) and the
+    /// held heuristic at both.
+    fn localization_report() -> Report {
+        Report {
             entries: vec![
                 row("allocator", 0.0, false, &[-62.0, -64.0]),
                 row("allocator", 0.5, false, &[-66.0, -68.0, -70.0]),
@@ -632,7 +659,12 @@ mod tests {
                 row("heuristic", 0.0, false, &[-63.0]),
                 row("heuristic", 0.5, false, &[-67.0]),
             ],
-        };
+        }
+    }
+
+    #[test]
+    fn the_localization_loss_spread_combines_both_rows_seed_stds() {
+        let report = localization_report();
         // Loss 68 − 63 = 5 dB; stds √2 and 2 between seeds: √(2 + 4) = 2.45 dB.
         assert_eq!(report.localization_loss("allocator", 0.5, false), Some(5.0));
         let spread = report.localization_loss_spread("allocator", 0.5, false).unwrap();
@@ -643,5 +675,23 @@ mod tests {
         assert_eq!(report.localization_loss_spread("allocator", 0.5, true), None);
         assert_eq!(report.localization_loss("heuristic", 0.5, false), Some(4.0));
         assert_eq!(report.localization_loss_spread("heuristic", 0.5, false), None);
+    }
+
+    #[test]
+    fn the_localization_table_shows_between_seed_spreads_not_the_pooled_std() {
+        let report = localization_report();
+        let mut md = String::new();
+        report.localization_table(&mut md);
+        let line = |sigma: &str| {
+            md.lines().find(|l| l.starts_with(&format!("| {sigma} |"))).unwrap().to_string()
+        };
+        // σ = 0.5: the allocator's mean ± its seeds' std (2) and its loss 5 ± √6; the
+        // one tracked seed and the heuristic: means alone, losses without a spread.
+        assert_eq!(
+            line("0.5"),
+            "| 0.5 | — | -68.00 ± 2.00 | 5.00 ± 2.45 | 12.74 | -65.00 | 2.00 | -67.00 | 4.00 | — | — |"
+        );
+        assert!(line("0").contains("| -63.00 ± 1.41 |"), "{}", line("0"));
+        assert!(!md.contains("± 5.00"), "the pooled std (5 dB) is not a seed spread:\n{md}");
     }
 }
