@@ -37,7 +37,8 @@ pub struct Room {
     localizer: Localizer,
     fix: Fix,
     observed: Vec<Vec3>,
-    observed_links: Vec<UserLink>,
+    /// Which segments see each held fix ([`World::segments_visible`]).
+    observed_segments: Vec<u16>,
 }
 
 impl Room {
@@ -50,7 +51,7 @@ impl Room {
         let links: Vec<UserLink> = users.iter().map(|u| world.link(u)).collect::<Result<_, _>>()?;
         Ok(Self {
             observed: users.clone(),
-            observed_links: links.clone(),
+            observed_segments: links.iter().map(UserLink::segments_visible).collect(),
             users,
             links,
             users_rng,
@@ -61,7 +62,7 @@ impl Room {
     }
 
     /// One tick at `tick`: users move, links follow, fixes are drawn, the device's
-    /// visibility links follow the valid fixes.
+    /// visibility follows the valid fixes.
     pub fn advance(&mut self, world: &World, tick: u32) -> Result<(), UserPositionError> {
         let s = world.scenario();
         let before = self.users.clone();
@@ -76,15 +77,18 @@ impl Room {
         for (f, u) in self.fix.users.iter_mut().zip(&self.users).take(MAX_USERS) {
             *f = self.localizer.fix(&mut self.loc_rng, u);
         }
-        let observed = self.observed_links.iter_mut().zip(&mut self.observed);
+        let observed = self.observed_segments.iter_mut().zip(&mut self.observed);
         let truth = self.links.iter().zip(&self.users);
-        for (((link, held), new), (true_link, user)) in observed.zip(&self.fix.users).zip(truth) {
+        for (((seen, held), new), (true_link, user)) in observed.zip(&self.fix.users).zip(truth) {
             let Some(p) = new.filter(|p| p != held) else { continue };
             // An exact fix (σ = 0) is where the true link already is: the same trace.
-            if p == *user {
-                link.clone_from(true_link);
-                *held = p;
-            } else if world.relink(link, &p).is_ok() {
+            let visible = if p == *user {
+                Ok(true_link.segments_visible())
+            } else {
+                world.segments_visible(&p)
+            };
+            if let Ok(visible) = visible {
+                *seen = visible;
                 *held = p;
             }
         }
@@ -109,7 +113,7 @@ impl Room {
     /// Visibility of each user's last valid fix from each segment (the installer's
     /// survey the device looks up).
     pub fn visibility(&self, world: &World) -> VisibilityMask {
-        world.visibility(&self.observed_links)
+        world.visibility_of(&self.observed_segments)
     }
 
     /// The users' RNG stream (placement and motion), for draws that belong to the same
@@ -126,10 +130,10 @@ mod tests {
     use super::*;
     use crate::rt::{TileModel, TracerOptions};
 
-    /// The device's links are the trace at its held fixes on every tick, with and without
-    /// localization error (exact fixes copy the true links instead of tracing them again).
+    /// The device's visibility is the trace's at its held fixes on every tick, with and
+    /// without localization error (exact fixes copy the true links' instead).
     #[test]
-    fn the_held_links_are_the_trace_at_the_held_fixes() {
+    fn the_held_visibility_is_the_trace_at_the_held_fixes() {
         let scenario = Scenario::preset(Preset::Conference2Ue);
         let options = TracerOptions::with_tile_model(TileModel::GeometricOptics);
         let world = World::new(&scenario, options).unwrap();
@@ -140,9 +144,13 @@ mod tests {
                 let before = room.observed.clone();
                 room.advance(&world, tick).unwrap();
                 changed += usize::from(room.observed != before);
-                for (link, held) in room.observed_links.iter().zip(&room.observed) {
-                    assert_eq!(*link, world.link(held).unwrap(), "σ = {sigma_m}, tick {tick}");
-                }
+                let links: Vec<UserLink> =
+                    room.observed.iter().map(|held| world.link(held).unwrap()).collect();
+                assert_eq!(
+                    room.visibility(&world),
+                    world.visibility(&links),
+                    "σ = {sigma_m}, tick {tick}"
+                );
             }
             assert!(changed >= 10, "σ = {sigma_m}: the fixes moved on {changed} ticks");
         }

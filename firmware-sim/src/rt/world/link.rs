@@ -146,6 +146,11 @@ impl UserLink {
     pub fn tile_subdivisions(&self, tile: usize) -> Option<usize> {
         self.tiles.get(tile).map(|t| t.subdivisions as usize)
     }
+
+    /// Bit l set when segment l sees this user ([`World::segments_visible`]).
+    pub fn segments_visible(&self) -> u16 {
+        self.segments_visible
+    }
 }
 
 impl World {
@@ -326,21 +331,40 @@ impl World {
                 images: LegSpan::to_end(start, &link.image_legs),
             });
         }
-        link.segments_visible = 0;
+        link.segments_visible = self.segments_visible_at(p);
+    }
+
+    /// Bit l set when the AP sees segment l's centroid and the centroid sees `p`.
+    fn segments_visible_at(&self, p: DVec3) -> u16 {
+        let mut visible = 0;
         for (l, (centroid, ap_sees)) in self.segment_centroids.iter().enumerate() {
             if *ap_sees && self.scene.line_of_sight(*centroid, p) {
-                link.segments_visible |= 1 << l;
+                visible |= 1 << l;
             }
         }
+        visible
+    }
+
+    /// Which segments see a user at `user` (metres; bit l: segment l), the part of
+    /// [`Self::link`] the device's visibility survey reads, without tracing the tiles.
+    /// Fails where [`Self::link`] fails.
+    pub fn segments_visible(&self, user: &Vec3) -> Result<u16, UserPositionError> {
+        Ok(self.segments_visible_at(self.check_position(user)?))
     }
 
     /// Which segments see which users: segment l sees user k when the AP sees the
     /// segment centroid and the centroid sees the user (for the compatibility matrix).
     pub fn visibility(&self, links: &[UserLink]) -> VisibilityMask {
+        let rows: Vec<u16> = links.iter().map(UserLink::segments_visible).collect();
+        self.visibility_of(&rows)
+    }
+
+    /// [`Self::visibility`] from each user's [`Self::segments_visible`] bits.
+    pub fn visibility_of(&self, segments_visible: &[u16]) -> VisibilityMask {
         let mut mask = VisibilityMask::none_visible();
-        for (k, link) in links.iter().enumerate() {
+        for (k, visible) in segments_visible.iter().enumerate() {
             for l in 0..self.segment_count() {
-                mask.set(k, l, link.segments_visible & (1 << l) != 0);
+                mask.set(k, l, visible & (1 << l) != 0);
             }
         }
         mask
@@ -386,5 +410,24 @@ mod tests {
         assert_eq!(link, w.link(&there).unwrap());
         assert!(w.relink(&mut link, &Vec3::new(0.0, 7.5, 1.5)).is_err());
         assert_eq!(link, w.link(&there).unwrap());
+    }
+
+    /// The visibility alone is the full link's, and fails where the link fails, across
+    /// the room (and beyond it, and inside its partition).
+    #[test]
+    fn segments_visible_is_the_links_visibility() {
+        let w = conference_world(TileModel::GeometricOptics);
+        let all = (1u16 << w.segment_count()) - 1;
+        let (mut errors, mut partial) = (0, 0);
+        for i in -7..=7 {
+            for j in -9..=9 {
+                let p = Vec3::new(i as f32, j as f32 * 0.9, 1.5);
+                let visible = w.segments_visible(&p);
+                assert_eq!(visible, w.link(&p).map(|l| l.segments_visible()), "at {p:?}");
+                errors += usize::from(visible.is_err());
+                partial += usize::from(visible.is_ok_and(|v| v != 0 && v != all));
+            }
+        }
+        assert!(errors > 0 && partial > 0, "{errors} untraceable, {partial} partly visible");
     }
 }
