@@ -98,3 +98,36 @@ fn a_stuck_and_a_dead_tile_lower_the_power_without_a_crash() {
     let (h, b) = (healthy.mean_std_dbm().0, broken.mean_std_dbm().0);
     assert!(b < h - 0.5, "faulty {b:.2} dBm vs healthy {h:.2} dBm");
 }
+
+#[test]
+fn the_allocation_references_aim_like_the_heuristic_and_allocate_better() {
+    let world = world();
+    let noisy = RunConfig { loc_sigma_m: 0.5, ..config(&world, 4) };
+    let heuristic = run_method(&world, Method::Heuristic, None, &noisy);
+    let h = heuristic.mean_std_dbm().0;
+    for method in [Method::OracleAllocation, Method::ModelAllocation] {
+        let r = run_method(&world, method, None, &noisy);
+        let mut same_allocation = 0;
+        for (h, o) in heuristic.ticks.iter().zip(&r.ticks) {
+            assert_eq!(h.users, o.users);
+            if h.allocation == o.allocation {
+                assert_eq!(h.focal_points, o.focal_points, "{method}, tick {}", h.tick);
+                same_allocation += 1;
+            }
+        }
+        assert!(same_allocation > 0 && same_allocation < TICKS, "{method}: {same_allocation}");
+        let o = r.mean_std_dbm().0;
+        assert!(o > h, "{method} {o:.2} dBm vs heuristic {h:.2} dBm at σ = 0.5 m");
+    }
+}
+
+#[test]
+fn with_exact_fixes_the_model_allocation_is_the_oracle_allocation() {
+    let world = world();
+    let cfg = config(&world, 6);
+    let truth = run_method(&world, Method::OracleAllocation, None, &cfg);
+    let model = run_method(&world, Method::ModelAllocation, None, &cfg);
+    assert_eq!(truth.ticks, model.ticks);
+    let heuristic = run_method(&world, Method::Heuristic, None, &cfg);
+    assert_ne!(truth.ticks, heuristic.ticks);
+}

@@ -170,7 +170,8 @@ pub struct EvalArgs {
     /// Scenario (when no `--run`).
     #[arg(long, default_value = "conference-2ue")]
     pub scenario: String,
-    /// Reference methods to add: heuristic, oracle, static, none (comma separated).
+    /// Reference methods to add: heuristic, heuristic-step, oracle, oracle-allocation, static,
+    /// none (comma separated).
     #[arg(long, value_delimiter = ',', default_value = "heuristic,static,none")]
     pub compare: Vec<String>,
     /// Evaluation seeds (comma separated).

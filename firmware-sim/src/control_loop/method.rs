@@ -22,6 +22,12 @@ pub enum Method {
     HeuristicStep,
     /// Full-knowledge search with the tracer (upper bound).
     Oracle,
+    /// The heuristic's aim (focal points on the held positions) with the allocation the
+    /// tracer finds best at the true positions: what a better allocation alone can add.
+    OracleAllocation,
+    /// The same aim with the allocation the tracer scores best as if the users stood at
+    /// their held positions: the search a device with the tracer on board could run.
+    ModelAllocation,
     /// Tiles at rest angles.
     Static,
     /// No reflectors (the NLOS floor).
@@ -30,11 +36,13 @@ pub enum Method {
 
 impl Method {
     /// Every method, in report order.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 8] = [
         Method::Policy,
         Method::Heuristic,
         Method::HeuristicStep,
         Method::Oracle,
+        Method::OracleAllocation,
+        Method::ModelAllocation,
         Method::Static,
         Method::None,
     ];
@@ -46,6 +54,8 @@ impl Method {
             Method::Heuristic => "heuristic",
             Method::HeuristicStep => "heuristic-step",
             Method::Oracle => "oracle",
+            Method::OracleAllocation => "oracle-allocation",
+            Method::ModelAllocation => "model-allocation",
             Method::Static => "static",
             Method::None => "none",
         }
@@ -58,6 +68,8 @@ impl Method {
             Method::Heuristic => "compatibility-greedy, focal point on user",
             Method::HeuristicStep => "heuristic, focal point moving ≤ δmax per tick",
             Method::Oracle => "full-knowledge search with the tracer",
+            Method::OracleAllocation => "tracer-best allocation, focal point on held position",
+            Method::ModelAllocation => "allocation best at the held positions, aimed there",
             Method::Static => "tiles at rest",
             Method::None => "no reflector",
         }
@@ -77,7 +89,7 @@ impl FromStr for Method {
         Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
             format!(
                 "unknown method `{s}` (expected one of: policy, heuristic, heuristic-step, \
-                 oracle, static, none)"
+                 oracle, oracle-allocation, model-allocation, static, none)"
             )
         })
     }
@@ -103,6 +115,10 @@ pub fn commander_for<'a>(
             (Box::new(DeviceCommander::new(method.name(), controller)), report)
         }
         Method::Oracle => (Box::new(OracleCommander::new()), None),
+        Method::OracleAllocation => {
+            (Box::new(OracleCommander::allocation_at_truth(scenario)), None)
+        }
+        Method::ModelAllocation => (Box::new(OracleCommander::allocation_at_held(scenario)), None),
         Method::Static => (Box::new(RestCommander::STATIC), None),
         Method::None => (Box::new(RestCommander::NONE), None),
     }
