@@ -270,8 +270,8 @@ impl crate::control_loop::Commander for ProgressCommander<'_, '_> {
 /// against the ray tracer, and write the per-tick CSV, summary JSON and figures.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunArgs {
-    /// Control method: policy, heuristic, heuristic-step, oracle, oracle-allocation, static
-    /// or none.
+    /// Control method: policy, heuristic, heuristic-step, oracle, oracle-allocation,
+    /// model-allocation, static or none.
     #[arg(long, default_value = "policy")]
     pub method: Method,
     /// Several methods on the same seeds, drawn in one figure with one table

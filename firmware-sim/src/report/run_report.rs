@@ -69,14 +69,15 @@ pub fn write_ticks_csv(path: &Path, result: &RunResult) -> anyhow::Result<()> {
 /// violations.
 pub fn comparison_table(results: &[&RunResult]) -> String {
     let users = results.iter().map(|r| r.per_user_mean_dbm().len()).max().unwrap_or(0);
-    let mut out = format!("{:<12} {:>18}", "method", "RSSI dBm mean ± std");
+    let width = results.iter().map(|r| r.method.chars().count()).fold(12, usize::max);
+    let mut out = format!("{:<width$} {:>19}", "method", "RSSI dBm mean ± std");
     for k in 0..users {
         let _ = write!(out, " {:>9}", format!("user {k}"));
     }
     out.push_str("  violations\n");
     for r in results {
         let (mean, std) = r.mean_std_dbm();
-        let _ = write!(out, "{:<12} {:>18}", r.method, format!("{mean:.2} ± {std:.2}"));
+        let _ = write!(out, "{:<width$} {:>19}", r.method, format!("{mean:.2} ± {std:.2}"));
         for m in r.per_user_mean_dbm() {
             let _ = write!(out, " {m:>9.2}");
         }
@@ -145,5 +146,16 @@ mod tests {
         let t = comparison_table(&[&r, &r]);
         assert_eq!(t.lines().count(), 3);
         assert!(t.contains("-65.00 ± 4.12"), "{t}");
+    }
+
+    #[test]
+    fn table_columns_stay_aligned_with_long_method_names() {
+        let (short, long) =
+            (result(), RunResult { method: "oracle-allocation".into(), ..result() });
+        let t = comparison_table(&[&short, &long]);
+        let lines: Vec<&str> = t.lines().collect();
+        let at = |line: &str, s: &str| line[..line.find(s).unwrap()].chars().count();
+        assert_eq!(at(lines[1], "-65.00"), at(lines[2], "-65.00"), "{t}");
+        assert_eq!(at(lines[0], "user 0"), at(lines[2], "-61.00"), "{t}");
     }
 }
