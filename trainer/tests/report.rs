@@ -177,6 +177,10 @@ fn report_tables_json_and_missing_runs() {
             "| per-user loss from 2 to 4 users (allocator) | 2.00 | — | — | 1.39 | yes |",
             "| allocator − no-compat, 2 users | — | — | — | 1.40 | — |",
             "| reward exponents n = 0…4: max − min of the means | — | — | — | 0.81 | — |",
+            "| aperture 99 − 45 tiles per array (allocator, r11 − r5) | — | — | — | 1.67 | — |",
+            "| loss at σ = 0.5 m against σ = 0, held (allocator) | — | — | — | 12.74 | — |",
+            "| loss at σ = 0.5 m against σ = 0, tracked (allocator) | 4.00 | — | — | — | — |",
+            "| allocator − heuristic at σ = 0.5 m, both tracked | 4.00 | — | — | — | — |",
             "| r5 | 45 | — | missing | -66.43 | missing | missing | missing | missing |",
             "| r7 | 63 | 3200 | -65.00 | -65.22 | -70.00 | -60.00 | -80.00 | -100.00 |",
             "| 0 | — | 1 (all missing) | missing | missing |",
@@ -416,6 +420,7 @@ fn report_aggregates_over_training_seeds() {
     assert!(md.contains("`tessera-train sweep --preset methods --training-seeds 1,2,3`"), "{md}");
     assert!(md.contains("not part of this sweep (`--preset methods`)"), "{md}");
     assert!(!md.contains("## Aperture") && !md.contains("reward exponents n = 0…4"), "{md}");
+    assert!(!md.contains("aperture 99") && !md.contains("loss at σ"), "{md}");
 
     let text = fs::read_to_string(docs.join("results.json")).unwrap();
     let json: Value = serde_json::from_str(&text).unwrap();

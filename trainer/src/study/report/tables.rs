@@ -31,6 +31,10 @@ fn seed_mean_cell(e: &Entry) -> String {
 }
 
 /// How the ablation tables' RSSI cells read (the methods table states it at length).
+/// The localization σ of the scaling table's rows, metres: the largest error the paper
+/// calls graceful, and the goal of issue 19.
+const LOC_COMPARISON_SIGMA_M: f32 = 0.5;
+
 const SEED_CELLS: &str = "A learned row's RSSI: the mean of its training seeds' means ± the \
      sample std between them (the mean alone with one seed); a reference row's: its mean.";
 
@@ -192,51 +196,103 @@ impl Report {
             "A difference of two rows' means is beyond the spread when it is larger than the \
              std a difference of single training seeds would have, √(s₁² + s₂²) with s the \
              rows' between-seed stds (— with fewer than two seeds per row); the band of the \
-             reward exponents against the largest of their stds. `same sign` compares with \
-             the paper's difference.\n"
+             reward exponents against the largest of their stds; a difference with a \
+             reference row (which trains nothing) against the learned row's std alone. \
+             `same sign` compares with the paper's difference (— where the paper has none).\n"
         );
         let _ = writeln!(
             md,
             "| quantity | ours (dB) | seed spread (dB) | beyond the spread | paper (dB) | same sign as the paper |\n|---|---|---|---|---|---|"
         );
-        let rows = [
+        let aperture = |rows: u8| {
+            let row = |r: &Row| r.method == "allocator" && r.aperture_rows == rows;
+            (self.mean(Experiment::Aperture, row), self.seed_std(Experiment::Aperture, row))
+        };
+        let paper_aperture = |rows: u8| PAPER_APERTURES.iter().find(|p| p.0 == rows).map(|p| p.1);
+        let sigma = LOC_COMPARISON_SIGMA_M;
+        let tracked = |method: &str| {
+            let row = |r: &Row| r.method == method && r.loc_sigma_m == sigma && r.track_fixes;
+            (self.mean(Experiment::Localization, row), self.seed_std(Experiment::Localization, row))
+        };
+        let methods = [
             (
-                "per-user loss from 2 to 4 users (allocator)",
+                "per-user loss from 2 to 4 users (allocator)".to_string(),
                 diff(m("allocator", 2), m("allocator", 4)),
-                PAPER_PER_USER_LOSS_DB,
+                Some(PAPER_PER_USER_LOSS_DB),
             ),
-            ("allocator − no-compat, 2 users", diff(m("allocator", 2), m("no-compat", 2)), 1.40),
-            ("allocator − no-compat, 4 users", diff(m("allocator", 4), m("no-compat", 4)), 3.54),
             (
-                "allocator − no-allocator, 2 users",
+                "allocator − no-compat, 2 users".into(),
+                diff(m("allocator", 2), m("no-compat", 2)),
+                Some(1.40),
+            ),
+            (
+                "allocator − no-compat, 4 users".into(),
+                diff(m("allocator", 4), m("no-compat", 4)),
+                Some(3.54),
+            ),
+            (
+                "allocator − no-allocator, 2 users".into(),
                 diff(m("allocator", 2), m("no-allocator", 2)),
-                2.81,
+                Some(2.81),
             ),
             (
-                "allocator − no-allocator, 4 users",
+                "allocator − no-allocator, 4 users".into(),
                 diff(m("allocator", 4), m("no-allocator", 4)),
-                7.94,
+                Some(7.94),
             ),
         ];
-        let band_row = (
-            "reward exponents n = 0…4: max − min of the means",
-            (self.reward_band(), self.reward_band_spread()),
-            PAPER_REWARD_BAND_DB,
+        let aperture_row = (
+            "aperture 99 − 45 tiles per array (allocator, r11 − r5)".to_string(),
+            diff(aperture(11), aperture(5)),
+            paper_aperture(11).zip(paper_aperture(5)).map(|(a, b)| a - b),
         );
-        // (a sweep without the reward-exponent experiment has no band)
-        let reward_runs = self.of(Experiment::RewardExponent).next().is_some();
-        for (name, (ours, spread), paper) in rows.into_iter().chain(reward_runs.then_some(band_row))
-        {
+        let band_row = (
+            "reward exponents n = 0…4: max − min of the means".to_string(),
+            (self.reward_band(), self.reward_band_spread()),
+            Some(PAPER_REWARD_BAND_DB),
+        );
+        let loc_rows = [
+            (
+                format!("loss at σ = {sigma} m against σ = 0, held (allocator)"),
+                (
+                    self.localization_loss("allocator", sigma, false),
+                    self.localization_loss_spread("allocator", sigma, false),
+                ),
+                PAPER_LOC_LOSS.iter().find(|p| p.0 == sigma).map(|p| p.1),
+            ),
+            (
+                format!("loss at σ = {sigma} m against σ = 0, tracked (allocator)"),
+                (
+                    self.localization_loss("allocator", sigma, true),
+                    self.localization_loss_spread("allocator", sigma, true),
+                ),
+                None,
+            ),
+            (
+                format!("allocator − heuristic at σ = {sigma} m, both tracked"),
+                // the heuristic trains nothing: the spread is the allocator row's
+                diff(tracked("allocator"), (tracked("heuristic").0, Some(0.0))),
+                None,
+            ),
+        ];
+        // (a sweep without an ablation has none of its rows)
+        let has = |experiment: Experiment| self.of(experiment).next().is_some();
+        let rows = methods
+            .into_iter()
+            .chain(has(Experiment::Aperture).then_some(aperture_row))
+            .chain(has(Experiment::RewardExponent).then_some(band_row))
+            .chain(loc_rows.into_iter().filter(|_| has(Experiment::Localization)));
+        for (name, (ours, spread), paper) in rows {
             let yes_no = |b: Option<bool>| b.map_or("—", |b| if b { "yes" } else { "no" });
             let beyond = ours.zip(spread).map(|(d, s)| beyond_spread(d, s));
-            let same_sign = ours.map(|d| d.signum() == paper.signum());
+            let same_sign = ours.zip(paper).map(|(d, p)| d.signum() == p.signum());
             let _ = writeln!(
                 md,
                 "| {name} | {} | {} | {} | {} | {} |",
                 opt_cell(ours, false),
                 opt_cell(spread, false),
                 yes_no(beyond),
-                opt_cell(Some(paper), false),
+                opt_cell(paper, false),
                 yes_no(same_sign)
             );
         }
@@ -693,5 +749,27 @@ mod tests {
         );
         assert!(line("0").contains("| -63.00 ± 1.41 |"), "{}", line("0"));
         assert!(!md.contains("± 5.00"), "the pooled std (5 dB) is not a seed spread:\n{md}");
+    }
+
+    #[test]
+    fn the_scaling_table_judges_the_localization_rows_against_their_seed_spreads() {
+        let mut report = localization_report();
+        report.entries.push(row("allocator", 0.5, true, &[-65.0, -67.0]));
+        report.entries.retain(|e| !(e.row.track_fixes && e.training_seeds.len() == 1));
+        report.entries.push(row("heuristic", 0.5, true, &[-66.5]));
+        let mut md = String::new();
+        report.derived_table(&mut md);
+        let line = |start: &str| md.lines().find(|l| l.starts_with(start)).unwrap().to_string();
+        // Held: loss 5 dB against √6 = 2.45 dB between seeds, the paper's 12.74.
+        assert_eq!(
+            line("| loss at σ = 0.5 m against σ = 0, held"),
+            "| loss at σ = 0.5 m against σ = 0, held (allocator) | 5.00 | 2.45 | yes | 12.74 | yes |"
+        );
+        // Tracked: −66 against the heuristic's −66.5, within the allocator's own √2.
+        assert_eq!(
+            line("| allocator − heuristic at σ = 0.5 m"),
+            "| allocator − heuristic at σ = 0.5 m, both tracked | 0.50 | 1.41 | no | — | — |"
+        );
+        assert!(!md.contains("aperture 99"), "no aperture runs, no aperture row:\n{md}");
     }
 }
