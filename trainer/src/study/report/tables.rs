@@ -30,11 +30,11 @@ fn seed_mean_cell(e: &Entry) -> String {
     }
 }
 
-/// How the ablation tables' RSSI cells read (the methods table states it at length).
 /// The localization σ of the scaling table's rows, metres: the largest error the paper
 /// calls graceful, and the goal of issue 19.
 const LOC_COMPARISON_SIGMA_M: f32 = 0.5;
 
+/// How the ablation tables' RSSI cells read (the methods table states it at length).
 const SEED_CELLS: &str = "A learned row's RSSI: the mean of its training seeds' means ± the \
      sample std between them (the mean alone with one seed); a reference row's: its mean.";
 
