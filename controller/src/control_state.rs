@@ -120,6 +120,15 @@ impl StateView<'_> {
     pub fn observation(&self, l: usize) -> [f32; LOW_LEVEL_OBS_LEN] {
         self.state.observation(self.scenario, l)
     }
+
+    /// The action `Δ` (metres, world frame, each axis within `±δmax`) that moves segment
+    /// l's focal point from its geometric move onto its user's held position clipped to
+    /// the segment's box, as far as `δmax` allows: the heuristic's aim written as the
+    /// low-level policy's action (zero once the geometric move reaches the user; zeros
+    /// past the last segment).
+    pub fn on_user_action(&self, l: usize) -> [f32; 3] {
+        self.state.on_user_action(self.scenario, l)
+    }
 }
 
 impl ControlState {
@@ -310,5 +319,21 @@ impl ControlState {
         let aim = aim_point(f, &user, self.tracking_step_m, &seg.focal_box);
         let step_m = scenario.control.max_focal_step_m;
         low_level_observation(&scenario.normalization, &user, &seg.centroid, &aim, step_m)
+    }
+
+    fn on_user_action(&self, scenario: &Scenario, l: usize) -> [f32; 3] {
+        let (Some(seg), Some(user), Some(f)) =
+            (self.segments.get(l), self.user_of(scenario, l), self.frame.focal_points.get(l))
+        else {
+            return [0.0; 3];
+        };
+        let aim = aim_point(f, &user, self.tracking_step_m, &seg.focal_box);
+        let target = seg.focal_box.clamp_point(&user);
+        // NaN.max(0.0) is 0.0, so the bounds below are always ordered.
+        let step_m = scenario.control.max_focal_step_m.max(0.0);
+        core::array::from_fn(|a| {
+            let d = target[a] - aim[a];
+            if d.is_finite() { d.clamp(-step_m, step_m) } else { 0.0 }
+        })
     }
 }

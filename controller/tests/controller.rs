@@ -4,13 +4,17 @@
 use std::sync::OnceLock;
 
 use proptest::prelude::*;
-use tessera_controller::{BootOutcome, Controller, Fix, Scratch, policy_action};
+use tessera_controller::{
+    BootOutcome, ControlState, Controller, Fix, Networks, Scratch, StateView, policy_action,
+};
 use tessera_shared::compat::{CompatMatrix, VisibilityMask};
 use tessera_shared::focus::tile_angles;
 use tessera_shared::image::{
     ImageError, ImageOptions, NetworkWeights, Quantization, SigningKey, write_image,
 };
+use tessera_shared::limits::MAX_SEGMENTS;
 use tessera_shared::obs::low_level_observation;
+use tessera_shared::steering::aim_point;
 use tessera_shared::{Preset, Scenario, Vec3};
 
 fn scenario() -> &'static Scenario {
@@ -308,6 +312,64 @@ proptest! {
         for (t, f) in fixes.iter().enumerate() {
             c.step(start.wrapping_add(t as u32), f);
             assert_invariants(&c);
+        }
+    }
+}
+
+/// The greedy allocation and, for every segment, [`StateView::on_user_action`] as its move.
+struct OnUser;
+
+impl Networks for OnUser {
+    fn allocate(&mut self, _view: &StateView<'_>) -> Option<[u8; MAX_SEGMENTS]> {
+        None
+    }
+
+    fn focal_moves(&mut self, view: &StateView<'_>, moves: &mut [Option<[f32; 3]>]) {
+        for (l, m) in moves.iter_mut().enumerate() {
+            *m = Some(view.on_user_action(l));
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// The on-user action is the heuristic's aim: with no geometric move it is the
+    /// heuristic-step (`δmax` toward the held user per axis), with a geometric move that
+    /// reaches the user it is zero and the focal point lands on the user (in its box).
+    #[test]
+    fn the_on_user_action_is_the_heuristics_aim(
+        fix in fix(),
+        focal in proptest::collection::vec((-12.0f32..12.0, -12.0f32..12.0, -4.0f32..5.0), 4),
+        reaching in any::<bool>(),
+    ) {
+        let s = scenario();
+        let step = s.control.max_focal_step_m;
+        let g = if reaching { 100.0 } else { 0.0 };
+        let mut state = ControlState::new(s, g);
+        let focal: Vec<Vec3> = focal.into_iter().map(|(x, y, z)| Vec3::new(x, y, z)).collect();
+        state.set_focal_points(&focal);
+        assert!(state.hold_fixes(s, 0, &fix), "tick 0 allocates");
+        state.allocate(s, 0, &mut OnUser);
+        let view = state.view(s);
+        let before: Vec<Vec3> = state.frame().focal_points().to_vec();
+        let mut expected = Vec::new();
+        for (l, f) in before.iter().enumerate() {
+            let action = view.on_user_action(l);
+            assert!(action.iter().all(|d| d.is_finite() && d.abs() <= step), "{action:?}");
+            let seg = s.segment(l).expect("segment");
+            let user = view.users()[usize::from(state.frame().allocation()[l])];
+            expected.push(if reaching {
+                // f + (u − f) is u to rounding.
+                assert!(action.iter().all(|d| d.abs() < 1e-5), "no residual: {action:?}");
+                seg.focal_box.clamp_point(&user)
+            } else {
+                aim_point(f, &user, step, &seg.focal_box)
+            });
+        }
+        state.move_focal_points(s, &mut OnUser);
+        for (got, want) in state.frame().focal_points().iter().zip(&expected) {
+            assert!((got - want).norm() < 1e-5, "{got:?} vs {want:?}");
         }
     }
 }

@@ -53,13 +53,6 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
             ppo.batch_size() as u64 / episode_ticks
         );
     }
-    if ppo.imitation_iterations > 0 && args.method != TrainMethod::NoAllocator {
-        bail!(
-            "--imitation-iterations needs an expert to imitate; only `no-allocator` has one \
-             (the heuristic's move or a slot map), `{}` does not",
-            args.method.name()
-        );
-    }
     let ckpt = out.join("checkpoint");
     if args.resume {
         if !ckpt.exists() {

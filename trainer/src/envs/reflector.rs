@@ -468,6 +468,21 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
         self.allocate(&due);
         self.write_observations(&mut out.obs, &mut out.states);
     }
+
+    /// The heuristic's aim as every segment's action ([`StateView::on_user_action`]): the
+    /// move that puts its focal point on its user's held position, as far as δmax allows
+    /// (zero when the geometric move already does).
+    fn demonstration(&self, actions: &mut [f32]) -> bool {
+        let s = self.inner.world.scenario();
+        let l_n = self.inner.segments.len();
+        for (slot, out) in self.slots.iter().zip(actions.chunks_exact_mut(3 * l_n)) {
+            let view = slot.device.view(s);
+            for (l, a) in out.chunks_exact_mut(3).enumerate() {
+                a.copy_from_slice(&view.on_user_action(l));
+            }
+        }
+        true
+    }
 }
 
 /// A high level that draws every allocation uniformly at random (the `random` method,

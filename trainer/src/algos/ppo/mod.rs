@@ -111,7 +111,9 @@ pub struct PpoArgs {
     /// toward the environment's demonstration (DAgger: the actor's own states, the
     /// expert's labels; squared error of the action in units of the bound), with a weight
     /// falling linearly from `imitation_coef` to 0. 0 is the paper (no warm start). Only
-    /// environments with an expert support it (`no-allocator`: the heuristic's move).
+    /// environments with an expert support it (the segment agents: the heuristic's aim;
+    /// `no-allocator`: the heuristic's move or a slot map). More iterations than the run
+    /// has keep a pull on the actors to its end.
     #[arg(long, default_value_t = 0)]
     pub imitation_iterations: u64,
     /// Weight of the imitation loss in the first iteration.

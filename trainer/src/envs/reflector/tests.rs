@@ -71,17 +71,13 @@ fn the_env_step_matches_the_device_heuristic_geometry() {
     let rest_angles = env.world().rest_angles();
     let mut rest_report = [PowerReport::default()];
     let (mut focused, mut rest) = (0.0, 0.0);
+    let mut actions = vec![0.0f32; 12];
     for _ in 0..20 {
-        // Δf toward the assigned user, as far as δmax allows.
+        // Δf toward the assigned user, as far as δmax allows: the demonstration.
+        assert!(env.demonstration(&mut actions));
         let slot = &env.slots[0];
         let segments = &env.inner.segments;
-        let (frame, held) = (slot.device.frame(), slot.device.users(env.world().scenario()));
-        let actions: Vec<f32> = (0..4)
-            .flat_map(|l| {
-                let d = held[usize::from(frame.allocation()[l])] - frame.focal_points()[l];
-                [d.x, d.y, d.z].map(|v| v.clamp(-0.3, 0.3))
-            })
-            .collect();
+        let frame = slot.device.frame();
         // The rest pose, scored on what this step scores: the same true positions and
         // allocation, each segment rewarded with its user's RSSI.
         let at_rest = Environment { links: slot.room.links(), angles: &rest_angles };
@@ -100,6 +96,59 @@ fn the_env_step_matches_the_device_heuristic_geometry() {
     // n = 0: a unit of reward is REWARD_SCALE_DB of RSSI.
     let gain_db = f64::from(focused - rest) * REWARD_SCALE_DB;
     assert!(gain_db > FOCUS_GAIN_DB, "focused {focused}, rest {rest}: {gain_db:.1} dB");
+}
+
+#[test]
+fn the_demonstration_puts_every_focal_point_on_its_held_user() {
+    // With a geometric move that reaches the users the demonstration is no residual at
+    // all; without one it steps δmax per axis toward the held user (the heuristic-step).
+    for (g, at_user) in [(20.0, true), (0.0, false)] {
+        let low_level = LowLevelArgs { tracking_step_m: g, ..LowLevelArgs::default() };
+        let cfg = EnvConfig { num_envs: 2, reward_exponent: 2.0, loc_sigma_m: 0.5, low_level };
+        let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(1));
+        let spec = env.spec();
+        let (mut obs, mut states) = (vec![0.0; 2 * 4 * 9], vec![0.0; 2 * spec.state_dim]);
+        env.reset(4, &mut obs, &mut states);
+        let (mut out, mut actions) = (VecStep::new(&spec), vec![f32::NAN; 2 * 4 * 3]);
+        let s = env.world().scenario().clone();
+        for _ in 0..30 {
+            assert!(env.demonstration(&mut actions));
+            assert!(actions.iter().all(|a| a.abs() <= spec.action_bound), "{actions:?}");
+            if at_user {
+                assert!(actions.iter().all(|a| a.abs() < 1e-5), "{actions:?}");
+            }
+            let before: Vec<(Vec<Vec3>, Vec<Vec3>, Vec<u8>)> = env
+                .slots
+                .iter()
+                .map(|slot| {
+                    let frame = slot.device.frame();
+                    let held = slot.device.users(&s).to_vec();
+                    (frame.focal_points().to_vec(), held, frame.allocation().to_vec())
+                })
+                .collect();
+            env.step(&actions, &mut out);
+            for (slot, (focal, held, allocation)) in env.slots.iter().zip(before) {
+                if slot.tick == 0 {
+                    continue; // a new episode re-drew the focal points
+                }
+                for (l, seg) in env.inner.segments.iter().enumerate() {
+                    let user = held[usize::from(allocation[l])];
+                    let want = if at_user {
+                        seg.focal_box.clamp_point(&user)
+                    } else {
+                        tessera_shared::steering::aim_point(
+                            &focal[l],
+                            &user,
+                            spec.action_bound,
+                            &seg.focal_box,
+                        )
+                    };
+                    let got = slot.device.frame().focal_points()[l];
+                    assert!((got - want).norm() < 1e-5, "g = {g}: {got:?} vs {want:?}");
+                }
+            }
+        }
+    }
 }
 
 /// What aiming every segment at its user gains over the rest pose at least, dB. Tiles
