@@ -10,7 +10,7 @@ heuristic's aim (`--imitation-iterations 1000 --imitation-coef 10`; with the con
 20 m geometric move that aim is a zero residual, and the weight falls from 10 to 8 over
 the 200-iteration run). The image format and the device are unchanged.
 
-Resumable: a seed whose folder has `wall_time_s.txt` is not retrained, one with a
+The three seeds train at once. Resumable: a seed whose folder has `wall_time_s.txt` is not retrained, one with a
 checkpoint resumes, one with `eval/eval.json` is not re-evaluated. Evaluation as the
 sweep's (PO tiles, eval seeds 0, 1, 2, 300 ticks with servo dynamics).
 
@@ -30,17 +30,23 @@ def mean_rssi(eval_json, method):
     return statistics.mean(r["mean_rssi_dbm"] for r in rows if r["method"] == method)
 
 
-def train_and_eval(seed):
+def training(seed):
+    """The seed's training process (all seeds train at once), or None when trained."""
     out = "%s/seed%d" % (ROOT, seed)
-    if not os.path.exists(out + "/wall_time_s.txt"):
-        if os.path.isdir(out + "/checkpoint"):
-            argv = ["train", "--config", out + "/args.toml", "--resume", "--quiet"]
-        else:
-            argv = ["train", "--config", "trainer/policies/conference-2ue.toml",
-                    "--reward-exponent", "2", "--loc-sigma", "0.5", "--track-fixes", "true",
-                    "--imitation-iterations", "1000", "--imitation-coef", "10",
-                    "--seed", str(seed), "--out", out, "--quiet"]
-        subprocess.run([TRAIN] + argv, check=True, stdout=sys.stderr)
+    if os.path.exists(out + "/wall_time_s.txt"):
+        return None
+    if os.path.isdir(out + "/checkpoint"):
+        argv = ["train", "--config", out + "/args.toml", "--resume", "--quiet"]
+    else:
+        argv = ["train", "--config", "trainer/policies/conference-2ue.toml",
+                "--reward-exponent", "2", "--loc-sigma", "0.5", "--track-fixes", "true",
+                "--imitation-iterations", "1000", "--imitation-coef", "10",
+                "--seed", str(seed), "--out", out, "--quiet"]
+    return subprocess.Popen([TRAIN] + argv, stdout=sys.stderr)
+
+
+def evaluated(seed):
+    out = "%s/seed%d" % (ROOT, seed)
     if not os.path.exists(out + "/eval/eval.json"):
         subprocess.run([TRAIN, "eval", "--run", out, "--compare=", "--seeds=0,1,2",
                         "--loc-sigma=0.5", "--tile-model=po", "--out=" + out + "/eval"],
@@ -48,7 +54,10 @@ def train_and_eval(seed):
     return mean_rssi(out + "/eval/eval.json", "allocator")
 
 
-pulled = [train_and_eval(s) for s in SEEDS]
+for p in [training(s) for s in SEEDS]:
+    if p is not None and p.wait() != 0:
+        sys.exit("training failed (rerun to resume from the last checkpoint)")
+pulled = [evaluated(s) for s in SEEDS]
 sweep = [mean_rssi(SWEEP % ("allocator__n2", "__seed%d" % s) + "/eval/eval.json", "allocator")
          for s in SEEDS]
 heuristic = mean_rssi(SWEEP % ("references", "") + "/eval/eval.json", "heuristic")
