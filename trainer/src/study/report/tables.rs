@@ -214,33 +214,23 @@ impl Report {
             let row = |r: &Row| r.method == method && r.loc_sigma_m == sigma && r.track_fixes;
             (self.mean(Experiment::Localization, row), self.seed_std(Experiment::Localization, row))
         };
-        let methods = [
-            (
-                "per-user loss from 2 to 4 users (allocator)".to_string(),
-                diff(m("allocator", 2), m("allocator", 4)),
-                Some(PAPER_PER_USER_LOSS_DB),
-            ),
-            (
-                "allocator − no-compat, 2 users".into(),
-                diff(m("allocator", 2), m("no-compat", 2)),
-                Some(1.40),
-            ),
-            (
-                "allocator − no-compat, 4 users".into(),
-                diff(m("allocator", 4), m("no-compat", 4)),
-                Some(3.54),
-            ),
-            (
-                "allocator − no-allocator, 2 users".into(),
-                diff(m("allocator", 2), m("no-allocator", 2)),
-                Some(2.81),
-            ),
-            (
-                "allocator − no-allocator, 4 users".into(),
-                diff(m("allocator", 4), m("no-allocator", 4)),
-                Some(7.94),
-            ),
-        ];
+        let paper = |method: &str, users: usize| {
+            PAPER_METHODS.iter().find(|p| p.0 == method && p.1 == users).map(|p| p.2)
+        };
+        let per_user = (
+            "per-user loss from 2 to 4 users (allocator)".to_string(),
+            diff(m("allocator", 2), m("allocator", 4)),
+            Some(PAPER_PER_USER_LOSS_DB),
+        );
+        let gaps = [("no-compat", 2), ("no-compat", 4), ("no-allocator", 2), ("no-allocator", 4)]
+            .map(|(other, users)| {
+                (
+                    format!("allocator − {other}, {users} users"),
+                    diff(m("allocator", users), m(other, users)),
+                    paper("allocator", users).zip(paper(other, users)).map(|(a, b)| a - b),
+                )
+            });
+        let methods = core::iter::once(per_user).chain(gaps);
         let aperture_row = (
             "aperture 99 − 45 tiles per array (allocator, r11 − r5)".to_string(),
             diff(aperture(11), aperture(5)),
