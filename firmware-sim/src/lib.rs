@@ -14,4 +14,5 @@ pub mod rt;
 pub mod scene_export;
 pub mod session;
 pub mod summary;
+pub mod tolerance_study;
 pub mod world;

@@ -7,6 +7,7 @@ use tessera_shared::Scenario;
 use tessera_shared::geometry::Vec3;
 
 use crate::rt::world::{PowerReport, TileModel, TracerOptions, World, mw_to_dbm};
+use crate::world::{AsBuiltRoom, Origin};
 
 /// What the reflectors do.
 #[derive(Clone, Debug, PartialEq)]
@@ -111,24 +112,28 @@ pub struct PowerProbe {
     pub tile_model: TileModel,
     /// What the reflectors did.
     pub reflectors: String,
+    /// Where the room as built came from.
+    pub installation: Origin,
     /// One entry per user, in the order given.
     pub users: Vec<UserPower>,
 }
 
-/// Traces `users` in `scenario` with the tiles as `reflectors` says.
+/// Traces `users` in `scenario` as built (`room`) with the tiles as `reflectors` says:
+/// aimed from the nominal model, held by the servos as built.
 pub fn probe_power(
+    room: &AsBuiltRoom,
     scenario: &Scenario,
     users: &[Vec3],
     reflectors: &Reflectors,
     tile_model: TileModel,
 ) -> anyhow::Result<PowerProbe> {
-    let world = World::new(scenario, TracerOptions::with_tile_model(tile_model))?;
+    let world = room.world(scenario, TracerOptions::with_tile_model(tile_model))?;
     let links = users
         .iter()
         .map(|u| world.link(u).with_context(|| format!("user at {}", format_point(u))))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let mut report = PowerReport::default();
-    let angles = reflectors.angles(&world)?;
+    let angles = reflectors.angles(&world)?.map(|a| room.held_angles(&world, a));
     if let Some(angles) = &angles {
         world.received_power(&links, angles, &mut report)?;
     }
@@ -170,6 +175,7 @@ pub fn probe_power(
         scenario: scenario.name.to_string(),
         tile_model,
         reflectors: reflectors.describe(),
+        installation: room.origin.clone(),
         users,
     })
 }
@@ -178,9 +184,13 @@ impl PowerProbe {
     /// Human-readable lines: one per user with the per-segment breakdown.
     pub fn to_text(&self) -> String {
         let mut out = format!(
-            "{}: tile model {}, reflectors {}\n",
+            "{}: tile model {}, reflectors {}",
             self.scenario, self.tile_model, self.reflectors
         );
+        if self.installation != Origin::IDEAL {
+            out += &format!(", room as built {}", self.installation.describe());
+        }
+        out.push('\n');
         for (k, u) in self.users.iter().enumerate() {
             out += &format!(
                 "user {k} at {}: {:.2} dBm (walls alone {:.2} dBm)\n",
@@ -204,7 +214,8 @@ impl PowerProbe {
         out
     }
 
-    /// One JSON object: `scenario`, `tile_model`, `reflectors` and `users`, each with
+    /// One JSON object: `scenario`, `tile_model`, `reflectors`, `installation`
+    /// ([`Origin::to_json`]) and `users`, each with
     /// `position`, `power_dbm`, `wall_power_dbm`, `segment_power_dbm`, `segment_visible`,
     /// `segment_tiles_visible` (`[seen, of]` per segment).
     pub fn to_json(&self) -> String {
@@ -226,6 +237,7 @@ impl PowerProbe {
             "scenario": self.scenario,
             "tile_model": self.tile_model.to_string(),
             "reflectors": self.reflectors,
+            "installation": self.installation.to_json(),
             "users": users,
         })
         .to_string()
@@ -248,8 +260,9 @@ mod tests {
     fn wrong_number_of_focal_points_is_an_error() {
         let s = Scenario::preset(tessera_shared::Preset::Conference2Ue);
         let two = Reflectors::Focus(vec![Vec3::new(0.0, 0.0, 1.5); 2]);
-        let e = probe_power(&s, &[Vec3::new(0.0, 0.0, 1.5)], &two, TileModel::GeometricOptics)
-            .unwrap_err();
+        let ideal = AsBuiltRoom::ideal(&s);
+        let user = [Vec3::new(0.0, 0.0, 1.5)];
+        let e = probe_power(&ideal, &s, &user, &two, TileModel::GeometricOptics).unwrap_err();
         assert!(e.to_string().contains("one per segment (4)"), "{e}");
     }
 
@@ -263,7 +276,8 @@ mod tests {
         let users: Vec<Vec3> =
             (0..8).map(|i| Vec3::new(-4.0 + 1.1 * i as f32, -5.0 + 1.2 * i as f32, 1.5)).collect();
         let focus = Reflectors::Focus(vec![Vec3::new(0.0, 0.0, 1.5)]);
-        let probe = probe_power(&s, &users, &focus, TileModel::PhysicalOptics).unwrap();
+        let ideal = AsBuiltRoom::ideal(&s);
+        let probe = probe_power(&ideal, &s, &users, &focus, TileModel::PhysicalOptics).unwrap();
         let (mut hidden, mut partial) = (0, 0);
         let in_sight = probe.users.iter().flat_map(|u| {
             u.segment_tiles_visible.iter().zip(&u.segment_power_dbm).filter(|((s, _), _)| *s > 0)

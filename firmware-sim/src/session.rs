@@ -24,6 +24,7 @@ use crate::report::rssi_plot::{RssiSeries, plot_rssi_comparison, plot_rssi_per_u
 use crate::report::run_report::{summary_json, write_ticks_csv};
 use crate::rt::radio_map::compute_radio_map;
 use crate::rt::{TileModel, World};
+use crate::world::{InstallationArgs, Origin};
 
 /// The folder of the policy images shipped with the simulator, one `{scenario}.tsrf` per
 /// preset that has one (`conference-2ue`, `conference-4ue`; regenerate them with the
@@ -153,18 +154,30 @@ fn outcome_text(outcome: Option<BootOutcome>) -> String {
     }
 }
 
+/// The room the methods of a session run in: its traced world, where its installation
+/// came from, and the run's set-up (seed, ticks, servos as built).
+#[derive(Clone, Copy, Debug)]
+pub struct RunSetup<'a> {
+    /// The traced world (as built).
+    pub world: &'a World,
+    /// Where its installation came from (named in every summary).
+    pub origin: &'a Origin,
+    /// The run's set-up.
+    pub config: &'a RunConfig,
+}
+
 /// Runs every method in `methods` on the same seed and writes, under `out_dir`,
 /// `<method>_ticks.csv`, `<method>_summary.json`, `<method>_rssi.png` (RSSI per user
 /// vs tick), `<method>_radiomap.png` (coverage with the final tile angles), and with
 /// several methods `comparison.png`.
 pub fn run_methods(
-    world: &World,
+    setup: &RunSetup<'_>,
     methods: &[Method],
     boot: Option<&Boot>,
-    config: &RunConfig,
     out_dir: &Path,
     progress: bool,
 ) -> anyhow::Result<Vec<MethodRun>> {
+    let RunSetup { world, origin, config } = *setup;
     std::fs::create_dir_all(out_dir)
         .with_context(|| format!("cannot create {}", out_dir.display()))?;
     let bar = if progress {
@@ -199,7 +212,7 @@ pub fn run_methods(
             _ => String::new(),
         };
         let slot = if method == Method::Policy { boot.and_then(|b| b.slot) } else { None };
-        let summary = summary_json(&result, slot, &boot_text);
+        let summary = summary_json(&result, slot, &boot_text, origin);
         let name = method.name();
         write_ticks_csv(&out_dir.join(format!("{name}_ticks.csv")), &result)?;
         let json = serde_json::to_string_pretty(&summary)?;
@@ -328,6 +341,9 @@ pub struct RunArgs {
     /// A tile (global index, 0 to the scenario's tile count − 1) that is gone; repeatable.
     #[arg(long, allow_hyphen_values = true)]
     pub dead_tile: Vec<usize>,
+    /// The room as built.
+    #[command(flatten)]
+    pub installation: InstallationArgs,
     /// Output folder.
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
@@ -336,14 +352,16 @@ pub struct RunArgs {
     pub json: bool,
 }
 
-/// What one session ran: how the policy booted (when `policy` ran) and each method's run,
-/// in the order asked for.
+/// What one session ran: how the policy booted (when `policy` ran), each method's run,
+/// in the order asked for, and the room as built they ran in.
 #[derive(Clone, Debug)]
 pub struct Session {
     /// The policy's boot (`None` when `policy` was not among the methods).
     pub boot: Option<Boot>,
     /// Every method's run.
     pub runs: Vec<MethodRun>,
+    /// Where the room's installation came from.
+    pub installation: Origin,
 }
 
 /// Runs `tessera-sim run`'s session: boots the policy when it is among the methods, runs
@@ -359,7 +377,8 @@ pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
             bail!("{flag} {t}: {} has tiles 0–{}", scenario.name, tiles - 1);
         }
     }
-    let world = World::new(&scenario, TracerOptions::with_tile_model(args.tile_model))?;
+    let room = args.installation.resolve(&scenario)?;
+    let world = room.world(&scenario, TracerOptions::with_tile_model(args.tile_model))?;
     let methods: Vec<Method> =
         if args.compare.is_empty() { vec![args.method] } else { args.compare.clone() };
     let needs_policy = methods.contains(&Method::Policy);
@@ -395,8 +414,10 @@ pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
     for &t in &args.dead_tile {
         config.faults.push((t, ServoFault::Dead));
     }
-    let runs = run_methods(&world, &methods, boot.as_ref(), &config, &args.out, !args.json)?;
-    Ok(Session { boot, runs })
+    config.servo_errors = room.servo_errors();
+    let setup = RunSetup { world: &world, origin: &room.origin, config: &config };
+    let runs = run_methods(&setup, &methods, boot.as_ref(), &args.out, !args.json)?;
+    Ok(Session { boot, runs, installation: room.origin })
 }
 
 impl Session {
@@ -409,6 +430,10 @@ impl Session {
         let mut text = String::new();
         if let Some(b) = &self.boot {
             text.push_str(&b.description);
+        }
+        if self.installation != Origin::IDEAL {
+            let origin = self.installation.describe();
+            text.push_str(&format!("room as built: {origin} (the device aims with the model)\n"));
         }
         let refs: Vec<&RunResult> = self.runs.iter().map(|r| &r.result).collect();
         text.push_str(&crate::report::run_report::comparison_table(&refs));
@@ -449,6 +474,7 @@ pub fn main_job_args(scenario: &str) -> RunArgs {
         slew_deg_per_s: 600.0,
         stuck_tile: Vec::new(),
         dead_tile: Vec::new(),
+        installation: InstallationArgs::default(),
         out: PathBuf::from("out"),
         json: false,
     }

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use anyhow::{Context, bail};
 use clap::{Args, FromArgMatches, ValueEnum};
 use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+use tessera_firmware_sim::world::{AsBuiltRoom, InstallationArgs, InstallationPreset};
 use tessera_shared::Scenario;
 
 use crate::algos::allocator_q::AllocatorArgs;
@@ -89,6 +90,13 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
     #[serde(serialize_with = "value_name")]
     pub tile_model: TileModel,
+    /// Train in rooms as built: every episode of every environment draws a new
+    /// installation from this tolerance model (servo offsets, gains and backlash, panel
+    /// poses, AP, walls; docs/TOLERANCES.md), for a policy robust by construction.
+    /// `ideal` trains in the room exactly as modelled.
+    #[arg(long, value_enum, default_value_t = InstallationPreset::Ideal)]
+    #[serde(serialize_with = "value_name", skip_serializing_if = "InstallationPreset::is_ideal")]
+    pub installation: InstallationPreset,
     /// Hidden width of the centralized critic's value MLP.
     #[arg(long, default_value_t = 128)]
     pub critic_hidden: usize,
@@ -197,6 +205,9 @@ pub struct EvalArgs {
     /// Tile model of the evaluation tracer.
     #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
     pub tile_model: TileModel,
+    /// The room as built every method is evaluated in (the device aims with the model).
+    #[command(flatten)]
+    pub installation: InstallationArgs,
     /// Output folder (default `RUN/eval` or `runs/eval`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -376,7 +387,16 @@ fn push_flag(out: &mut Vec<String>, k: &str, v: &toml::Value) -> anyhow::Result<
 
 /// The tracer world of `scenario` with tile model `model`.
 pub(crate) fn world_for(scenario: &Scenario, model: TileModel) -> anyhow::Result<World> {
-    World::new(scenario, TracerOptions::with_tile_model(model))
+    as_built_world_for(&AsBuiltRoom::ideal(scenario), scenario, model)
+}
+
+/// The tracer world of `scenario` as built (`room`) with tile model `model`.
+pub(crate) fn as_built_world_for(
+    room: &AsBuiltRoom,
+    scenario: &Scenario,
+    model: TileModel,
+) -> anyhow::Result<World> {
+    room.world(scenario, TracerOptions::with_tile_model(model))
         .map_err(|e| anyhow::anyhow!("scenario `{}`: {e}", scenario.name.as_str()))
 }
 

@@ -178,6 +178,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         reward_exponent: 2.0,
         loc_sigma_m: 0.0,
         low_level: LowLevelArgs::default(),
+        installation: None,
     };
     let env_steps_per_s = env_steps_per_s(
         ReflectorEnv::new(world.clone(), cfg, RandomAllocation::new(0)),

@@ -11,40 +11,49 @@ use burn::prelude::*;
 use tessera_firmware_sim::control_loop::{Method, RunConfig, RunResult, commander_for, run};
 use tessera_firmware_sim::report::run_report::write_ticks_csv;
 use tessera_firmware_sim::rt::World;
+use tessera_firmware_sim::world::AsBuiltRoom;
 
-use crate::args::{EvalArgs, tracked_scenario, world_for};
+use crate::args::{EvalArgs, as_built_world_for, tracked_scenario};
 use crate::commander::LowLevel;
 use crate::run_dir::summary::EvalSummary;
 use crate::run_dir::{TrainedRun, load_run};
 
+/// Where evaluations run: the traced world (as built), the room's installation and the
+/// localization σ override.
+#[derive(Clone, Copy, Debug)]
+pub struct EvalRoom<'a> {
+    /// The traced world.
+    pub world: &'a World,
+    /// The room as built (the ideal room for the paper's protocol).
+    pub room: &'a AsBuiltRoom,
+    /// Localization σ, metres (default: the scenario's).
+    pub loc_sigma: Option<f32>,
+}
+
 /// One evaluation: the result and its summary (the simulator's keys + `seed`).
 fn evaluate(
-    world: &World,
+    at: &EvalRoom<'_>,
     commander: &mut dyn tessera_firmware_sim::control_loop::Commander,
     seed: u64,
-    loc_sigma: Option<f32>,
 ) -> anyhow::Result<(RunResult, EvalSummary)> {
-    let mut cfg = RunConfig::evaluation(world, seed);
-    if let Some(s) = loc_sigma {
+    let mut cfg = RunConfig::evaluation(at.world, seed);
+    if let Some(s) = at.loc_sigma {
         cfg.loc_sigma_m = s;
     }
-    let result = run(world, commander, &cfg)?;
-    let gain = tessera_shared::tracking::gain_for(world.scenario());
-    let summary = EvalSummary::new(&result, seed, gain);
+    cfg.servo_errors = at.room.servo_errors();
+    let result = run(at.world, commander, &cfg)?;
+    let gain = tessera_shared::tracking::gain_for(at.world.scenario());
+    let summary = EvalSummary::new(&result, seed, gain).in_room(&at.room.origin);
     Ok((result, summary))
 }
 
 /// Evaluates the trained run's burn networks (deterministic) on `seeds`.
 pub fn eval_trained(
     trained: &TrainedRun,
-    world: &World,
+    at: &EvalRoom<'_>,
     seeds: &[u64],
-    loc_sigma: Option<f32>,
 ) -> anyhow::Result<Vec<(RunResult, EvalSummary)>> {
-    seeds
-        .iter()
-        .map(|&seed| evaluate(world, trained.commander(seed).as_mut(), seed, loc_sigma))
-        .collect()
+    seeds.iter().map(|&seed| evaluate(at, trained.commander(seed).as_mut(), seed)).collect()
 }
 
 /// `eval`: writes `eval.json` and one ticks CSV per (method, seed); returns the summaries.
@@ -56,7 +65,9 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Vec<EvalSummary>> {
         Some(t) => t.scenario.clone(),
         None => tracked_scenario(&args.scenario, args.loc_sigma, args.track_fixes)?,
     };
-    let world = world_for(&scenario, args.tile_model)?;
+    let room = args.installation.resolve(&scenario)?;
+    let world = as_built_world_for(&room, &scenario, args.tile_model)?;
+    let at = EvalRoom { world: &world, room: &room, loc_sigma: args.loc_sigma };
     let out = args.out.clone().unwrap_or_else(|| match &args.run {
         Some(r) => r.join("eval"),
         None => PathBuf::from("runs/eval"),
@@ -64,7 +75,7 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Vec<EvalSummary>> {
     fs::create_dir_all(&out)?;
     let mut results = Vec::new();
     if let Some(t) = &trained {
-        results.extend(eval_trained(t, &world, &args.seeds, args.loc_sigma)?);
+        results.extend(eval_trained(t, &at, &args.seeds)?);
         if args.decompose {
             let m = t.args.method.name();
             let hybrids = [
@@ -77,7 +88,7 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Vec<EvalSummary>> {
                         bail!("--decompose: `{m}` has no allocation / focal-point split");
                     };
                     let mut c = c.hybrid(&name, greedy, low);
-                    results.push(evaluate(&world, &mut c, seed, args.loc_sigma)?);
+                    results.push(evaluate(&at, &mut c, seed)?);
                 }
             }
         }
@@ -91,7 +102,7 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Vec<EvalSummary>> {
                     bail!("--compat-alpha: `{m}` has no learned allocator");
                 };
                 let mut c = c.with_alpha(&format!("{m}@alpha{alpha}"), alpha);
-                results.push(evaluate(&world, &mut c, seed, args.loc_sigma)?);
+                results.push(evaluate(&at, &mut c, seed)?);
             }
         }
     }
@@ -102,7 +113,7 @@ pub fn eval(args: &EvalArgs) -> anyhow::Result<Vec<EvalSummary>> {
         }
         for &seed in &args.seeds {
             let (mut commander, _) = commander_for(method, &scenario, None, None);
-            results.push(evaluate(&world, commander.as_mut(), seed, args.loc_sigma)?);
+            results.push(evaluate(&at, commander.as_mut(), seed)?);
         }
     }
     let mut summaries = Vec::new();

@@ -69,6 +69,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<PathBuf> {
         reward_exponent: args.reward_exponent,
         loc_sigma_m: args.loc_sigma.unwrap_or(scenario.localization.sigma_m),
         low_level: args.effective_low_level(),
+        installation: (!args.installation.is_ideal()).then(|| args.installation.tolerances()),
     };
     let (hidden, log_std, every) = (args.critic_hidden, args.init_log_std, args.checkpoint_every);
     let features = env_cfg.low_level.critic_features();

@@ -15,6 +15,7 @@ use burn::prelude::*;
 use tessera_firmware_sim::control_loop::{RestCommander, RunConfig, RunResult, run};
 use tessera_firmware_sim::rt::world::mw_to_dbm;
 use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+use tessera_firmware_sim::world::AsBuiltRoom;
 use tessera_trainer::algos::central_ppo;
 use tessera_trainer::cli::{self, Command};
 use tessera_trainer::run_dir::{self, TRAINED_MARKER, TrainedPolicy, TrainedRun};
@@ -82,8 +83,10 @@ fn no_allocator_trains_evaluates_and_has_no_image() {
     let world =
         World::new(&trained.scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
             .expect("world");
+    let ideal = AsBuiltRoom::ideal(&trained.scenario);
+    let at = eval::EvalRoom { world: &world, room: &ideal, loc_sigma: None };
     let evaluate = |r: &TrainedRun| -> RunResult {
-        eval::eval_trained(r, &world, &[0], None).expect("eval").remove(0).0
+        eval::eval_trained(r, &at, &[0]).expect("eval").remove(0).0
     };
     let ours = evaluate(&trained);
     assert_eq!(summary.mean_rssi_dbm, ours.mean_std_dbm().0);

@@ -22,6 +22,7 @@ use rand::{RngExt, SeedableRng};
 use tessera_controller::{Controller, Scratch, allocator_forward, policy_mean};
 use tessera_firmware_sim::control_loop::{DeviceCommander, RunConfig, run};
 use tessera_firmware_sim::rt::{TileModel, TracerOptions, World};
+use tessera_firmware_sim::world::AsBuiltRoom;
 use tessera_shared::geometry::Vec3;
 use tessera_shared::image::{Image, Quantization};
 use tessera_shared::obs::{GlobalState, low_level_observation};
@@ -145,7 +146,9 @@ fn exported_policy_matches_the_controller_forward_and_closed_loop() {
     let world = World::new(&scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
         .expect("world");
     let seeds = [0, 1];
-    let trainer_runs = eval::eval_trained(&trained, &world, &seeds, None).expect("eval");
+    let ideal = AsBuiltRoom::ideal(&scenario);
+    let at = eval::EvalRoom { world: &world, room: &ideal, loc_sigma: None };
+    let trainer_runs = eval::eval_trained(&trained, &at, &seeds).expect("eval");
     for (&seed, (ours, _)) in seeds.iter().zip(&trainer_runs) {
         let (controller, _) = Controller::boot(bytes, &scenario, None);
         let mut device_commander = DeviceCommander::new("policy", controller);
@@ -218,7 +221,9 @@ fn train_export_deploy_boot_from_flash_and_run_reproduce_the_trainers_evaluation
     let world = World::new(&scenario, TracerOptions::with_tile_model(TileModel::GeometricOptics))
         .expect("world");
     let seeds = [0, 2];
-    let trainer_runs = eval::eval_trained(&trained, &world, &seeds, None).expect("eval");
+    let ideal = AsBuiltRoom::ideal(&scenario);
+    let at = eval::EvalRoom { world: &world, room: &ideal, loc_sigma: None };
+    let trainer_runs = eval::eval_trained(&trained, &at, &seeds).expect("eval");
     for (&seed, (ours, _)) in seeds.iter().zip(&trainer_runs) {
         let (mut policy, outcome) = commander_for(Method::Policy, &scenario, boot.image, None);
         assert!(

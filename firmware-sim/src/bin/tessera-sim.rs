@@ -3,6 +3,7 @@
 
 use clap::{Parser, Subcommand};
 use tessera_firmware_sim::rt::TileModel;
+use tessera_firmware_sim::world::InstallationArgs;
 use tessera_shared::Scenario;
 
 /// Tessera firmware simulator: the simulated 60 GHz room, its reflectors and the
@@ -65,6 +66,9 @@ enum Command {
         /// Tile model: po (physical optics) or go (geometric optics).
         #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
         tile_model: TileModel,
+        /// The room as built.
+        #[command(flatten)]
+        installation: InstallationArgs,
         /// Output file (.png, or .svg).
         #[arg(long, default_value = "radiomap.png")]
         out: std::path::PathBuf,
@@ -107,9 +111,41 @@ enum Command {
         /// Tile model: po (physical optics) or go (geometric optics).
         #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
         tile_model: TileModel,
+        /// The room as built.
+        #[command(flatten)]
+        installation: InstallationArgs,
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
+    },
+    /// Write the installation errors of a room as built, drawn from a tolerance model
+    /// (`--installation hobby --installation-seed 1`), as a TOML file to edit and pass
+    /// back with `--installation FILE` (stdout without --out).
+    Installation {
+        /// Preset name or a scenario TOML file.
+        #[arg(long, default_value = "conference-2ue")]
+        scenario: String,
+        /// The room as built.
+        #[command(flatten)]
+        installation: InstallationArgs,
+        /// Output file; refuses to overwrite one.
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+    },
+    /// The loss study: what each installation error (and the machined and hobby
+    /// tolerance models) costs the heuristic, the shipped policy and the oracle in both
+    /// conference rooms; writes OUT/tolerances.json as runs finish (a killed study
+    /// resumes), then OUT/TOLERANCES.md and one SVG figure per room.
+    Tolerances {
+        /// Output folder.
+        #[arg(long, default_value = "docs")]
+        out: std::path::PathBuf,
+        /// Also rewrite this Markdown file's `tolerances` block (README.md).
+        #[arg(long, value_name = "FILE")]
+        readme: Option<std::path::PathBuf>,
+        /// Run nothing: render the Markdown, figures and block from OUT/tolerances.json.
+        #[arg(long)]
+        render_only: bool,
     },
     /// Benchmark the ray tracer (PO and GO tiles) on conference-2ue r7: evaluations per
     /// second on one and on all cores, environment steps per second, cached vs uncached.
@@ -156,11 +192,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 files.public.display()
             );
         }
-        Command::Radiomap { scenario, focus, tile_model, out } => {
+        Command::Radiomap { scenario, focus, tile_model, installation, out } => {
             let scenario = Scenario::from_name_or_path(&scenario)?;
+            let room = installation.resolve(&scenario)?;
             let focus = focus.join(";");
             tessera_firmware_sim::report::radio_map::radio_map_command(
-                &scenario, &focus, tile_model, &out,
+                &room, &scenario, &focus, tile_model, &out,
             )?;
             println!("wrote {}", out.display());
         }
@@ -170,9 +207,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             tessera_firmware_sim::scene_export::export_scene_command(&scenario, focus, &out)?;
             println!("wrote {}", out.join("scene.xml").display());
         }
-        Command::Power { scenario, users, focus, rest: _, no_reflectors, tile_model, json } => {
+        Command::Power {
+            scenario,
+            users,
+            focus,
+            rest: _,
+            no_reflectors,
+            tile_model,
+            installation,
+            json,
+        } => {
             use tessera_firmware_sim::probe::{Reflectors, parse_points, probe_power};
             let scenario = Scenario::from_name_or_path(&scenario)?;
+            let room = installation.resolve(&scenario)?;
             let h = scenario.users.height_m;
             let reflectors = match (focus, no_reflectors) {
                 (Some(f), _) => Reflectors::Focus(parse_points(&f, h)?),
@@ -183,12 +230,34 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if users.is_empty() {
                 anyhow::bail!("--users: give at least one position X,Y[,Z]");
             }
-            let probe = probe_power(&scenario, &users, &reflectors, tile_model)?;
+            let probe = probe_power(&room, &scenario, &users, &reflectors, tile_model)?;
             if json {
                 println!("{}", probe.to_json());
             } else {
                 print!("{}", probe.to_text());
             }
+        }
+        Command::Installation { scenario, installation, out } => {
+            let scenario = Scenario::from_name_or_path(&scenario)?;
+            let text = installation.resolve(&scenario)?.installation.to_toml();
+            match out {
+                Some(path) => {
+                    if path.exists() {
+                        anyhow::bail!("{} exists; not overwritten", path.display());
+                    }
+                    tessera_firmware_sim::atomic_write::write_file(&path, text.as_bytes())?;
+                    println!("wrote {}", path.display());
+                }
+                None => print!("{text}"),
+            }
+        }
+        Command::Tolerances { out, readme, render_only } => {
+            let text = tessera_firmware_sim::tolerance_study::execute(
+                &out,
+                readme.as_deref(),
+                render_only,
+            )?;
+            print!("{text}");
         }
         Command::Bench { json } => {
             for r in tessera_firmware_sim::bench::bench_all()? {

@@ -1,6 +1,7 @@
 //! The control loop: tick by tick, users move, localization produces fixes, a
 //! [`Commander`] decides the tile angles, the PWM pulses drive slew-limited servos, and
-//! the ray tracer scores the power the users get from the servos' *actual* angles.
+//! the ray tracer scores the power the users get from the tiles' *real* angles (the
+//! servos' positions through their as-built offset, gain and backlash).
 //! Every tick checks the device invariants and counts violations (which must stay 0).
 //!
 //! The users, their fixes and the device's visibility come from the one world tick,
@@ -20,7 +21,7 @@ pub use method::{Method, commander_for};
 pub use oracle::OracleCommander;
 
 use crate::rt::{PowerReport, World};
-use crate::world::{Localizer, Room, ServoBank, ServoFault, ServoModel};
+use crate::world::{Localizer, Room, ServoBank, ServoFault, ServoModel, TileServoErrors};
 /// Angle given to a dead tile: the tracer skips non-finite angles, so it reflects nothing.
 const DEAD_TILE: TileAngles = TileAngles::new(f32::NAN, f32::NAN);
 
@@ -41,6 +42,9 @@ pub struct RunConfig {
     pub servo: ServoModel,
     /// Faulty tiles (global index) and their fault.
     pub faults: Vec<(usize, ServoFault)>,
+    /// The servos as built (one entry per tile: offset, gain, backlash); `None` for
+    /// ideal servos.
+    pub servo_errors: Option<Vec<TileServoErrors>>,
 }
 
 impl RunConfig {
@@ -56,6 +60,7 @@ impl RunConfig {
             dropout_probability: 0.0,
             servo: ServoModel::default(),
             faults: Vec::new(),
+            servo_errors: None,
         }
     }
 }
@@ -154,6 +159,9 @@ pub fn run(
     let localizer = Localizer::new(config.loc_sigma_m, config.dropout_probability);
     let mut room = Room::new(world, config.seed, localizer).context("initial user position")?;
     let mut servos = ServoBank::new(config.servo, world.rest_angles());
+    if let Some(errors) = &config.servo_errors {
+        servos = servos.with_errors(errors.clone(), &limits);
+    }
     for &(tile, fault) in &config.faults {
         servos.set_fault(tile, Some(fault));
     }
@@ -201,9 +209,10 @@ pub fn run(
             }
         };
         servos.drive(frame, &limits, config.tick_s);
+        let real = servos.real();
         for (i, (e, a)) in effective.iter_mut().zip(servos.actual()).enumerate() {
             violations.angle += u64::from(!limits[i].contains(*a));
-            *e = if servos.is_alive(i) { *a } else { DEAD_TILE };
+            *e = if servos.is_alive(i) { real[i] } else { DEAD_TILE };
         }
         world.received_power(room.links(), &effective, &mut report)?;
         let rssi_dbm = (0..room.users().len())

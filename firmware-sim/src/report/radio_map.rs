@@ -12,16 +12,19 @@ use tessera_shared::geometry::Vec3;
 use crate::probe::{Reflectors, parse_points};
 use crate::rt::radio_map::{RadioMap, compute_radio_map};
 use crate::rt::{TileModel, TracerOptions, World};
+use crate::world::{AsBuiltRoom, Origin};
 
 /// Dynamic range shown by the colour bar, dB below the strongest cell.
 const RANGE_DB: f64 = 80.0;
 /// Cell edge of the `radiomap` command, metres.
 const CELL_M: f64 = 0.1;
 
-/// `tessera-sim radiomap`: traces `scenario` with the tiles focused on `focus`
-/// (`X,Y[,Z];…`, one per segment or one for all; empty for rest angles) using tile model
-/// `tile_model` and writes the figure to `out`.
+/// `tessera-sim radiomap`: traces `scenario` as built (`room`) with the tiles focused on
+/// `focus` (`X,Y[,Z];…`, one per segment or one for all; empty for rest angles; aimed
+/// from the nominal model, held by the servos as built) using tile model `tile_model`
+/// and writes the figure to `out`.
 pub fn radio_map_command(
+    room: &AsBuiltRoom,
     scenario: &tessera_shared::Scenario,
     focus: &str,
     tile_model: TileModel,
@@ -36,12 +39,12 @@ pub fn radio_map_command(
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty() && !d.is_dir()) {
         bail!("--out {}: the folder {} does not exist", out.display(), dir.display());
     }
-    let world = World::new(scenario, TracerOptions::with_tile_model(tile_model))?;
+    let world = room.world(scenario, TracerOptions::with_tile_model(tile_model))?;
     let height = scenario.users.height_m;
     let points = parse_points(focus, height)?;
     let reflectors =
         if points.is_empty() { Reflectors::Rest } else { Reflectors::Focus(points.clone()) };
-    let angles = reflectors.angles(&world)?;
+    let angles = reflectors.angles(&world)?.map(|a| room.held_angles(&world, a));
     let map = compute_radio_map(&world, angles.as_deref(), f64::from(height), CELL_M);
     let mut marked: Vec<Vec3> = Vec::new();
     for p in &points {
@@ -56,7 +59,10 @@ pub fn radio_map_command(
             marked.iter().map(|p| format!("({:.1}, {:.1})", p.x, p.y)).collect();
         format!("focused on {}", list.join(", "))
     };
-    let title = format!("{}, {}, z = {height} m, {focus_text}", scenario.name, tile_model);
+    let mut title = format!("{}, {}, z = {height} m, {focus_text}", scenario.name, tile_model);
+    if room.origin != Origin::IDEAL {
+        title += &format!(", as built: {}", room.origin.describe());
+    }
     plot_radio_map(out, &title, &world, &map, &marked)
 }
 

@@ -30,7 +30,7 @@ pub fn mean_and_std_per_tick(rssi_dbm: &[Vec<f64>]) -> Vec<(f64, f64)> {
 
 /// The `i`-th series' colour (matplotlib's tab10: ten distinct colours, so a figure of
 /// every method, references included, never repeats one).
-fn palette(i: usize) -> RGBColor {
+pub(crate) fn palette(i: usize) -> RGBColor {
     const COLOURS: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),

@@ -8,12 +8,19 @@ use anyhow::Context;
 use serde_json::{Value, json};
 
 use crate::control_loop::RunResult;
+use crate::world::Origin;
 
 /// The summary of one run (keys `method`, `mean_rssi_dbm`, `std_rssi_dbm`,
 /// `per_user_mean_rssi_dbm`, `all_users_served_fraction` (null without an allocation),
-/// `angle_violations`, `focal_violations`, `boot_slot`, plus `ticks` and `boot`, a
-/// sentence on how the controller came up).
-pub fn summary_json(result: &RunResult, boot_slot: Option<usize>, boot: &str) -> Value {
+/// `angle_violations`, `focal_violations`, `boot_slot`, plus `ticks`, `boot`, a
+/// sentence on how the controller came up, and `installation`, where the room as built
+/// came from: [`Origin::to_json`]).
+pub fn summary_json(
+    result: &RunResult,
+    boot_slot: Option<usize>,
+    boot: &str,
+    installation: &Origin,
+) -> Value {
     let (mean, std) = result.mean_std_dbm();
     json!({
         "method": result.method,
@@ -26,6 +33,7 @@ pub fn summary_json(result: &RunResult, boot_slot: Option<usize>, boot: &str) ->
         "boot_slot": boot_slot,
         "boot": boot,
         "ticks": result.ticks.len(),
+        "installation": installation.to_json(),
     })
 }
 
@@ -110,7 +118,7 @@ mod tests {
 
     #[test]
     fn summary_has_the_documented_keys_and_values() {
-        let s = summary_json(&result(), Some(1), "policy from slot 1");
+        let s = summary_json(&result(), Some(1), "policy from slot 1", &Origin::IDEAL);
         assert_eq!(s["method"], "heuristic");
         assert_eq!(s["mean_rssi_dbm"], -65.0);
         assert!((s["std_rssi_dbm"].as_f64().unwrap() - (17.0f64).sqrt()).abs() < 1e-12);

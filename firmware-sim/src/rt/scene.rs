@@ -50,6 +50,16 @@ pub enum SceneError {
         /// Index of the sector.
         sector: usize,
     },
+    /// The as-built room lists another number of tiles, sectors or walls than the
+    /// scenario has.
+    AsBuiltMismatch {
+        /// What was counted.
+        what: &'static str,
+        /// How many the scenario has.
+        expected: usize,
+        /// How many the as-built room has.
+        got: usize,
+    },
     /// More reflections per path than the image method supports.
     ReflectionOrderTooHigh {
         /// What was asked for.
@@ -84,6 +94,9 @@ impl fmt::Display for SceneError {
             }
             SceneError::SectorWithoutBoresight { sector } => {
                 write!(f, "sector {sector} looks at its own position")
+            }
+            SceneError::AsBuiltMismatch { what, expected, got } => {
+                write!(f, "the as-built room has {got} {what} where the scenario has {expected}")
             }
             SceneError::ReflectionOrderTooHigh { order, max } => {
                 write!(f, "reflection order {order} is above the supported maximum {max}")
@@ -275,6 +288,16 @@ impl Scene {
     /// The wall slabs, in scenario order.
     pub fn walls(&self) -> &[WallSlab] {
         &self.walls
+    }
+
+    /// Multiplies wall i's complex relative permittivity by `scales[i]` (the room as
+    /// built: materials off their P.2040 values); walls past `scales` keep theirs.
+    pub fn scale_permittivity(&mut self, scales: &[f64]) {
+        for (slab, &k) in self.walls.iter_mut().zip(scales) {
+            if k != 1.0 {
+                slab.material.relative_permittivity *= k;
+            }
+        }
     }
 
     /// The reflecting faces (box faces not buried inside another box).

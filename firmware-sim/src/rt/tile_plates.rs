@@ -11,7 +11,6 @@
 use glam::{DVec2, DVec3};
 use parry3d::query::{Ray, RayCast};
 use parry3d::shape::TriMesh;
-use tessera_shared::scenario::Tile;
 
 use crate::rt::path::WallPath;
 use crate::rt::world::TileFrame;
@@ -33,14 +32,15 @@ impl core::fmt::Debug for TilePlates {
 }
 
 impl TilePlates {
-    /// The plates of `tiles`, each the hexagon `hexagon` (local x-y vertices, metres) at
-    /// its rest pose.
-    pub fn new(tiles: &[Tile], hexagon: &[DVec2; 6]) -> Self {
-        let mut vertices = Vec::with_capacity(7 * tiles.len());
-        let mut indices = Vec::with_capacity(6 * tiles.len());
-        for t in tiles {
-            let frame = TileFrame::new(t.limits.rest());
-            let centre = DVec3::new(t.centre.x.into(), t.centre.y.into(), t.centre.z.into());
+    /// The plates of the tiles at `rest` (each tile's centre, metres, and its frame at
+    /// rest), each the hexagon `hexagon` (local x-y vertices, metres).
+    pub fn new(
+        rest: impl ExactSizeIterator<Item = (DVec3, TileFrame)>,
+        hexagon: &[DVec2; 6],
+    ) -> Self {
+        let mut vertices = Vec::with_capacity(7 * rest.len());
+        let mut indices = Vec::with_capacity(6 * rest.len());
+        for (centre, frame) in rest {
             let base = vertices.len() as u32;
             vertices.push(centre.as_vec3());
             vertices

@@ -117,7 +117,7 @@ mod tests {
     use tessera_shared::scenario::Wall;
 
     fn no_tiles() -> TilePlates {
-        TilePlates::new(&[], &crate::rt::tile_po::hexagon_local_vertices(0.118))
+        TilePlates::new(core::iter::empty(), &crate::rt::tile_po::hexagon_local_vertices(0.118))
     }
 
     /// A floor, and with `pillar` a concrete pillar standing on it over x ∈ [1.4, 1.6].

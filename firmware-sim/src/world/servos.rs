@@ -74,6 +74,43 @@ impl SetDutyCycle for PwmChannel {
     }
 }
 
+/// How one servo's output shaft differs from its command (the room as built).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ServoError {
+    /// Zero offset: added to the shaft's angle, radians.
+    pub offset_rad: f32,
+    /// Gain error: the shaft turns (1 + gain_error) times the commanded angle from the
+    /// centre of its range, a fraction.
+    pub gain_error: f32,
+    /// Backlash: the dead band the horn travels through on reversal, radians (the shaft
+    /// lags the gear train by up to half of it either way).
+    pub backlash_rad: f32,
+}
+
+impl ServoError {
+    /// The shaft's new lagging position for a gear train at `gear` (radians): it stays
+    /// where it was while within half the dead band, else it is dragged along.
+    fn drag(&self, shaft: f32, gear: f32) -> f32 {
+        let half = 0.5 * self.backlash_rad.max(0.0);
+        shaft.clamp(gear - half, gear + half)
+    }
+
+    /// The tile's real angle for a shaft at `shaft` on a servo whose range is centred on
+    /// `centre` (radians).
+    fn output(&self, shaft: f32, centre: f32) -> f32 {
+        centre + (1.0 + self.gain_error) * (shaft - centre) + self.offset_rad
+    }
+}
+
+/// The errors of one tile's two servos.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TileServoErrors {
+    /// The θ (elevation) servo.
+    pub theta: ServoError,
+    /// The φ (azimuth) servo.
+    pub phi: ServoError,
+}
+
 /// A fault of one tile.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ServoFault {
@@ -87,19 +124,41 @@ pub enum ServoFault {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ServoBank {
     model: ServoModel,
+    /// Where each servo's gear train stands, in command coordinates (inside the limits).
     actual: Vec<TileAngles>,
+    /// The room as built: each tile's servo errors, its shafts (lagging `actual` by the
+    /// backlash) and the tile's real angles; `None` for ideal servos.
+    as_built: Option<AsBuiltServos>,
     faults: Vec<Option<ServoFault>>,
     channels: Vec<TileServos<PwmChannel>>,
     targets: Vec<TileAngles>,
 }
 
+/// The as-built side of a [`ServoBank`].
+#[derive(Clone, Debug, PartialEq)]
+struct AsBuiltServos {
+    errors: Vec<TileServoErrors>,
+    shafts: Vec<TileAngles>,
+    real: Vec<TileAngles>,
+}
+
 impl ServoBank {
-    /// Servos starting at `start` (e.g. the rest angles), no faults.
+    /// Servos starting at `start` (e.g. the rest angles), no faults, ideal.
     pub fn new(model: ServoModel, start: Vec<TileAngles>) -> Self {
         let faults = vec![None; start.len()];
         let channel = || TileServos { theta: PwmChannel::default(), phi: PwmChannel::default() };
         let channels = (0..start.len()).map(|_| channel()).collect();
-        Self { model, targets: start.clone(), actual: start, faults, channels }
+        Self { model, targets: start.clone(), actual: start, as_built: None, faults, channels }
+    }
+
+    /// The same servos with each tile's errors `errors` (one per tile; the room as
+    /// built). The shafts start on their gear trains; `limits` centres the gain error.
+    pub fn with_errors(mut self, errors: Vec<TileServoErrors>, limits: &[ServoLimits]) -> Self {
+        let shafts = self.actual.clone();
+        let mut as_built = AsBuiltServos { errors, real: shafts.clone(), shafts };
+        as_built.follow(&self.actual, limits);
+        self.as_built = Some(as_built);
+        self
     }
 
     /// One tick of the servos: `frame` is written to their PWM channels
@@ -136,9 +195,16 @@ impl ServoBank {
         Some(PulseWidths { theta_us: c.theta.pulse_us(), phi_us: c.phi.pulse_us() })
     }
 
-    /// The tiles' actual angles.
+    /// Where each tile's servos stand in command coordinates (inside the limits): what
+    /// the device's commands moved them to.
     pub fn actual(&self) -> &[TileAngles] {
         &self.actual
+    }
+
+    /// The tiles' real angles: [`ServoBank::actual`] through each servo's backlash, gain
+    /// and zero offset (the same angles for ideal servos). The tracer scores these.
+    pub fn real(&self) -> &[TileAngles] {
+        self.as_built.as_ref().map_or(&self.actual, |a| &a.real)
     }
 
     /// Whether tile `tile` reflects (false for dead tiles).
@@ -161,6 +227,26 @@ impl ServoBank {
                 follow(actual.theta, cmd.theta),
                 follow(actual.phi, cmd.phi),
             ));
+        }
+        if let Some(a) = &mut self.as_built {
+            a.follow(&self.actual, limits);
+        }
+    }
+}
+
+impl AsBuiltServos {
+    /// Drags every shaft after its gear train at `gears` and forms the real angles.
+    fn follow(&mut self, gears: &[TileAngles], limits: &[ServoLimits]) {
+        let tiles = self.errors.iter().zip(&mut self.shafts).zip(&mut self.real);
+        for (((e, shaft), real), (gear, lim)) in tiles.zip(gears.iter().zip(limits)) {
+            shaft.theta = e.theta.drag(shaft.theta, gear.theta);
+            shaft.phi = e.phi.drag(shaft.phi, gear.phi);
+            let centre_theta = 0.5 * (lim.theta_min + lim.theta_max);
+            let centre_phi = 0.5 * (lim.phi_min + lim.phi_max);
+            *real = TileAngles::new(
+                e.theta.output(shaft.theta, centre_theta),
+                e.phi.output(shaft.phi, centre_phi),
+            );
         }
     }
 }

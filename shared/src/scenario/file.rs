@@ -39,8 +39,9 @@ impl core::fmt::Display for LoadError {
 
 impl core::error::Error for LoadError {}
 
-/// A TOML error in one line: where, the line's text (which names the key) and why.
-fn one_line(text: &str, e: &toml::de::Error) -> String {
+/// A TOML error in one line: where, the line's text (which names the key) and why. Other
+/// TOML file forms of the simulated world (the installation) report the same way.
+pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
     let message = e.message().trim().replace('\n', " ");
     let Some(before) = e.span().and_then(|span| text.get(..span.start)) else { return message };
     let line_start = before.rfind('\n').map_or(0, |i| i + 1);
@@ -52,7 +53,8 @@ fn one_line(text: &str, e: &toml::de::Error) -> String {
 impl Scenario {
     /// Parses and validates a scenario from TOML text.
     pub fn from_toml(text: &str) -> Result<Scenario, LoadError> {
-        let s: Scenario = toml::from_str(text).map_err(|e| LoadError::Parse(one_line(text, &e)))?;
+        let s: Scenario =
+            toml::from_str(text).map_err(|e| LoadError::Parse(toml_error_line(text, &e)))?;
         s.validate().map_err(LoadError::Invalid)?;
         Ok(s)
     }

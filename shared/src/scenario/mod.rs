@@ -23,7 +23,7 @@ use crate::limits::{MAX_ARRAYS, MAX_SECTORS, MAX_WALLS};
 use crate::material::Material;
 
 #[cfg(feature = "std")]
-pub use file::LoadError;
+pub use file::{LoadError, toml_error_line};
 pub use presets::Preset;
 pub use validate::{MAX_LENGTH_M, MAX_POWER_RANGE_DBM, MAX_TILE_SIZE_M, Reason, ScenarioError};
 

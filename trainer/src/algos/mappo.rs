@@ -108,6 +108,7 @@ mod tests {
             reward_exponent: 2.0,
             loc_sigma_m: 0.0,
             low_level: Default::default(),
+            installation: None,
         };
         ReflectorEnv::new(world, cfg, RandomAllocation::new(0))
     }

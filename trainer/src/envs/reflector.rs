@@ -26,7 +26,8 @@
 //!
 //! Simplification: the servos are ideal during training (the tiles reach the commanded
 //! angles within the tick); evaluation (`cli eval`) runs the control loop with servo
-//! slew and PWM quantisation.
+//! slew and PWM quantisation. With [`EnvConfig::installation`] every episode is traced
+//! in a new room as built (`reflector/as_built.rs`).
 //!
 //! Episodes last the scenario's `episode_ticks` (100) and end as time-limit truncations;
 //! every environment then re-samples its users (`sample_users` with `World::is_free`) and
@@ -40,7 +41,7 @@ use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use tessera_controller::{ControlState, Networks, StateView};
 use tessera_firmware_sim::rt::{Environment, PowerReport, World};
-use tessera_firmware_sim::world::{Localizer, Room};
+use tessera_firmware_sim::world::{Localizer, Room, Tolerances};
 use tessera_shared::TileAngles;
 use tessera_shared::compat::CompatMatrix;
 use tessera_shared::geometry::{Vec3, vec3};
@@ -50,6 +51,7 @@ use tessera_shared::scenario::{Scenario, Segment};
 
 use super::{EnvSpec, EpisodeStats, VecEnv, VecStep};
 use crate::seeds::episode_seed;
+use as_built::EpisodeRoom;
 
 /// Reward normalization: a segment's shaped reward is
 /// `(RSSI_dBm + 10·n·log10(d) − (REWARD_CENTRE_DBM + 10·n·log10(REWARD_REF_DISTANCE_M))) / REWARD_SCALE_DB`,
@@ -201,9 +203,14 @@ pub struct EnvConfig {
     pub loc_sigma_m: f32,
     /// The action's form, the reward and the critic's input.
     pub low_level: LowLevelArgs,
+    /// Train in rooms as built: every episode draws its installation from these
+    /// tolerances (`as_built.rs`); `None` trains in the nominal room.
+    pub installation: Option<Tolerances>,
 }
 
 struct Slot {
+    /// This episode's room as built (`None` in the nominal room).
+    built: Option<EpisodeRoom>,
     room: Room,
     device: ControlState,
     angles: Vec<TileAngles>,
@@ -239,6 +246,7 @@ impl<H: HighLevel> ReflectorEnv<H> {
         let localizer = Localizer::new(config.loc_sigma_m, 0.0);
         let slots = (0..config.num_envs)
             .map(|_| Slot {
+                built: None,
                 room: Room::new(&world, 0, localizer).expect("sample_users places users"),
                 device: ControlState::new(world.scenario(), config.low_level.tracking_step_m),
                 angles: world.rest_angles(),
@@ -303,12 +311,20 @@ impl<H: HighLevel> ReflectorEnv<H> {
     }
 }
 
+impl Slot {
+    /// The world this slot's episode is traced in: its room as built, or the nominal one.
+    fn world<'a>(&'a self, nominal: &'a World) -> &'a World {
+        self.built.as_ref().map_or(nominal, |b| &b.world)
+    }
+}
+
 impl Inner {
     fn begin_episode(&self, slot: &mut Slot, env: usize) {
         let s = self.world.scenario();
         let seed = episode_seed(self.seed, env, slot.episode);
-        slot.room =
-            Room::new(&self.world, seed, self.localizer).expect("sample_users places users");
+        slot.built = self.config.installation.map(|t| EpisodeRoom::draw(&self.world, s, &t, seed));
+        slot.room = Room::new(slot.world(&self.world), seed, self.localizer)
+            .expect("sample_users places users");
         let sigma = s.control.focal_init_variance_m2.max(0.0).sqrt();
         let mean = vec3(s.control.focal_init_mean);
         let rng = slot.room.users_rng();
@@ -331,7 +347,8 @@ impl Inner {
     /// fixes; true when the allocation is due (the visibility is then looked up at the
     /// fixes, as the control loop does).
     fn sense(&self, slot: &mut Slot) -> bool {
-        let (world, s) = (&self.world, self.world.scenario());
+        let s = self.world.scenario();
+        let world = slot.built.as_ref().map_or(&self.world, |b| &b.world);
         slot.room.advance(world, slot.tick).expect("move_users keeps users traceable");
         let due = slot.device.hold_fixes(s, slot.tick, slot.room.fix());
         if due {
@@ -393,17 +410,28 @@ impl<H: HighLevel> VecEnv for ReflectorEnv<H> {
             slot.device.move_focal_points(s, &mut Decided { allocation: None, moves });
             slot.device.aim_tiles(s);
             slot.angles.copy_from_slice(slot.device.frame().angles());
+            if let Some(built) = &mut slot.built {
+                built.hold(&mut slot.angles);
+            }
         });
 
-        // Score the true positions.
-        let environments: Vec<Environment<'_>> = self
-            .slots
-            .iter()
-            .map(|s| Environment { links: s.room.links(), angles: &s.angles })
-            .collect();
-        world
-            .received_power_batch(&environments, &mut self.reports)
-            .expect("one report per environment, finite angles");
+        // Score the true positions (each room as built in its own world).
+        if inner.config.installation.is_some() {
+            self.slots.par_iter().zip(&mut self.reports).for_each(|(slot, report)| {
+                slot.world(world)
+                    .received_power(slot.room.links(), &slot.angles, report)
+                    .expect("one angle pair per tile, finite angles");
+            });
+        } else {
+            let environments: Vec<Environment<'_>> = self
+                .slots
+                .iter()
+                .map(|s| Environment { links: s.room.links(), angles: &s.angles })
+                .collect();
+            world
+                .received_power_batch(&environments, &mut self.reports)
+                .expect("one report per environment, finite angles");
+        }
 
         let mut system = vec![0.0f32; self.slots.len()];
         for (e, (slot, report)) in self.slots.iter_mut().zip(&self.reports).enumerate() {
@@ -513,5 +541,6 @@ impl HighLevel for RandomAllocation {
     fn record(&mut self, _system_rewards: &[f32]) {}
 }
 
+mod as_built;
 #[cfg(test)]
 mod tests;

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Deserializer, Serialize};
 use tessera_firmware_sim::control_loop::RunResult;
+use tessera_firmware_sim::world::Origin;
 
 /// The `boot` of a trainer evaluation's summary.
 pub const TRAINER_BOOT: &str = "trainer evaluation";
@@ -36,6 +37,9 @@ pub struct EvalSummary {
     /// (tick, segment) pairs whose focal point was outside its feasible box.
     #[serde(default)]
     pub focal_violations: u64,
+    /// Where the room as built came from (`Origin::to_json`; the ideal room when missing).
+    #[serde(default = "ideal_room")]
+    pub installation: serde_json::Value,
     /// Mean RSSI over ticks and users, dBm.
     #[serde(deserialize_with = "nan_if_null")]
     pub mean_rssi_dbm: f64,
@@ -67,6 +71,7 @@ impl EvalSummary {
             boot_slot: None,
             fix_tracking_gain: f64::from(fix_tracking_gain),
             focal_violations: result.violations.focal,
+            installation: ideal_room(),
             mean_rssi_dbm: mean,
             method: result.method.clone(),
             per_user_mean_rssi_dbm: result.per_user_mean_dbm(),
@@ -75,6 +80,18 @@ impl EvalSummary {
             ticks: result.ticks.len(),
         }
     }
+}
+
+impl EvalSummary {
+    /// The same summary of an evaluation in the room as built from `origin`.
+    pub fn in_room(self, origin: &Origin) -> EvalSummary {
+        EvalSummary { installation: origin.to_json(), ..self }
+    }
+}
+
+/// The installation of the ideal room, as summaries name it.
+fn ideal_room() -> serde_json::Value {
+    Origin::IDEAL.to_json()
 }
 
 /// An `f64` written as `null` (non-finite) reads back as NaN.
@@ -112,7 +129,7 @@ mod tests {
         cfg.ticks = 5;
         let result = run(&world, commander.as_mut(), &cfg).unwrap();
         let summary = EvalSummary::new(&result, 3, 0.3);
-        let mut expected = summary_json(&result, None, TRAINER_BOOT);
+        let mut expected = summary_json(&result, None, TRAINER_BOOT, &Origin::IDEAL);
         expected["seed"] = 3.into();
         expected["fix_tracking_gain"] = 0.3f32.into();
         assert_eq!(serde_json::to_value(&summary).unwrap(), expected);

@@ -6,7 +6,7 @@ use glam::DVec3;
 use tessera_shared::compat::VisibilityMask;
 use tessera_shared::geometry::Vec3;
 
-use super::{TileFrame, World, dvec};
+use super::{TileMount, World, dvec};
 use crate::rt::direct::direct_path;
 use crate::rt::path::WallPath;
 use crate::rt::tile_go::SpecularCone;
@@ -58,8 +58,8 @@ pub(super) struct TileSources {
 /// Static per-tile data: AP → tile geometry and the power radiated towards the tile.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct TileSource {
-    /// Tile centre, metres.
-    pub(super) centre: DVec3,
+    /// Where the tile hangs: its centre (metres) and mount rotation.
+    pub(super) mount: TileMount,
     /// Access point − tile centre, metres.
     pub(super) to_access_point: DVec3,
     /// |to_access_point|, metres.
@@ -160,8 +160,9 @@ impl World {
         let tiles = self
             .layout
             .iter()
-            .map(|t| {
-                let centre = dvec(&t.centre);
+            .zip(&self.mounts)
+            .map(|(t, mount)| {
+                let centre = mount.centre;
                 let to_access_point = self.access_point - centre;
                 let start = images.len();
                 if self.options.wall_tile_paths {
@@ -179,14 +180,14 @@ impl World {
                             .map(|leg| ImageSource { leg, eirp_mw: self.eirp_mw(leg.wall_point) }),
                     );
                 }
-                let frame = TileFrame::new(t.limits.rest());
+                let frame = mount.frame(t.limits.rest());
                 let fan_centroids: [DVec3; 6] = core::array::from_fn(|e| {
                     let c = (self.hexagon[e] + self.hexagon[(e + 1) % 6]) / 3.0;
                     centre + frame.x * c.x + frame.y * c.y
                 });
                 let fans_lit = self.fans_in_sight(&fan_centroids, self.access_point);
                 TileSource {
-                    centre,
+                    mount: *mount,
                     to_access_point,
                     access_point_distance_m: to_access_point.length(),
                     access_point_visible: fans_lit != 0,
@@ -233,8 +234,11 @@ impl World {
         if (p - self.access_point).length() < MIN_ACCESS_POINT_DISTANCE_M {
             return Err(UserPositionError::AtAccessPoint);
         }
-        if let Some(tile) =
-            self.sources.tiles.iter().position(|s| (p - s.centre).length() < self.circumradius_m)
+        if let Some(tile) = self
+            .sources
+            .tiles
+            .iter()
+            .position(|s| (p - s.mount.centre).length() < self.circumradius_m)
         {
             return Err(UserPositionError::AtTile { tile });
         }
@@ -295,7 +299,7 @@ impl World {
         link.image_leg_cones.clear();
         link.image_source_cones.clear();
         for s in &sources.tiles {
-            let to_user = p - s.centre;
+            let to_user = p - s.mount.centre;
             let fans_in_sight = self.fans_in_sight(&s.fan_centroids, p);
             let n = subdivisions(
                 self.wavenumber_rad_per_m,
@@ -308,7 +312,14 @@ impl World {
             let start = link.image_legs.len();
             if self.options.wall_tile_paths && s.access_point_visible {
                 let (scene, plates) = (&self.scene, &self.plates);
-                wall_legs(scene, plates, p, s.centre, LegDirection::FromTile, &mut link.image_legs);
+                wall_legs(
+                    scene,
+                    plates,
+                    p,
+                    s.mount.centre,
+                    LegDirection::FromTile,
+                    &mut link.image_legs,
+                );
             }
             let r = self.circumradius_m;
             link.image_leg_cones.extend(

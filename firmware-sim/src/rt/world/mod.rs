@@ -15,7 +15,8 @@
 //! Where things are: `options.rs` (tile model, tracer options), `errors.rs` (refused
 //! positions and evaluations), `link.rs` (the per-user cache: [`UserLink`], position
 //! checks), `power.rs` (the evaluation: [`PowerReport`], [`World::received_power`]) and
-//! `pose.rs` (the tile frame and focusing angles); everything is re-exported here. This
+//! `pose.rs` (the tile frame and focusing angles), `as_built.rs` (the room as built:
+//! tile mounts, AP, materials); everything is re-exported here. This
 //! file holds [`World`] itself and its static cache.
 
 use glam::{DVec2, DVec3};
@@ -32,12 +33,14 @@ use crate::rt::scene::{Scene, SceneError};
 use crate::rt::tile_plates::TilePlates;
 use crate::rt::tile_po::hexagon_local_vertices;
 
+mod as_built;
 mod errors;
 mod link;
 mod options;
 mod pose;
 mod power;
 
+pub use as_built::{AsBuilt, TileMount};
 pub use errors::{PowerError, UncachedError, UserPositionError};
 use link::TileSources;
 pub use link::UserLink;
@@ -59,7 +62,10 @@ pub struct World {
     metal: RadioMaterial,
     circumradius_m: f64,
     hexagon: [DVec2; 6],
+    /// The nominal tile layout (the model the device aims with).
     layout: Vec<Tile>,
+    /// Where each tile really hangs (the traced truth; nominal unless built as built).
+    mounts: Vec<TileMount>,
     /// The tiles at rest, as obstacles of the wall paths.
     plates: TilePlates,
     sources: TileSources,
@@ -72,10 +78,23 @@ fn dvec(v: &Vec3) -> DVec3 {
 }
 
 impl World {
-    /// Builds the world of `scenario`: validates it, builds the scene, evaluates the
-    /// materials at the scenario frequency and fills the static caches.
+    /// Builds the world of `scenario` exactly as it describes the room: validates it,
+    /// builds the scene, evaluates the materials at the scenario frequency and fills the
+    /// static caches.
     pub fn new(scenario: &Scenario, options: TracerOptions) -> Result<World, SceneError> {
+        Self::as_built(scenario, &AsBuilt::nominal(scenario), options)
+    }
+
+    /// The world of `scenario` as built: the tracer traces `as_built` (tile mounts, the
+    /// access point and its sectors, wall permittivities) while [`World::scenario`] and
+    /// [`World::focus_angles`] stay the nominal model the device aims with.
+    pub fn as_built(
+        scenario: &Scenario,
+        as_built: &AsBuilt,
+        options: TracerOptions,
+    ) -> Result<World, SceneError> {
         scenario.validate().map_err(SceneError::InvalidScenario)?;
+        as_built.check_counts(scenario)?;
         if options.reflection_order > MAX_REFLECTION_ORDER {
             return Err(SceneError::ReflectionOrderTooHigh {
                 order: options.reflection_order,
@@ -83,8 +102,9 @@ impl World {
             });
         }
         let frequency_ghz = f64::from(scenario.frequency_ghz);
-        let scene = Scene::new(&scenario.walls, frequency_ghz)?;
-        let access_point = dvec(&scenario.access_point());
+        let mut scene = Scene::new(&scenario.walls, frequency_ghz)?;
+        scene.scale_permittivity(&as_built.wall_permittivity_scale);
+        let access_point = as_built.access_point;
         if let Some(wall) = scene.wall_containing(access_point) {
             return Err(SceneError::AccessPointInsideWall { wall });
         }
@@ -95,15 +115,11 @@ impl World {
             .access_point
             .sectors
             .iter()
+            .zip(&as_built.sector_look_at)
             .enumerate()
-            .map(|(i, s)| {
-                SectorAntenna::new(
-                    access_point,
-                    DVec3::from_array(s.look_at.map(f64::from)),
-                    f64::from(s.power_dbm),
-                    s.pattern,
-                )
-                .ok_or(SceneError::SectorWithoutBoresight { sector: i })
+            .map(|(i, (s, look_at))| {
+                SectorAntenna::new(access_point, *look_at, f64::from(s.power_dbm), s.pattern)
+                    .ok_or(SceneError::SectorWithoutBoresight { sector: i })
             })
             .collect::<Result<Vec<_>, _>>()?;
         let metal = RadioMaterial::at_frequency(Material::Metal, frequency_ghz).map_err(|e| {
@@ -120,6 +136,9 @@ impl World {
         let layout: Vec<Tile> =
             (0..scenario.tile_count()).filter_map(|i| scenario.tile(i)).collect();
         let circumradius_m = f64::from(scenario.tiles.circumradius_m);
+        let hexagon = hexagon_local_vertices(circumradius_m);
+        let rest_plates =
+            layout.iter().zip(&as_built.tiles).map(|(t, m)| (m.centre, m.frame(t.limits.rest())));
         let lambda = wavelength_m(frequency_ghz);
         let mut world = World {
             scenario: scenario.clone(),
@@ -132,9 +151,10 @@ impl World {
             wavenumber_rad_per_m: core::f64::consts::TAU / lambda,
             metal,
             circumradius_m,
-            hexagon: hexagon_local_vertices(circumradius_m),
-            plates: TilePlates::new(&layout, &hexagon_local_vertices(circumradius_m)),
+            hexagon,
+            plates: TilePlates::new(rest_plates, &hexagon),
             layout,
+            mounts: as_built.tiles.clone(),
             sources: TileSources::default(),
             segment_centroids: Vec::new(),
         };
@@ -162,6 +182,11 @@ impl World {
     /// The static scene (walls, faces, BVH).
     pub fn scene(&self) -> &Scene {
         &self.scene
+    }
+
+    /// Where the traced access point stands (as built), world frame, metres.
+    pub fn access_point_position(&self) -> DVec3 {
+        self.access_point
     }
 
     /// The access-point sectors.

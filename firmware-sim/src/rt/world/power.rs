@@ -194,7 +194,7 @@ impl World {
             if !(a.theta.is_finite() && a.phi.is_finite()) || source.segment >= segments {
                 continue;
             }
-            let frame = TileFrame::new(*a);
+            let frame = source.mount.frame(*a);
             let local = |v: DVec3| frame.to_local(v);
             let src = local(source.to_access_point);
             let lit = source.access_point_visible && src.z > 0.0;
@@ -217,7 +217,8 @@ impl World {
                         Sight { end: self.access_point, fans: source.fans_lit },
                         Sight { end: link.position, fans: rx.fans_in_sight },
                     ];
-                    mw += scale * self.tile_gain(&frame, source.centre, src, user, n, &sights);
+                    mw +=
+                        scale * self.tile_gain(&frame, source.mount.centre, src, user, n, &sights);
                 }
                 // AP → wall → tile → user: the tile lit by the AP's image.
                 if rx.fans_in_sight != 0 && !image_sources.is_empty() {
@@ -229,7 +230,7 @@ impl World {
                         let to_image = local(image.leg.to_image);
                         let sights = [Sight { end: link.position, fans: rx.fans_in_sight }];
                         let gain =
-                            self.tile_gain(&frame, source.centre, to_image, user, n, &sights);
+                            self.tile_gain(&frame, source.mount.centre, to_image, user, n, &sights);
                         if gain > 0.0 {
                             let tile = self.tile_bounce(
                                 &frame,
@@ -250,7 +251,8 @@ impl World {
                         || self.subdivisions(source.access_point_distance_m, leg.image_distance_m);
                     let sights = [Sight { end: self.access_point, fans: source.fans_lit }];
                     let to_image = local(leg.to_image);
-                    let gain = self.tile_gain(&frame, source.centre, src, to_image, n, &sights);
+                    let gain =
+                        self.tile_gain(&frame, source.mount.centre, src, to_image, n, &sights);
                     if gain > 0.0 {
                         let arriving = -source.to_access_point / source.access_point_distance_m;
                         let tile = self.tile_bounce(&frame, arriving, leg.bounce.incoming);

@@ -27,6 +27,7 @@ fn env_on(s: &Scenario, num_envs: usize, central: CentralArgs) -> CentralEnv {
         reward_exponent: 2.0,
         loc_sigma_m: 0.0,
         low_level: Default::default(),
+        installation: None,
     };
     CentralEnv::new(ReflectorEnv::new(world, cfg, SystemRewardTap::default()), central)
 }

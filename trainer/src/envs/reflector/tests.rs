@@ -23,6 +23,7 @@ fn episodes_truncate_reset_and_are_reproducible() {
         reward_exponent: 2.0,
         loc_sigma_m: 0.1,
         low_level: LowLevelArgs::default(),
+        installation: None,
     };
     let run = || {
         let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(3));
@@ -62,6 +63,7 @@ fn the_env_step_matches_the_device_heuristic_geometry() {
         reward_exponent: 0.0,
         loc_sigma_m: 0.0,
         low_level: LowLevelArgs::default(),
+        installation: None,
     };
     let mut env = ReflectorEnv::new(physical_optics_world(), cfg, GreedyAllocation);
     let spec = env.spec();
@@ -104,7 +106,13 @@ fn the_demonstration_puts_every_focal_point_on_its_held_user() {
     // all; without one it steps δmax per axis toward the held user (the heuristic-step).
     for (g, at_user) in [(20.0, true), (0.0, false)] {
         let low_level = LowLevelArgs { tracking_step_m: g, ..LowLevelArgs::default() };
-        let cfg = EnvConfig { num_envs: 2, reward_exponent: 2.0, loc_sigma_m: 0.5, low_level };
+        let cfg = EnvConfig {
+            num_envs: 2,
+            reward_exponent: 2.0,
+            loc_sigma_m: 0.5,
+            low_level,
+            installation: None,
+        };
         let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(1));
         let spec = env.spec();
         let (mut obs, mut states) = (vec![0.0; 2 * 4 * 9], vec![0.0; 2 * spec.state_dim]);
@@ -178,4 +186,50 @@ impl HighLevel for GreedyAllocation {
     fn record(&mut self, _system_rewards: &[f32]) {}
 
     fn reseed(&mut self, _seed: u64) {}
+}
+
+/// `installation`: every episode of every environment is traced in its own room as built,
+/// drawn from the episode's seed (so runs stay reproducible), and the hobby rooms serve
+/// the same aim worse than the nominal one.
+#[test]
+fn every_episode_draws_its_own_room_as_built() {
+    use tessera_firmware_sim::world::InstallationPreset;
+    let nominal = EnvConfig {
+        num_envs: 2,
+        reward_exponent: 0.0,
+        loc_sigma_m: 0.0,
+        low_level: LowLevelArgs { tracking_step_m: 20.0, ..LowLevelArgs::default() },
+        installation: None,
+    };
+    let hobby = EnvConfig { installation: Some(InstallationPreset::Hobby.tolerances()), ..nominal };
+    let run = |cfg: EnvConfig| {
+        let mut env = ReflectorEnv::new(world(), cfg, RandomAllocation::new(3));
+        let spec = env.spec();
+        let mut obs = vec![0.0; spec.num_envs * spec.num_agents * spec.obs_dim];
+        let mut states = vec![0.0; spec.num_envs * spec.state_dim];
+        env.reset(5, &mut obs, &mut states);
+        let mut out = VecStep::new(&spec);
+        let actions = vec![0.0f32; spec.num_envs * spec.num_agents * 3];
+        let mut rssi = Vec::new();
+        let mut rooms = Vec::new();
+        for _ in 0..2 {
+            let pose = |slot: &Slot| slot.built.as_ref().map(|b| b.world.access_point_position());
+            rooms.extend(env.slots.iter().map(pose));
+            for _ in 0..100 {
+                env.step(&actions, &mut out);
+            }
+            rssi.extend(out.episodes.iter().filter_map(|e| e.mean_rssi_dbm));
+        }
+        (rssi, rooms)
+    };
+    let (ideal, no_rooms) = run(nominal);
+    assert!(no_rooms.iter().all(Option::is_none));
+    let (built, rooms) = run(hobby);
+    assert_eq!(run(hobby), (built.clone(), rooms.clone()), "reproducible");
+    let rooms: Vec<_> = rooms.into_iter().map(Option::unwrap).collect();
+    for (i, a) in rooms.iter().enumerate() {
+        assert!(rooms[i + 1..].iter().all(|b| a != b), "every episode and env has its own room");
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(mean(&ideal) - mean(&built) > 3.0, "{ideal:?} vs {built:?}");
 }
