@@ -32,6 +32,17 @@ use crate::world::{ErrorKind, Installation, InstallationPreset, TileServoErrors}
 pub const SCENARIOS: [&str; 2] = ["conference-2ue", "conference-4ue"];
 /// The methods it compares (the shipped policy image, booted as the device would).
 pub const METHODS: [Method; 3] = [Method::Heuristic, Method::Policy, Method::Oracle];
+/// The room where the oracle is measured on fewer rows ([`planned`]).
+const COSTLY_ORACLE_SCENARIO: &str = "conference-4ue";
+
+/// Whether the study runs `method` on `row` in `scenario`: every method everywhere, except
+/// the oracle in conference-4ue (22 s a run there, three times the heuristic and the
+/// policy together), which is measured on the ideal room, the tolerance models and the
+/// tile offset only.
+pub fn planned(scenario: &str, method: Method, row: Row) -> bool {
+    let costly = method == Method::Oracle && scenario == COSTLY_ORACLE_SCENARIO;
+    !costly || matches!(row, Row::Ideal | Row::Preset(_) | Row::Alone(ErrorKind::TileOffset, _))
+}
 /// Evaluation seeds (users and their paths).
 pub const EVAL_SEEDS: [u64; 3] = [0, 1, 2];
 /// Installation draws.
@@ -278,6 +289,7 @@ fn run_pending(cells: &mut Cells, path: &Path) -> anyhow::Result<()> {
             for &installation_seed in row.draws() {
                 let pending: Vec<(Method, u64)> = METHODS
                     .iter()
+                    .filter(|&&m| planned(&scenario.name, m, row))
                     .flat_map(|&m| EVAL_SEEDS.iter().map(move |&e| (m, e)))
                     .filter(|&(m, e)| {
                         let (error, size) = row.key();

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use tessera_shared::Scenario;
 
 use super::figure::{Curve, plot_losses};
-use super::{CELLS_FILE, Cells, EVAL_SEEDS, INSTALLATION_SEEDS, METHODS, Row, SCENARIOS};
+use super::{
+    CELLS_FILE, Cells, EVAL_SEEDS, INSTALLATION_SEEDS, METHODS, Row, SCENARIOS, planned,
+};
 use crate::control_loop::Method;
 use crate::report::readme::{Block, number, rewrite_blocks};
 use crate::world::{ErrorKind, InstallationPreset};
@@ -87,11 +89,17 @@ impl Cells {
         Some(Loss { mean_db, spread_db })
     }
 
-    /// The worst loss of `row` over every method and room, or `None` while incomplete.
+    /// The worst loss of `row` over every method and room the study plans it for, or
+    /// `None` while incomplete.
     fn worst_loss(&self, row: Row) -> Option<f64> {
         SCENARIOS
             .iter()
-            .flat_map(|s| METHODS.map(|m| self.loss(s, m, row).map(|l| l.mean_db)))
+            .flat_map(|s| {
+                METHODS
+                    .into_iter()
+                    .filter(move |&m| planned(s, m, row))
+                    .map(move |m| self.loss(s, m, row).map(|l| l.mean_db))
+            })
             .try_fold(f64::NEG_INFINITY, |w, l| l.map(|l| w.max(l)))
     }
 
@@ -113,10 +121,11 @@ impl Cells {
     }
 }
 
-fn loss_text(loss: Option<Loss>) -> String {
-    match loss {
-        Some(l) => format!("{} ± {}", number(l.mean_db, 1), number(l.spread_db, 1)),
-        None => "—".into(),
+fn loss_text(loss: Option<Loss>, planned: bool) -> String {
+    match (loss, planned) {
+        (Some(l), _) => format!("{} ± {}", number(l.mean_db, 1), number(l.spread_db, 1)),
+        (None, true) => "—".into(),
+        (None, false) => "not run".into(),
     }
 }
 
@@ -168,7 +177,10 @@ pub fn render(cells: &Cells) -> String {
          tracer, evaluation seeds {seeds}, installation draws {draws}; a loss is the mean over \
          the draws (each the mean over the seeds) ± the sample std between draws. `policy` is \
          the shipped image booted as the device boots it; `oracle` hill-climbs focal points \
-         with the tracer of the room as built, yet still aims its tiles from the model.\n\n\
+         with the tracer of the room as built, yet still aims its tiles from the model. In \
+         conference-4ue the oracle (22 s a run, three times the other two together) is run \
+         on the ideal room, the tolerance models and the tile offset only (`not run` \
+         elsewhere). `—` marks a cell the study has not reached yet.\n\n\
          ## The tolerance models\n\n{models}\n",
         seeds = list(&EVAL_SEEDS),
         draws = list(&INSTALLATION_SEEDS),
@@ -199,8 +211,10 @@ pub fn render(cells: &Cells) -> String {
                 Row::Preset(p) => (format!("**{}** (every error)", p.name()), String::new()),
                 Row::Ideal => continue,
             };
-            let losses: Vec<String> =
-                METHODS.iter().map(|&m| loss_text(cells.loss(scenario, m, row))).collect();
+            let losses: Vec<String> = METHODS
+                .iter()
+                .map(|&m| loss_text(cells.loss(scenario, m, row), planned(scenario, m, row)))
+                .collect();
             let _ = writeln!(md, "| {label} | {size} | {} |", losses.join(" | "));
         }
         let _ = writeln!(
@@ -298,6 +312,7 @@ pub fn figure_svg(cells: &Cells, scenario: &str) -> anyhow::Result<String> {
                     .collect(),
             })
         })
+        .filter(|c| !c.points.is_empty())
         .collect();
     plot_losses(&users(scenario), &curves)
 }

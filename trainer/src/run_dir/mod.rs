@@ -289,6 +289,7 @@ mod tests {
             loc_sigma: Some(0.3),
             track_fixes: true,
             tile_model: TileModel::GeometricOptics,
+            installation: tessera_firmware_sim::world::InstallationPreset::Hobby,
             critic_hidden: 96,
             init_log_std: -1.25,
             out: Some(PathBuf::from("runs/somewhere else")),
