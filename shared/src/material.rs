@@ -112,7 +112,7 @@ impl Material {
     }
 
     /// The P.2040 coefficients and validity range.
-    pub fn coefficients(self) -> ItuCoefficients {
+    pub const fn coefficients(self) -> ItuCoefficients {
         let (a, b, c, d, min_ghz, max_ghz) = match self {
             Material::Concrete => (5.24, 0.0, 0.0462, 0.7822, 1.0, 100.0),
             Material::Plasterboard => (2.73, 0.0, 0.0085, 0.9395, 1.0, 100.0),

@@ -121,7 +121,10 @@ mod tests {
         assert!(matches!(e, Err(LoadError::Parse(m)) if m.contains("frequency_mhz")));
         let e = Scenario::from_toml(&base.replacen("rows = 7", "rows = 0", 1));
         match e {
-            Err(LoadError::Invalid(e)) => assert_eq!((e.index, e.reason), (Some(0), Reason::Zero)),
+            Err(LoadError::Invalid(e)) => {
+                assert_eq!((e.field, e.index), ("arrays[].rows", Some(0)));
+                assert!(matches!(e.reason, Reason::OutOfRange(_)));
+            }
             other => panic!("{other:?}"),
         }
         let e = Scenario::load(Path::new("/nonexistent/room.toml")).unwrap_err();

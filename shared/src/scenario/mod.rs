@@ -7,6 +7,7 @@
 //! other method assumes a valid scenario and stays panic-free regardless.
 
 mod presets;
+mod ranges;
 mod validate;
 
 #[cfg(feature = "std")]
@@ -25,7 +26,8 @@ use crate::material::Material;
 #[cfg(feature = "std")]
 pub use file::LoadError;
 pub use presets::Preset;
-pub use validate::{MAX_LENGTH_M, MAX_POWER_RANGE_DBM, MAX_TILE_SIZE_M, Reason, ScenarioError};
+pub use ranges::{FIELD_RANGES, FieldRange, MAX_LENGTH_M, MAX_POWER_RANGE_DBM, MAX_TILE_SIZE_M};
+pub use validate::{Reason, ScenarioError};
 
 /// One deployment: room, access point, reflector arrays, users and control timing.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,25 +1,24 @@
 //! [`Scenario::validate`]: every check a scenario must pass, each failure naming the
-//! field and the reason.
+//! field and the reason. Every number is first checked against its stated range
+//! ([`super::ranges`]); then come the checks that relate fields to each other (bounds in
+//! order, lists not empty, tiles that fit, placement inside the building).
 
 use core::fmt;
 
+use super::ranges::FieldRange;
 use super::{Scenario, ServoConfig};
 use crate::geometry::{Aabb, Vec3};
-use crate::limits::{MAX_SEGMENTS, MAX_TILES, MAX_USERS};
+use crate::limits::{MAX_SEGMENTS, MAX_TILES};
 use crate::material::Material;
 
 /// Why a field is invalid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum Reason {
-    /// A count that must be at least 1 is 0.
-    Zero,
     /// A number is NaN or infinite.
     NotFinite,
-    /// A length or scale that must be > 0 is not.
-    NotPositive,
-    /// A quantity that must be ≥ 0 is negative.
-    Negative,
+    /// A number outside the range the product supports (the field's [`FieldRange`]).
+    OutOfRange(FieldRange),
     /// A lower bound is above its upper bound.
     Inverted,
     /// A region or list that must not be empty is.
@@ -46,13 +45,6 @@ pub enum Reason {
     MoreSegmentsThanColumns,
     /// A sector looks at its own position.
     LooksAtItself,
-    /// A number outside the range the product supports.
-    OutOfRange {
-        /// Lowest allowed value (in the field's unit).
-        min: f32,
-        /// Highest allowed value.
-        max: f32,
-    },
     /// A position outside the building (the box around every wall).
     OutsideBuilding,
     /// A position inside the solid of a wall.
@@ -65,10 +57,9 @@ pub enum Reason {
 impl fmt::Display for Reason {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Reason::Zero => f.write_str("must be at least 1"),
             Reason::NotFinite => f.write_str("must be a finite number"),
-            Reason::NotPositive => f.write_str("must be greater than 0"),
-            Reason::Negative => f.write_str("must not be negative"),
+            Reason::OutOfRange(r) if r.min_excluded => write!(f, "must be {}", r.bounds()),
+            Reason::OutOfRange(r) => write!(f, "must be within {}", r.bounds()),
             Reason::Inverted => f.write_str("lower bound is above the upper bound"),
             Reason::Empty => f.write_str("must not be empty"),
             Reason::TooMany { max } => write!(f, "at most {max} allowed"),
@@ -83,7 +74,6 @@ impl fmt::Display for Reason {
             Reason::TilesOverlap => f.write_str("too small: neighbouring hexagons overlap"),
             Reason::MoreSegmentsThanColumns => f.write_str("more segments than columns"),
             Reason::LooksAtItself => f.write_str("look-at point equals the AP position"),
-            Reason::OutOfRange { min, max } => write!(f, "must be within {min} to {max}"),
             Reason::OutsideBuilding => {
                 f.write_str("lies outside the building (the box around every wall)")
             }
@@ -116,101 +106,39 @@ impl core::error::Error for ScenarioError {}
 
 type Check = Result<(), ScenarioError>;
 
-/// Largest length, coordinate or spread a scenario may hold, metres: a room, not a city.
-pub const MAX_LENGTH_M: f32 = 1000.0;
-
-/// Largest tile radius or pitch, metres.
-pub const MAX_TILE_SIZE_M: f32 = 1.0;
-
-/// Sector transmit power range, dBm (a 60 GHz AP radiates ≈ 10–40 dBm).
-pub const MAX_POWER_RANGE_DBM: (f32, f32) = (-50.0, 60.0);
-
 fn fail(field: &'static str, index: Option<usize>, reason: Reason) -> Check {
     Err(ScenarioError { field, index, reason })
 }
 
-fn finite(field: &'static str, index: Option<usize>, values: &[f32]) -> Check {
-    if values.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        fail(field, index, Reason::NotFinite)
-    }
-}
-
-fn positive(field: &'static str, index: Option<usize>, v: f32) -> Check {
-    finite(field, index, &[v])?;
-    if v > 0.0 { Ok(()) } else { fail(field, index, Reason::NotPositive) }
-}
-
-fn non_negative(field: &'static str, index: Option<usize>, v: f32) -> Check {
-    finite(field, index, &[v])?;
-    if v >= 0.0 { Ok(()) } else { fail(field, index, Reason::Negative) }
-}
-
-fn at_least_one(field: &'static str, index: Option<usize>, v: u32) -> Check {
-    if v >= 1 { Ok(()) } else { fail(field, index, Reason::Zero) }
-}
-
+/// `lo ≤ hi` (both already checked finite).
 fn ordered(field: &'static str, index: Option<usize>, lo: f32, hi: f32) -> Check {
-    finite(field, index, &[lo, hi])?;
     if lo <= hi { Ok(()) } else { fail(field, index, Reason::Inverted) }
 }
 
-fn within(field: &'static str, index: Option<usize>, v: f32, min: f32, max: f32) -> Check {
-    finite(field, index, &[v])?;
-    if (min..=max).contains(&v) {
-        Ok(())
-    } else {
-        fail(field, index, Reason::OutOfRange { min, max })
-    }
-}
-
+/// Every axis of the box `b` in order; a failure names `field` (its lower corner).
 fn aabb(field: &'static str, index: Option<usize>, b: &Aabb) -> Check {
     (0..3).try_for_each(|a| ordered(field, index, b.min[a], b.max[a]))
 }
 
 impl Scenario {
     /// Checks every field; the first failure is returned, naming the field and reason.
+    /// Every number is checked against its range first ([`super::FIELD_RANGES`]), so a
+    /// number outside it is reported before any check that relates two fields.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        positive("frequency_ghz", None, self.frequency_ghz)?;
+        self.check_ranges()?;
         self.validate_access_point()?;
         self.validate_walls()?;
         self.validate_arrays()?;
         self.validate_servo(&self.servo)?;
         self.validate_users()?;
-        self.validate_placement()?;
-        let m = &self.mobility;
-        within("mobility.step_m", None, m.step_m, 0.0, MAX_LENGTH_M)?;
-        at_least_one("mobility.every_ticks", None, m.every_ticks.into())?;
-        within("localization.sigma_m", None, self.localization.sigma_m, 0.0, MAX_LENGTH_M)?;
-        let c = &self.control;
-        at_least_one("control.allocation_period_ticks", None, c.allocation_period_ticks.into())?;
-        at_least_one("control.episode_ticks", None, c.episode_ticks.into())?;
-        at_least_one("control.evaluation_ticks", None, c.evaluation_ticks.into())?;
-        positive("control.max_focal_step_m", None, c.max_focal_step_m)?;
-        within("control.max_focal_step_m", None, c.max_focal_step_m, 0.0, MAX_LENGTH_M)?;
-        for v in c.focal_init_mean {
-            within("control.focal_init_mean", None, v, -MAX_LENGTH_M, MAX_LENGTH_M)?;
-        }
-        let variance = c.focal_init_variance_m2;
-        within("control.focal_init_variance_m2", None, variance, 0.0, MAX_LENGTH_M * MAX_LENGTH_M)?;
-        positive("control.compat_distance_m", None, c.compat_distance_m)?;
-        within("control.compat_distance_m", None, c.compat_distance_m, 0.0, MAX_LENGTH_M)?;
-        for v in self.normalization.centre {
-            within("normalization.centre", None, v, -MAX_LENGTH_M, MAX_LENGTH_M)?;
-        }
-        for s in self.normalization.scale {
-            positive("normalization.scale", None, s)?;
-            within("normalization.scale", None, s, 0.0, MAX_LENGTH_M)?;
-        }
-        Ok(())
+        self.validate_placement()
     }
 
     /// The building is the box around every wall (floor and ceiling included): the AP and
     /// every tile centre lie inside it and outside every wall's solid; the users' region
     /// and height lie inside it.
     fn validate_placement(&self) -> Check {
-        let Some(building) = self.building() else { return Ok(()) };
+        let Some(building) = self.building() else { return fail("walls", None, Reason::Empty) };
         let solid = |p: &Vec3| {
             self.walls.iter().position(|w| (0..3).all(|a| p[a] > w.min[a] && p[a] < w.max[a]))
         };
@@ -257,24 +185,21 @@ impl Scenario {
 
     fn validate_access_point(&self) -> Check {
         let ap = &self.access_point;
-        finite("access_point.position", None, &ap.position)?;
         if ap.sectors.is_empty() {
             return fail("access_point.sectors", None, Reason::Empty);
         }
-        for (i, s) in ap.sectors.iter().enumerate() {
-            let (lo, hi) = MAX_POWER_RANGE_DBM;
-            within("access_point.sectors[].power_dbm", Some(i), s.power_dbm, lo, hi)?;
-            finite("access_point.sectors[].look_at", Some(i), &s.look_at)?;
-            if s.look_at == ap.position {
-                return fail("access_point.sectors[].look_at", Some(i), Reason::LooksAtItself);
-            }
+        match ap.sectors.iter().position(|s| s.look_at == ap.position) {
+            Some(i) => fail("access_point.sectors[].look_at", Some(i), Reason::LooksAtItself),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     fn validate_walls(&self) -> Check {
+        if self.walls.is_empty() {
+            return fail("walls", None, Reason::Empty);
+        }
         for (i, w) in self.walls.iter().enumerate() {
-            aabb("walls[]", Some(i), &w.aabb())?;
+            aabb("walls[].min", Some(i), &w.aabb())?;
             if let Err(e) = w.material.properties(self.frequency_ghz) {
                 let c = e.material.coefficients();
                 let reason = Reason::MaterialOutOfRange {
@@ -293,12 +218,6 @@ impl Scenario {
             return fail("arrays", None, Reason::Empty);
         }
         let t = &self.tiles;
-        positive("tiles.circumradius_m", None, t.circumradius_m)?;
-        positive("tiles.pitch_horizontal_m", None, t.pitch_horizontal_m)?;
-        positive("tiles.pitch_vertical_m", None, t.pitch_vertical_m)?;
-        within("tiles.circumradius_m", None, t.circumradius_m, 0.0, MAX_TILE_SIZE_M)?;
-        within("tiles.pitch_horizontal_m", None, t.pitch_horizontal_m, 0.0, MAX_TILE_SIZE_M)?;
-        within("tiles.pitch_vertical_m", None, t.pitch_vertical_m, 0.0, MAX_TILE_SIZE_M)?;
         // Flat-topped hexagons in staggered columns touch at 1.5 R across and √3 R up.
         if t.pitch_horizontal_m < 1.5 * t.circumradius_m {
             return fail("tiles.pitch_horizontal_m", None, Reason::TilesOverlap);
@@ -308,15 +227,10 @@ impl Scenario {
         }
         for (i, a) in self.arrays.iter().enumerate() {
             let i = Some(i);
-            finite("arrays[].centre", i, &a.centre)?;
-            within("arrays[].rest_phi_deg", i, a.rest_phi_deg, -360.0, 360.0)?;
-            at_least_one("arrays[].rows", i, a.rows.into())?;
-            at_least_one("arrays[].columns", i, a.columns.into())?;
-            at_least_one("arrays[].segments", i, a.segments.into())?;
             if a.segments > a.columns {
                 return fail("arrays[].segments", i, Reason::MoreSegmentsThanColumns);
             }
-            aabb("arrays[].focal_box", i, &a.focal_box)?;
+            aabb("arrays[].focal_box.min", i, &a.focal_box)?;
         }
         if self.tile_count() > MAX_TILES {
             return fail("arrays", None, Reason::TooMany { max: MAX_TILES });
@@ -328,10 +242,6 @@ impl Scenario {
     }
 
     fn validate_servo(&self, s: &ServoConfig) -> Check {
-        within("servo.theta_min_deg", None, s.theta_min_deg, 0.0, 180.0)?;
-        within("servo.theta_max_deg", None, s.theta_max_deg, 0.0, 180.0)?;
-        within("servo.phi_offset_min_deg", None, s.phi_offset_min_deg, -180.0, 180.0)?;
-        within("servo.phi_offset_max_deg", None, s.phi_offset_max_deg, -180.0, 180.0)?;
         ordered("servo.theta_min_deg", None, s.theta_min_deg, s.theta_max_deg)?;
         ordered("servo.phi_offset_min_deg", None, s.phi_offset_min_deg, s.phi_offset_max_deg)?;
         let theta_rest = s.theta_min_deg <= 90.0 && 90.0 <= s.theta_max_deg;
@@ -343,21 +253,13 @@ impl Scenario {
     }
 
     fn validate_users(&self) -> Check {
-        let u = &self.users;
-        at_least_one("users.count", None, u.count.into())?;
-        if u.count as usize > MAX_USERS {
-            return fail("users.count", None, Reason::TooMany { max: MAX_USERS });
-        }
-        finite("users.height_m", None, &[u.height_m])?;
-        for (field, r) in [("users.region.x", u.region.x), ("users.region.y", u.region.y)] {
-            ordered(field, None, r[0], r[1])?;
-            within(field, None, r[0], -MAX_LENGTH_M, MAX_LENGTH_M)?;
-            within(field, None, r[1], -MAX_LENGTH_M, MAX_LENGTH_M)?;
-        }
-        if u.region.x[0] == u.region.x[1] || u.region.y[0] == u.region.y[1] {
+        let r = &self.users.region;
+        ordered("users.region.x", None, r.x[0], r.x[1])?;
+        ordered("users.region.y", None, r.y[0], r.y[1])?;
+        if r.x[0] == r.x[1] || r.y[0] == r.y[1] {
             return fail("users.region", None, Reason::Empty);
         }
-        non_negative("users.min_separation_m", None, u.min_separation_m)
+        Ok(())
     }
 }
 
@@ -365,6 +267,7 @@ impl Scenario {
 mod tests {
     use super::*;
     use crate::scenario::Preset;
+    use crate::scenario::ranges::*;
 
     fn base() -> Scenario {
         Scenario::preset(Preset::Conference2Ue)
@@ -378,7 +281,7 @@ mod tests {
     fn zero_rows() {
         let mut s = base();
         s.arrays[1].rows = 0;
-        expect(&s, "arrays[].rows", Some(1), Reason::Zero);
+        expect(&s, "arrays[].rows", Some(1), Reason::OutOfRange(ARRAY_ROWS));
     }
 
     #[test]
@@ -397,17 +300,23 @@ mod tests {
     }
 
     #[test]
-    fn empty_user_region() {
+    fn empty_user_region_and_empty_lists() {
         let mut s = base();
         s.users.region.x = [1.0, 1.0];
         expect(&s, "users.region", None, Reason::Empty);
+        let mut s = base();
+        s.walls.clear();
+        expect(&s, "walls", None, Reason::Empty);
+        let mut s = base();
+        s.access_point.sectors.clear();
+        expect(&s, "access_point.sectors", None, Reason::Empty);
     }
 
     #[test]
     fn negative_radius() {
         let mut s = base();
         s.tiles.circumradius_m = -0.1;
-        expect(&s, "tiles.circumradius_m", None, Reason::NotPositive);
+        expect(&s, "tiles.circumradius_m", None, Reason::OutOfRange(TILE_RADIUS));
     }
 
     #[test]
@@ -429,20 +338,26 @@ mod tests {
         let mut s = base();
         s.frequency_ghz = f32::NAN;
         expect(&s, "frequency_ghz", None, Reason::NotFinite);
+        // Below the tiles' metal fit, whatever the walls are made of.
+        s.frequency_ghz = 0.5;
+        expect(&s, "frequency_ghz", None, Reason::OutOfRange(FREQUENCY));
         let mut s = base();
         s.walls[2].min[1] = 20.0;
-        expect(&s, "walls[]", Some(2), Reason::Inverted);
+        expect(&s, "walls[].min", Some(2), Reason::Inverted);
     }
 
     #[test]
     fn too_many_users_and_segments() {
         let mut s = base();
         s.users.count = 9;
-        expect(&s, "users.count", None, Reason::TooMany { max: MAX_USERS });
+        expect(&s, "users.count", None, Reason::OutOfRange(USER_COUNT));
         let mut s = base();
         s.arrays[0].segments = 7;
         expect(&s, "arrays[].segments", None, Reason::TooMany { max: MAX_SEGMENTS });
         s.arrays[0].segments = 10;
+        expect(&s, "arrays[].segments", Some(0), Reason::OutOfRange(ARRAY_SEGMENTS));
+        s.arrays[0].segments = 8;
+        s.arrays[0].columns = 6;
         expect(&s, "arrays[].segments", Some(0), Reason::MoreSegmentsThanColumns);
     }
 
@@ -453,30 +368,59 @@ mod tests {
         expect(&s, "tiles.pitch_vertical_m", None, Reason::TilesOverlap);
         let mut s = base();
         s.users.count = 0;
-        expect(&s, "users.count", None, Reason::Zero);
+        expect(&s, "users.count", None, Reason::OutOfRange(USER_COUNT));
     }
 
     #[test]
     fn out_of_range_numbers_name_their_own_field_and_the_range() {
         let mut s = base();
         s.servo.theta_max_deg = 200.0;
-        expect(&s, "servo.theta_max_deg", None, Reason::OutOfRange { min: 0.0, max: 180.0 });
+        expect(&s, "servo.theta_max_deg", None, Reason::OutOfRange(THETA_MAX));
         let mut s = base();
         s.servo.phi_offset_min_deg = -400.0;
-        let phi = Reason::OutOfRange { min: -180.0, max: 180.0 };
-        expect(&s, "servo.phi_offset_min_deg", None, phi);
+        expect(&s, "servo.phi_offset_min_deg", None, Reason::OutOfRange(PHI_MIN));
         let mut s = base();
         s.access_point.sectors[1].power_dbm = 1e30;
-        let power = Reason::OutOfRange { min: -50.0, max: 60.0 };
-        expect(&s, "access_point.sectors[].power_dbm", Some(1), power);
+        expect(&s, "access_point.sectors[].power_dbm", Some(1), Reason::OutOfRange(SECTOR_POWER));
         // A region whose width overflows f32 is refused before anyone samples from it.
         let mut s = base();
         s.users.region.x = [-3e38, 3e38];
-        let length = Reason::OutOfRange { min: -MAX_LENGTH_M, max: MAX_LENGTH_M };
-        expect(&s, "users.region.x", None, length);
+        expect(&s, "users.region.x", None, Reason::OutOfRange(USER_REGION_X));
         let mut s = base();
         s.localization.sigma_m = 1e20;
-        expect(&s, "localization.sigma_m", None, Reason::OutOfRange { min: 0.0, max: 1000.0 });
+        expect(&s, "localization.sigma_m", None, Reason::OutOfRange(LOCALIZATION_SIGMA));
+        let mut s = base();
+        s.users.min_separation_m = 1e30;
+        expect(&s, "users.min_separation_m", None, Reason::OutOfRange(USER_SEPARATION));
+    }
+
+    #[test]
+    fn walls_focal_boxes_and_sectors_are_range_checked_before_any_other_check() {
+        let mut s = base();
+        s.walls[0].min[0] = -1e30;
+        expect(&s, "walls[].min", Some(0), Reason::OutOfRange(WALL_MIN));
+        s.walls[0].min[0] = -2000.0;
+        expect(&s, "walls[].min", Some(0), Reason::OutOfRange(WALL_MIN));
+        // The largest building the ranges allow is valid.
+        s.walls[0].min = [-1000.0, -1000.0, -1000.0];
+        assert_eq!(s.validate(), Ok(()));
+        let mut s = base();
+        s.walls[1].max[2] = 1e30;
+        expect(&s, "walls[].max", Some(1), Reason::OutOfRange(WALL_MAX));
+        let mut s = base();
+        s.arrays[0].focal_box.min[0] = -1e30;
+        expect(&s, "arrays[].focal_box.min", Some(0), Reason::OutOfRange(FOCAL_BOX_MIN));
+        let mut s = base();
+        s.arrays[1].focal_box.max[2] = f32::NAN;
+        expect(&s, "arrays[].focal_box.max", Some(1), Reason::NotFinite);
+        let mut s = base();
+        s.access_point.sectors[0].look_at[0] = 1e30;
+        let look_at = Reason::OutOfRange(SECTOR_LOOK_AT);
+        expect(&s, "access_point.sectors[].look_at", Some(0), look_at);
+        // A number out of range wins over the inverted box it also makes.
+        let mut s = base();
+        s.walls[4].max[0] = -1e30;
+        expect(&s, "walls[].max", Some(4), Reason::OutOfRange(WALL_MAX));
     }
 
     #[test]
@@ -508,9 +452,28 @@ mod tests {
 
     #[test]
     fn display_names_field_index_and_reason() {
-        let e = ScenarioError { field: "arrays[].rows", index: Some(1), reason: Reason::Zero };
-        let mut buf = heapless::String::<64>::new();
-        core::fmt::write(&mut buf, format_args!("{e}")).unwrap();
-        assert_eq!(buf.as_str(), "arrays[1].rows: must be at least 1");
+        let show = |e: ScenarioError| {
+            let mut buf = heapless::String::<96>::new();
+            core::fmt::write(&mut buf, format_args!("{e}")).unwrap();
+            buf
+        };
+        let e = ScenarioError {
+            field: "walls[].min",
+            index: Some(0),
+            reason: Reason::OutOfRange(WALL_MIN),
+        };
+        assert_eq!(show(e).as_str(), "walls[0].min: must be within -1000 to 1000 m");
+        let e = ScenarioError {
+            field: "tiles.circumradius_m",
+            index: None,
+            reason: Reason::OutOfRange(TILE_RADIUS),
+        };
+        assert_eq!(show(e).as_str(), "tiles.circumradius_m: must be above 0, at most 1 m");
+        let e = ScenarioError {
+            field: "arrays[].rows",
+            index: Some(1),
+            reason: Reason::OutOfRange(ARRAY_ROWS),
+        };
+        assert_eq!(show(e).as_str(), "arrays[1].rows: must be within 1 to 255");
     }
 }
