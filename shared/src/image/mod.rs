@@ -10,11 +10,10 @@
 //! are never copied: the views read little-endian values in place, so an image in
 //! memory-mapped flash costs no RAM. The writer (feature `std`) is [`write_image`].
 
+mod error;
 mod view;
 #[cfg(feature = "std")]
 mod write;
-
-use core::fmt;
 
 use ed25519_dalek::Signature;
 pub use ed25519_dalek::VerifyingKey;
@@ -23,6 +22,7 @@ use sha2::{Digest, Sha256};
 
 #[cfg(feature = "std")]
 pub use ed25519_dalek::SigningKey;
+pub use error::{ControlSetting, ImageError, Shape};
 use view::ParamView;
 pub use view::{AllocatorView, DenseView, LeF32s, Matrix, PolicyView, Quantization};
 #[cfg(feature = "std")]
@@ -138,14 +138,17 @@ pub struct ImageHeader {
 }
 
 impl ImageHeader {
-    /// Whether the header's own numbers are usable: α, g, σ and the mobility step finite
-    /// and ≥ 0.
-    pub fn values_are_valid(&self) -> bool {
-        let ok = |x: f32| x.is_finite() && x >= 0.0;
-        ok(self.compat_alpha)
-            && ok(self.tracking_step_m)
-            && ok(self.loc_sigma_m)
-            && ok(self.mobility_step_m)
+    /// The first of the header's own numbers that is unusable (NaN, infinite or
+    /// negative), by field name: `compat_alpha` (α), `tracking_step_m` (g),
+    /// `loc_sigma_m` (σ) or `mobility_step_m`; `None` when all four are finite and ≥ 0.
+    pub fn invalid_value(&self) -> Option<&'static str> {
+        let values = [
+            ("compat_alpha", self.compat_alpha),
+            ("tracking_step_m", self.tracking_step_m),
+            ("loc_sigma_m", self.loc_sigma_m),
+            ("mobility_step_m", self.mobility_step_m),
+        ];
+        values.into_iter().find(|(_, x)| !(x.is_finite() && *x >= 0.0)).map(|(field, _)| field)
     }
 
     /// Bytes the weights section must have for this header's shapes.
@@ -153,198 +156,6 @@ impl ImageHeader {
         self.quantization.weights_bytes(self.segments as usize)
     }
 }
-
-/// Which shape in the header disagrees with the scenario or with [`nets`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Shape {
-    /// K differs from the scenario's user count.
-    Users,
-    /// L differs from the scenario's segment count (or exceeds [`MAX_SEGMENTS`]).
-    Segments,
-    /// D, H, P or the policy width differs from [`nets`].
-    NetworkWidth,
-    /// The weights section's length differs from what the shapes need.
-    WeightsLength,
-}
-
-/// A control setting the image header repeats from its scenario.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ControlSetting {
-    /// K, the number of users.
-    Users,
-    /// L, the number of segments.
-    Segments,
-    /// T, ticks between two allocations.
-    AllocationPeriod,
-    /// δmax, the largest focal move per tick, metres.
-    MaxFocalStep,
-    /// σ of the localization error the user tracking assumes, metres.
-    LocalizationSigma,
-    /// The users' step the tracking assumes, metres (compared when σ > 0).
-    MobilityStep,
-    /// Ticks between two user steps the tracking assumes (compared when σ > 0).
-    MobilityEvery,
-}
-
-impl ControlSetting {
-    /// The setting as a reader knows it, and its unit.
-    fn name_and_unit(self) -> (&'static str, &'static str) {
-        match self {
-            ControlSetting::Users => ("K (users)", ""),
-            ControlSetting::Segments => ("L (segments)", ""),
-            ControlSetting::AllocationPeriod => ("T (allocation period)", " ticks"),
-            ControlSetting::MaxFocalStep => ("δmax (max focal step)", " m"),
-            ControlSetting::LocalizationSigma => ("localization σ (localization.sigma_m)", " m"),
-            ControlSetting::MobilityStep => ("the users' step (mobility.step_m)", " m"),
-            ControlSetting::MobilityEvery => ("ticks per user step (mobility.every_ticks)", ""),
-        }
-    }
-
-    /// Whether the values are f32 bit patterns.
-    fn is_real(self) -> bool {
-        matches!(
-            self,
-            ControlSetting::MaxFocalStep
-                | ControlSetting::LocalizationSigma
-                | ControlSetting::MobilityStep
-        )
-    }
-}
-
-/// Why an image was refused: one variant per check of [`Image::new_checked`] (in
-/// check order), then the signature checks of [`Image::verify_signature`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[non_exhaustive]
-pub enum ImageError {
-    /// The first four bytes are not [`MAGIC`] (or the buffer is shorter than four bytes).
-    BadMagic,
-    /// The format version is not [`VERSION`].
-    UnsupportedVersion {
-        /// The version the image declares.
-        found: u16,
-    },
-    /// The buffer is shorter than the sections the prefix declares, or a declared
-    /// length is impossible (header over [`MAX_HEADER_LEN`], signature neither 0 nor 64).
-    Truncated {
-        /// Bytes the image needs (saturated at `usize::MAX`).
-        needed: usize,
-        /// Bytes available.
-        available: usize,
-    },
-    /// The SHA-256 of prefix, header and weights differs from the stored digest.
-    DigestMismatch,
-    /// The postcard header does not decode, or does not fill its section exactly.
-    BadHeader,
-    /// The image was trained for another scenario (the fingerprints differ).
-    FingerprintMismatch {
-        /// The image's fingerprint.
-        image: u64,
-        /// The running scenario's fingerprint.
-        scenario: u64,
-    },
-    /// The fingerprints agree but one of the control settings the image was trained
-    /// with (K, L, T, δmax, or the user tracking's σ and mobility) differs from the
-    /// scenario's.
-    ControlMismatch {
-        /// Which setting.
-        setting: ControlSetting,
-        /// The image's value (metres as f32 bits).
-        image: u32,
-        /// The scenario's value (metres as f32 bits).
-        scenario: u32,
-    },
-    /// A network shape differs from the scenario or from [`nets`].
-    ShapeMismatch(Shape),
-    /// A stored f32 (weight, scale, bias or vector entry) is NaN or infinite.
-    NonFiniteWeight {
-        /// Byte offset of the first bad value in the image.
-        offset: usize,
-    },
-    /// An int8 weight is −128 (outside the symmetric range [−127, 127]).
-    Int8OutOfRange {
-        /// Byte offset of the first bad value in the image.
-        offset: usize,
-    },
-    /// A verifying key was given but the image carries no signature.
-    Unsigned,
-    /// The signature does not verify under the given key.
-    BadSignature,
-    /// The image's security counter is below the device's anti-rollback floor (the
-    /// counter of the image it booted last), from [`Image::check_security_counter`].
-    RolledBack {
-        /// The image's [`ImageHeader::security_counter`].
-        counter: u32,
-        /// The device's floor.
-        floor: u32,
-    },
-}
-
-impl fmt::Display for ImageError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            ImageError::BadMagic => write!(f, "not a Tessera policy image (bad magic)"),
-            ImageError::UnsupportedVersion { found } if found < FIRST_RELATIVE_OBS_VERSION => {
-                write!(
-                    f,
-                    "image format version {found} is older than this build's {VERSION}: its \
-                     policies read another observation layout; retrain the policy"
-                )
-            }
-            ImageError::UnsupportedVersion { found } if found < VERSION => write!(
-                f,
-                "image format version {found} is older than this build's {VERSION} (its \
-                 header lacks the user tracking settings{}): re-export the policy with \
-                 `tessera-train export`",
-                if found < 3 { " and the security counter" } else { "" }
-            ),
-            ImageError::UnsupportedVersion { found } => {
-                write!(
-                    f,
-                    "image format version {found} is not supported (this build reads {VERSION})"
-                )
-            }
-            ImageError::Truncated { needed, available } => {
-                write!(f, "image truncated: needs {needed} bytes, {available} available")
-            }
-            ImageError::DigestMismatch => write!(f, "image digest mismatch (corrupted)"),
-            ImageError::BadHeader => {
-                write!(f, "image header does not decode (or holds a non-finite or negative α or g)")
-            }
-            ImageError::FingerprintMismatch { image, scenario } => write!(
-                f,
-                "image was trained for scenario {image:016x}, this one is {scenario:016x}"
-            ),
-            ImageError::ControlMismatch { setting, image, scenario } => {
-                let (what, unit) = setting.name_and_unit();
-                write!(f, "image was trained with {what} ")?;
-                if setting.is_real() {
-                    let (i, s) = (f32::from_bits(image), f32::from_bits(scenario));
-                    write!(f, "{i}{unit}, this scenario has {s}{unit}")
-                } else {
-                    write!(f, "{image}{unit}, this scenario has {scenario}{unit}")
-                }
-            }
-            ImageError::ShapeMismatch(shape) => {
-                write!(f, "image network shape mismatch: {shape:?}")
-            }
-            ImageError::NonFiniteWeight { offset } => {
-                write!(f, "non-finite weight at image byte {offset}")
-            }
-            ImageError::Int8OutOfRange { offset } => {
-                write!(f, "int8 weight -128 at image byte {offset}")
-            }
-            ImageError::Unsigned => write!(f, "a signature is required but the image is unsigned"),
-            ImageError::BadSignature => write!(f, "image signature does not verify"),
-            ImageError::RolledBack { counter, floor } => write!(
-                f,
-                "image security counter {counter} is below the device's anti-rollback floor \
-                 {floor} (the counter of the image it booted last): refusing a rollback"
-            ),
-        }
-    }
-}
-
-impl core::error::Error for ImageError {}
 
 /// A checked policy image over any byte buffer (typically `&'static [u8]` in flash).
 /// Bytes after the image's end (an erased slot tail) are ignored.
@@ -410,9 +221,12 @@ impl<T: AsRef<[u8]>> Image<T> {
         }
         let header_bytes = bytes.get(field::header(header_len)).unwrap_or_default();
         let header = match postcard::take_from_bytes::<ImageHeader>(header_bytes) {
-            Ok((h, [])) if h.values_are_valid() => h,
+            Ok((h, [])) => h,
             _ => return Err(ImageError::BadHeader),
         };
+        if let Some(field) = header.invalid_value() {
+            return Err(ImageError::HeaderValue { field });
+        }
         check_scenario(&header, scenario)?;
         check_shapes(&header, scenario, weights_len)?;
         let image = Image { buffer, header, header_len, weights_len, signature_len };

@@ -250,15 +250,20 @@ fn test_security_counter_is_in_the_signed_header_and_checked() {
 }
 
 #[test]
-fn test_parse_refuses_non_finite_or_negative_header_numbers() {
+fn test_parse_refuses_non_finite_or_negative_header_numbers_naming_the_field() {
     let img = Image::new_checked(f32_image(), &scenario()).unwrap();
     for bad in [f32::NAN, f32::INFINITY, -1.0] {
-        for h in [
-            ImageHeader { compat_alpha: bad, ..*img.header() },
-            ImageHeader { tracking_step_m: bad, ..*img.header() },
+        for (field, h) in [
+            ("compat_alpha", ImageHeader { compat_alpha: bad, ..*img.header() }),
+            ("tracking_step_m", ImageHeader { tracking_step_m: bad, ..*img.header() }),
+            ("loc_sigma_m", ImageHeader { loc_sigma_m: bad, ..*img.header() }),
+            ("mobility_step_m", ImageHeader { mobility_step_m: bad, ..*img.header() }),
         ] {
             let b = with_header(f32_image(), &h);
-            assert_eq!(Image::new_checked(&b[..], &scenario()), Err(ImageError::BadHeader));
+            let e = Image::new_checked(&b[..], &scenario()).unwrap_err();
+            assert_eq!(e, ImageError::HeaderValue { field }, "{bad}");
+            let why = std::format!("{e}");
+            assert!(why.contains(field) && !why.contains("α or g"), "{why}");
         }
     }
     let h = ImageHeader { tracking_step_m: 12.5, ..*img.header() };
