@@ -22,7 +22,7 @@ use crate::report::radio_map::plot_radio_map;
 use crate::report::readme::Block;
 use crate::report::rssi_plot::{RssiSeries, plot_rssi_comparison, plot_rssi_per_user};
 use crate::report::run_report::{summary_json, write_ticks_csv};
-use crate::rt::radio_map::compute_radio_map;
+use crate::rt::radio_map::{Resolution, compute_radio_map};
 use crate::rt::{TileModel, World};
 
 /// The folder of the policy images shipped with the simulator, one `{scenario}.tsrf` per
@@ -227,14 +227,16 @@ pub fn run_methods(
     Ok(runs)
 }
 
-/// Cell edge of the radio-map snapshot, metres.
-const SNAPSHOT_CELL_M: f64 = 0.25;
+/// The grid of the radio-map snapshot after a run: 0.25 m cells, at most 80 × 80 of them
+/// (the conference room's 67 × 76 fit; a building over 20 m on a side gets coarser
+/// cells), so the snapshot costs about the same in any building the ranges allow.
+pub const SNAPSHOT_RESOLUTION: Resolution = Resolution { cell_m: 0.25, max_cells: 6_400 };
 
 /// The coverage at user height with the tiles where the run left them, the users'
 /// final positions marked.
 fn write_radio_map_snapshot(world: &World, result: &RunResult, path: &Path) -> anyhow::Result<()> {
     let height = f64::from(world.scenario().users.height_m);
-    let map = compute_radio_map(world, result.final_angles.as_deref(), height, SNAPSHOT_CELL_M);
+    let map = compute_radio_map(world, result.final_angles.as_deref(), height, SNAPSHOT_RESOLUTION);
     let users = result.ticks.last().map(|t| t.users.clone()).unwrap_or_default();
     let title = format!(
         "{}, {}: coverage after tick {}",
@@ -346,20 +348,25 @@ pub struct Session {
     pub runs: Vec<MethodRun>,
 }
 
-/// Runs `tessera-sim run`'s session: boots the policy when it is among the methods, runs
-/// every method on the same seed and writes their files under `args.out`.
+/// Runs `tessera-sim run`'s session: loads `args.scenario`, boots the policy when it is
+/// among the methods, runs every method on the same seed and writes their files under
+/// `args.out`.
 pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
+    run_scenario_session(&Scenario::from_name_or_path(&args.scenario)?, args)
+}
+
+/// [`run_session`] on `scenario` (already loaded; `args.scenario` is not read).
+pub fn run_scenario_session(scenario: &Scenario, args: &RunArgs) -> anyhow::Result<Session> {
     use crate::rt::TracerOptions;
     use crate::world::{ServoFault, ServoModel};
 
-    let scenario = Scenario::from_name_or_path(&args.scenario)?;
     let tiles = scenario.tile_count();
     for (flag, list) in [("--stuck-tile", &args.stuck_tile), ("--dead-tile", &args.dead_tile)] {
         if let Some(t) = list.iter().find(|&&t| t >= tiles) {
             bail!("{flag} {t}: {} has tiles 0–{}", scenario.name, tiles - 1);
         }
     }
-    let world = World::new(&scenario, TracerOptions::with_tile_model(args.tile_model))?;
+    let world = World::new(scenario, TracerOptions::with_tile_model(args.tile_model))?;
     let methods: Vec<Method> =
         if args.compare.is_empty() { vec![args.method] } else { args.compare.clone() };
     let needs_policy = methods.contains(&Method::Policy);
@@ -376,7 +383,7 @@ pub fn run_session(args: &RunArgs) -> anyhow::Result<Session> {
     let boot = match (&source, needs_policy) {
         (Some(s), true) => {
             let key = args.public_key.as_deref().map(crate::keys::read_public_key).transpose()?;
-            Some(boot_policy(s, &scenario, key.as_ref(), &args.out)?)
+            Some(boot_policy(s, scenario, key.as_ref(), &args.out)?)
         }
         _ => None,
     };

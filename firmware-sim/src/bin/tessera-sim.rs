@@ -114,9 +114,13 @@ enum Command {
     /// Benchmark the ray tracer (PO and GO tiles) on conference-2ue r7: evaluations per
     /// second on one and on all cores, environment steps per second, cached vs uncached.
     Bench {
-        /// One JSON line per tile model instead of text.
+        /// One JSON line per tile model (with --room-size: one line) instead of text.
         #[arg(long)]
         json: bool,
+        /// Instead: time a 5-tick `run --method heuristic` on conference-2ue and in the
+        /// largest building the scenario ranges allow (2 km × 2 km), and their ratio.
+        #[arg(long)]
+        room_size: bool,
     },
 }
 
@@ -190,7 +194,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 print!("{}", probe.to_text());
             }
         }
-        Command::Bench { json } => {
+        Command::Bench { json, room_size: true } => {
+            let r = tessera_firmware_sim::bench::room_size::bench_room_size()?;
+            if json {
+                println!("{}", r.to_json());
+            } else {
+                print!("{}", r.to_text());
+            }
+        }
+        Command::Bench { json, room_size: false } => {
             for r in tessera_firmware_sim::bench::bench_all()? {
                 println!("{}", if json { r.to_json() } else { r.to_text() });
             }

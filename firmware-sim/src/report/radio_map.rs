@@ -10,13 +10,14 @@ use plotters::prelude::*;
 use tessera_shared::geometry::Vec3;
 
 use crate::probe::{Reflectors, parse_points};
-use crate::rt::radio_map::{RadioMap, compute_radio_map};
+use crate::rt::radio_map::{RadioMap, Resolution, compute_radio_map};
 use crate::rt::{TileModel, TracerOptions, World};
 
 /// Dynamic range shown by the colour bar, dB below the strongest cell.
 const RANGE_DB: f64 = 80.0;
-/// Cell edge of the `radiomap` command, metres.
-const CELL_M: f64 = 0.1;
+/// The grid of the `radiomap` command: 0.1 m cells, at most 200 × 200 of them (a
+/// building over 20 m on a side gets coarser cells, so the map's work is bounded).
+pub const RESOLUTION: Resolution = Resolution { cell_m: 0.1, max_cells: 40_000 };
 
 /// `tessera-sim radiomap`: traces `scenario` with the tiles focused on `focus`
 /// (`X,Y[,Z];…`, one per segment or one for all; empty for rest angles) using tile model
@@ -42,7 +43,7 @@ pub fn radio_map_command(
     let reflectors =
         if points.is_empty() { Reflectors::Rest } else { Reflectors::Focus(points.clone()) };
     let angles = reflectors.angles(&world)?;
-    let map = compute_radio_map(&world, angles.as_deref(), f64::from(height), CELL_M);
+    let map = compute_radio_map(&world, angles.as_deref(), f64::from(height), RESOLUTION);
     let mut marked: Vec<Vec3> = Vec::new();
     for p in &points {
         if !marked.contains(p) {
@@ -227,7 +228,8 @@ mod tests {
         let w = World::new(&s, options).unwrap();
         let user = Vec3::new(1.0, -2.0, 1.5);
         let angles = w.focus_angles(&[user]);
-        let map = compute_radio_map(&w, Some(&angles), 1.5, 0.5);
+        let map =
+            compute_radio_map(&w, Some(&angles), 1.5, Resolution { cell_m: 0.5, max_cells: 2_000 });
         let dir = std::env::temp_dir().join(format!("tessera-radiomap-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let (png, svg) = (dir.join("map.png"), dir.join("map.svg"));

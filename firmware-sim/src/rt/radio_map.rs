@@ -46,19 +46,62 @@ impl RadioMap {
     }
 }
 
-/// The radio map of `world` over the box bounding its walls, at `height_m`, with cells
-/// of `cell_m`. `angles` are the tile angles (one per tile), or `None` for no
-/// reflectors (wall paths only).
+/// How finely a radio map samples the building: the cell edge it aims for and the most
+/// cells it may have. Over a building too large for `max_cells` cells of `cell_m`, the
+/// (square) cells grow until the grid fits, so a map's work and memory are bounded by
+/// `max_cells` whatever the walls.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Resolution {
+    /// Cell edge over a building small enough, metres (at least 1 mm).
+    pub cell_m: f64,
+    /// Most cells of the grid (at least 1).
+    pub max_cells: usize,
+}
+
+/// The smallest cell edge of the grid.
+const MIN_CELL_M: f64 = 1e-3;
+
+/// Each growth step of a cell that does not fit yet, as a factor.
+const CELL_GROWTH: f64 = 1.01;
+
+/// Cells of edge `cell_m` along `extent_m` (at least 1).
+fn cells_along(extent_m: f64, cell_m: f64) -> usize {
+    ((extent_m / cell_m).ceil() as usize).max(1)
+}
+
+impl Resolution {
+    /// (cell edge in metres, columns, rows) of the grid over a `width_m` × `depth_m`
+    /// rectangle: `cell_m` when that gives at most `max_cells` cells, else the cell
+    /// grown in steps of 1 % from the edge that would fit without rounding, until it
+    /// does (within 1 % of the finest grid that fits).
+    pub fn grid(&self, width_m: f64, depth_m: f64) -> (f64, usize, usize) {
+        let (w, d) = (width_m.max(0.0), depth_m.max(0.0));
+        let n = self.max_cells.max(1);
+        let fits = |c: f64| cells_along(w, c).saturating_mul(cells_along(d, c)) <= n;
+        let mut cell = self.cell_m.max(MIN_CELL_M);
+        if !fits(cell) {
+            // Neither w·d / c² nor max(w, d) / c may exceed n; from there rounding up the
+            // counts costs at most a few steps.
+            cell = cell.max((w * d / n as f64).sqrt()).max(w.max(d) / n as f64);
+            while !fits(cell) {
+                cell *= CELL_GROWTH;
+            }
+        }
+        (cell, cells_along(w, cell), cells_along(d, cell))
+    }
+}
+
+/// The radio map of `world` over the box bounding its walls, at `height_m`, on the grid
+/// `resolution` gives that box. `angles` are the tile angles (one per tile), or `None`
+/// for no reflectors (wall paths only).
 pub fn compute_radio_map(
     world: &World,
     angles: Option<&[TileAngles]>,
     height_m: f64,
-    cell_m: f64,
+    resolution: Resolution,
 ) -> RadioMap {
     let (lo, hi) = world.scene().bounds();
-    let cell_m = cell_m.max(1e-3);
-    let columns = (((hi.x - lo.x) / cell_m).ceil() as usize).max(1);
-    let rows = (((hi.y - lo.y) / cell_m).ceil() as usize).max(1);
+    let (cell_m, columns, rows) = resolution.grid(hi.x - lo.x, hi.y - lo.y);
     let mut map = RadioMap {
         x_min_m: lo.x,
         y_min_m: lo.y,
@@ -106,7 +149,8 @@ mod tests {
         )
         .unwrap();
         let rest = w.rest_angles();
-        let map = compute_radio_map(&w, Some(&rest), 1.5, 1.0);
+        let fine = Resolution { cell_m: 1.0, max_cells: 1000 };
+        let map = compute_radio_map(&w, Some(&rest), 1.5, fine);
         assert_eq!((map.columns, map.rows), (17, 19));
         assert_eq!(map.power_dbm.len(), 17 * 19);
         // Untraced cells are exactly those a user cannot occupy (walls, tiles).
@@ -122,7 +166,7 @@ mod tests {
         assert!(lo >= crate::rt::POWER_FLOOR_DBM && hi > lo && hi < 0.0, "{lo} {hi}");
         // Arrays at rest add power, except in the few cells whose wall paths they
         // shadow.
-        let empty_room = compute_radio_map(&w, None, 1.5, 1.0);
+        let empty_room = compute_radio_map(&w, None, 1.5, fine);
         let pairs: Vec<(f64, f64)> = map
             .power_dbm
             .iter()
@@ -134,5 +178,48 @@ mod tests {
         let mean =
             |f: fn(&(f64, f64)) -> f64| pairs.iter().map(f).sum::<f64>() / pairs.len() as f64;
         assert!(mean(|p| p.0) > mean(|p| p.1) + 1.0);
+    }
+
+    #[test]
+    fn the_grid_keeps_its_cell_where_it_fits_and_coarsens_to_the_cap_where_not() {
+        let r = Resolution { cell_m: 0.25, max_cells: 6_400 };
+        // The conference room's building, 16.6 m × 18.8 m, keeps its 0.25 m cells.
+        assert_eq!(r.grid(16.6, 18.8), (0.25, 67, 76));
+        // 2 km square: 80 × 80 cells of 25 m.
+        let (cell, columns, rows) = r.grid(2000.0, 2000.0);
+        assert_eq!((columns, rows), (80, 80));
+        assert!((25.0..25.0 * 1.0101).contains(&cell), "{cell}");
+        for (w, d, cap) in [
+            (2000.0, 0.0, 6_400),
+            (2000.0, 0.2, 100),
+            (1e30, 1e30, 40_000),
+            (f64::MAX, 1.0, 1),
+            (0.0, 0.0, 0),
+            (1234.5, 3.25, 7),
+        ] {
+            let r = Resolution { cell_m: 0.1, max_cells: cap };
+            let (cell, columns, rows) = r.grid(w, d);
+            assert!(columns * rows <= cap.max(1), "{w} × {d}, cap {cap}: {columns} × {rows}");
+            assert!(columns as f64 * cell >= w && rows as f64 * cell >= d, "{w} × {d}");
+            assert!(cell >= 0.1);
+        }
+    }
+
+    #[test]
+    fn the_largest_building_maps_on_a_bounded_grid() {
+        let mut s = Scenario::preset(Preset::Conference2Ue);
+        for wall in &mut s.walls[..2] {
+            (wall.min[0], wall.min[1], wall.max[0], wall.max[1]) =
+                (-1000.0, -1000.0, 1000.0, 1000.0);
+        }
+        let options = TracerOptions {
+            reflection_order: 1,
+            ..TracerOptions::with_tile_model(TileModel::GeometricOptics)
+        };
+        let w = World::new(&s, options).unwrap();
+        let map = compute_radio_map(&w, None, 1.5, Resolution { cell_m: 0.1, max_cells: 64 });
+        assert_eq!((map.columns, map.rows), (8, 8));
+        assert_eq!(map.power_dbm.len(), 64);
+        assert!(map.power_dbm.iter().flatten().all(|p| p.is_finite()));
     }
 }

@@ -172,7 +172,7 @@ impl Scenario {
     }
 
     /// The box around every wall, metres; `None` without walls.
-    fn building(&self) -> Option<Aabb> {
+    pub fn building(&self) -> Option<Aabb> {
         let mut walls = self.walls.iter();
         let first = walls.next()?;
         Some(walls.fold(first.aabb(), |b, w| {

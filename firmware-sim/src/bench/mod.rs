@@ -11,7 +11,10 @@
 //!   ([`World::received_power_uncached`]), single core.
 //!
 //! Build in release (`cargo run --release -p tessera-firmware-sim --bin tessera-sim --
-//! bench`); timings of a debug build mean nothing.
+//! bench`); timings of a debug build mean nothing. `bench --room-size` measures what the
+//! building's size costs a run instead ([`room_size`]).
+
+pub mod room_size;
 
 use core::time::Duration;
 use std::time::Instant;
