@@ -114,15 +114,25 @@ pub struct DeployArgs {
     #[arg(long, value_name = "FILE")]
     pub public_key: Option<std::path::PathBuf>,
     /// Simulate a power cut after this many bytes of flash work (erase + program).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true, value_parser = crate::flags::integer_within(0..=usize::MAX))]
     pub cut_after_bytes: Option<usize>,
     /// Erase-sector size, bytes: a power of two, 256–65536.
-    #[arg(long, default_value_t = FlashLayout::default().sector_size)]
+    #[arg(
+        long,
+        default_value_t = FlashLayout::default().sector_size,
+        allow_hyphen_values = true,
+        value_parser = crate::flags::integer_within(0..=usize::MAX)
+    )]
     pub sector_size: usize,
     /// Sectors per image slot: at least 1, and the whole flash ((2 + 2 × this) ×
     /// --sector-size bytes) at most 64 MiB (the default fits the conference-4ue f32
     /// image).
-    #[arg(long, default_value_t = FlashLayout::default().slot_sectors)]
+    #[arg(
+        long,
+        default_value_t = FlashLayout::default().slot_sectors,
+        allow_hyphen_values = true,
+        value_parser = crate::flags::integer_within(0..=usize::MAX)
+    )]
     pub slot_sectors: usize,
 }
 

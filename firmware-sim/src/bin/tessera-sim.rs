@@ -125,7 +125,19 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
-    match run(Cli::parse()) {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // A number outside its flag's range is a refused input (exit 1, one line); any
+        // other parse error is a malformed command line (clap's message, exit 2).
+        Err(e) => match tessera_firmware_sim::flags::refused_value(&e) {
+            Some(line) => {
+                eprintln!("error: {line}");
+                return std::process::ExitCode::FAILURE;
+            }
+            None => e.exit(),
+        },
+    };
+    match run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
