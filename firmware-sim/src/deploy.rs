@@ -114,7 +114,11 @@ pub struct DeployArgs {
     #[arg(long, value_name = "FILE")]
     pub public_key: Option<std::path::PathBuf>,
     /// Simulate a power cut after this many bytes of flash work (erase + program).
-    #[arg(long, allow_hyphen_values = true, value_parser = crate::flags::integer_within(0..=usize::MAX))]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_parser = crate::flags::integer_within(0..=usize::MAX)
+    )]
     pub cut_after_bytes: Option<usize>,
     /// Erase-sector size, bytes: a power of two, 256–65536.
     #[arg(

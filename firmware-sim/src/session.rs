@@ -296,10 +296,18 @@ pub struct RunArgs {
     #[arg(long, default_value = "conference-2ue")]
     pub scenario: String,
     /// Ticks to run, 1–100,000 (default: the scenario's evaluation length, 300).
-    #[arg(long, allow_hyphen_values = true, value_parser = flags::integer_within(1..=MAX_RUN_TICKS))]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_parser = flags::integer_within(1..=MAX_RUN_TICKS)
+    )]
     pub steps: Option<u32>,
     /// Localization error σ per horizontal axis, metres, 0–1000 (default: the scenario's).
-    #[arg(long, allow_hyphen_values = true, value_parser = flags::f32_within(0.0..=MAX_LENGTH_M, " m"))]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_parser = flags::f32_within(0.0..=MAX_LENGTH_M, " m")
+    )]
     pub loc_sigma: Option<f32>,
     /// Probability that a user's fix is missing on a tick, 0–1.
     #[arg(
@@ -310,7 +318,12 @@ pub struct RunArgs {
     )]
     pub dropout: f32,
     /// Seed of the users' placement, motion and localization error.
-    #[arg(long, default_value_t = 0, allow_hyphen_values = true, value_parser = flags::integer_within(0..=u64::MAX))]
+    #[arg(
+        long,
+        default_value_t = 0,
+        allow_hyphen_values = true,
+        value_parser = flags::integer_within(0..=u64::MAX)
+    )]
     pub seed: u64,
     /// Tile model of the tracer: po (physical optics) or go (geometric optics).
     #[arg(long, value_enum, default_value_t = TileModel::PhysicalOptics)]
@@ -325,10 +338,18 @@ pub struct RunArgs {
     pub slew_deg_per_s: f32,
     /// A tile (global index, 0 to the scenario's tile count − 1) whose servos are stuck;
     /// repeatable.
-    #[arg(long, allow_hyphen_values = true, value_parser = flags::integer_within(0..=usize::MAX))]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_parser = flags::integer_within(0..=usize::MAX)
+    )]
     pub stuck_tile: Vec<usize>,
     /// A tile (global index, 0 to the scenario's tile count − 1) that is gone; repeatable.
-    #[arg(long, allow_hyphen_values = true, value_parser = flags::integer_within(0..=usize::MAX))]
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_parser = flags::integer_within(0..=usize::MAX)
+    )]
     pub dead_tile: Vec<usize>,
     /// Output folder.
     #[arg(long, default_value = "out")]

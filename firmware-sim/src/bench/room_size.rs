@@ -90,9 +90,11 @@ impl RoomSizeBench {
     pub fn to_text(&self) -> String {
         let room = |r: &RoomTiming| {
             let (cell, columns, rows) = r.snapshot_grid;
+            let (x, y) = r.building_m;
             format!(
-                "{:>14}  {:.1} × {:.1} m building, snapshot {columns} × {rows} cells of {cell:.2} m: {:.2} s\n",
-                r.scenario, r.building_m.0, r.building_m.1, r.run_s
+                "{:>14}  {x:.1} × {y:.1} m building, snapshot {columns} × {rows} cells of \
+                 {cell:.2} m: {:.2} s\n",
+                r.scenario, r.run_s
             )
         };
         format!(

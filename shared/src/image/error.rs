@@ -64,12 +64,14 @@ impl ControlSetting {
     }
 }
 
-/// Why an image was refused: one variant per check of [`Image::new_checked`](super::Image::new_checked) (in
-/// check order), then the signature checks of [`Image::verify_signature`](super::Image::verify_signature).
+/// Why an image was refused: one variant per check of
+/// [`Image::new_checked`](super::Image::new_checked) (in check order), then the signature
+/// checks of [`Image::verify_signature`](super::Image::verify_signature).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum ImageError {
-    /// The first four bytes are not [`MAGIC`](super::MAGIC) (or the buffer is shorter than four bytes).
+    /// The first four bytes are not [`MAGIC`](super::MAGIC) (or the buffer is shorter than
+    /// four bytes).
     BadMagic,
     /// The format version is not [`VERSION`](super::VERSION).
     UnsupportedVersion {
@@ -77,7 +79,8 @@ pub enum ImageError {
         found: u16,
     },
     /// The buffer is shorter than the sections the prefix declares, or a declared
-    /// length is impossible (header over [`MAX_HEADER_LEN`](super::MAX_HEADER_LEN), signature neither 0 nor 64).
+    /// length is impossible (header over [`MAX_HEADER_LEN`](super::MAX_HEADER_LEN),
+    /// signature neither 0 nor 64).
     Truncated {
         /// Bytes the image needs (saturated at `usize::MAX`).
         needed: usize,

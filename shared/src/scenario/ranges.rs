@@ -1,7 +1,8 @@
 //! The stated range of every number in a scenario file: one [`FieldRange`] per field,
-//! all of them in [`FIELD_RANGES`] in the order of the scenario's fields. [`Scenario::validate`] checks every
-//! number against its range before any check that relates two fields, so a number
-//! outside its range is always the error reported, naming that field.
+//! all of them in [`FIELD_RANGES`] in the order of the scenario's fields.
+//! [`Scenario::validate`] checks every number against its range before any check that
+//! relates two fields, so a number outside its range is always the error reported,
+//! naming that field.
 
 use core::fmt;
 
