@@ -135,26 +135,30 @@ impl Scenario {
     }
 
     /// The building is the box around every wall (floor and ceiling included): the AP and
-    /// every tile centre lie inside it and outside every wall's solid; the users' region
-    /// and height lie inside it.
+    /// every tile centre lie inside it and outside every wall's solid (the AP off its
+    /// faces too: the tracer cannot radiate from a surface); the users' region and height
+    /// lie inside it.
     fn validate_placement(&self) -> Check {
         let Some(building) = self.building() else { return fail("walls", None, Reason::Empty) };
-        let solid = |p: &Vec3| {
-            self.walls.iter().position(|w| (0..3).all(|a| p[a] > w.min[a] && p[a] < w.max[a]))
-        };
-        let placed = |field: &'static str, index: Option<usize>, p: &Vec3| -> Check {
+        let placed = |field: &'static str, index: Option<usize>, p: &Vec3, on_face: bool| {
             if !building.contains(p) {
                 return fail(field, index, Reason::OutsideBuilding);
             }
-            match solid(p) {
+            let inside = |w: &super::Wall| {
+                (0..3).all(|a| {
+                    let (lo, hi) = (w.min[a], w.max[a]);
+                    if on_face { p[a] >= lo && p[a] <= hi } else { p[a] > lo && p[a] < hi }
+                })
+            };
+            match self.walls.iter().position(inside) {
                 Some(wall) => fail(field, index, Reason::InsideWall { wall }),
                 None => Ok(()),
             }
         };
-        placed("access_point.position", None, &self.access_point())?;
+        placed("access_point.position", None, &self.access_point(), true)?;
         for i in 0..self.tile_count() {
             if let Some(tile) = self.tile(i) {
-                placed("arrays[]", Some(tile.array), &tile.centre)?;
+                placed("arrays[]", Some(tile.array), &tile.centre, false)?;
             }
         }
         let u = &self.users;
@@ -430,6 +434,9 @@ mod tests {
         expect(&s, "access_point.position", None, Reason::InsideWall { wall: 6 });
         s.access_point.position = [0.0, 50.0, 2.0];
         expect(&s, "access_point.position", None, Reason::OutsideBuilding);
+        // On the floor's top face: the tracer refuses a source on a surface.
+        s.access_point.position = [0.0, 0.0, 0.0];
+        expect(&s, "access_point.position", None, Reason::InsideWall { wall: 0 });
         // 9 rows at 1 m pitch: an array 9 m tall pierces the 4 m ceiling.
         let mut s = base();
         s.tiles.pitch_vertical_m = 1.0;
