@@ -5,6 +5,12 @@ use core::fmt::Write;
 
 use tessera_shared::Scenario;
 
+/// What the fingerprint line says the hash leaves out, and why (see
+/// `tessera_shared::fingerprint`): an image trained in one room deploys into a room with
+/// other walls.
+pub const FINGERPRINT_SCOPE: &str =
+    "walls, materials, powers and mobility are not in it: physics the device never sees";
+
 /// The summary as lines of text.
 pub fn scenario_summary(s: &Scenario) -> String {
     let mut out = String::new();
@@ -62,7 +68,7 @@ pub fn scenario_summary(s: &Scenario) -> String {
         "control       T = {} ticks, δmax = {} m",
         s.control.allocation_period_ticks, s.control.max_focal_step_m
     );
-    let _ = writeln!(out, "fingerprint   {}", s.fingerprint());
+    let _ = writeln!(out, "fingerprint   {} ({FINGERPRINT_SCOPE})", s.fingerprint());
     out
 }
 
@@ -76,7 +82,8 @@ mod tests {
         let s = Scenario::preset(Preset::Conference2Ue);
         let text = scenario_summary(&s);
         assert!(text.contains("126 in all, L = 4 segments"), "{text}");
-        assert!(text.contains(&s.fingerprint().to_string()));
+        let line = format!("fingerprint   {} ({FINGERPRINT_SCOPE})", s.fingerprint());
+        assert!(text.contains(&line), "{text}");
         assert!(text.contains("7 × 9 = 63 tiles"));
     }
 }

@@ -1,13 +1,17 @@
 //! Bad input through the `tessera-sim` binary. Every refusal names the flag or field and
-//! the bad value, exits with 1 (the simulator's errors) or 2 (clap's usage errors) —
-//! never 101 (a panic) or a signal (an abort) — and writes nothing. Property tests sweep
-//! scenario files mutated from the presets and flag values from the whole f64/u64 range.
+//! the bad value, exits with 1 (a refused input: a file, a number outside its range) or
+//! 2 (a malformed command line, clap's usage errors) — never 101 (a panic) or a signal
+//! (an abort) — and writes nothing. Property tests sweep scenario files mutated from the
+//! presets (every number, walls, focal boxes and AP sectors included) and flag values
+//! from the whole f64/u64 range.
 
 mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use common::leaves::{numeric_leaves, preset_value};
+use common::refused_by_every_command;
 use proptest::prelude::*;
 use tessera_shared::{Preset, Scenario};
 
@@ -27,20 +31,21 @@ fn tessera_sim(args: &[&str]) -> Outcome {
     Outcome { code, stdout: String::from_utf8_lossy(&out.stdout).into_owned(), stderr }
 }
 
-/// A command that must be refused; its error names every one of `names`.
-fn refused(args: &[&str], names: &[&str]) -> String {
+/// A refused input: exit code 1 and one line.
+fn refused_in_one_line(args: &[&str], names: &[&str]) {
     let out = tessera_sim(args);
-    assert_ne!(out.code, 0, "{args:?} should be refused: {}", out.stdout);
+    assert_eq!(out.code, 1, "{args:?} should be refused with exit code 1: {}", out.stderr);
     for n in names {
         assert!(out.stderr.contains(n), "{args:?}: `{n}` not in {}", out.stderr);
     }
-    out.stderr
+    assert_eq!(out.stderr.trim_end().lines().count(), 1, "{args:?}: not one line: {}", out.stderr);
 }
 
-/// Our own refusals are one line.
-fn refused_in_one_line(args: &[&str], names: &[&str]) {
-    let err = refused(args, names);
-    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: not one line: {err}");
+/// A malformed command line: exit code 2 with clap's message naming `name`.
+fn malformed(args: &[&str], name: &str) {
+    let out = tessera_sim(args);
+    assert_eq!(out.code, 2, "{args:?} should be a usage error: {}", out.stderr);
+    assert!(out.stderr.contains(name), "{args:?}: `{name}` not in {}", out.stderr);
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -68,10 +73,6 @@ fn assert_finite_json(args: &[&str], text: &str) {
     }
 }
 
-fn preset_table(p: Preset) -> toml::Table {
-    toml::from_str(&Scenario::preset(p).to_toml()).unwrap()
-}
-
 fn write_table(dir: &Path, name: &str, t: &toml::Table) -> PathBuf {
     let path = dir.join(name);
     std::fs::write(&path, toml::to_string(t).unwrap()).unwrap();
@@ -95,10 +96,13 @@ fn run_flag_values_outside_their_range_are_refused_by_name_and_nothing_is_writte
         ("--slew-deg-per-s", "nan"),
         ("--steps", "0"),
         ("--steps", "4294967295"),
+        ("--steps", "100001"),
+        ("--seed", "-1"),
+        ("--stuck-tile", "-1"),
     ];
     for (flag, value) in cases {
         let args = ["run", "--method", "heuristic", "--out", out_s, flag, value];
-        refused(&args, &[flag, value]);
+        refused_in_one_line(&args, &[&format!("{flag} {value}: must be within")]);
         assert!(!out.exists(), "{flag} {value} wrote {}", out.display());
     }
     for (flag, tile) in [("--stuck-tile", "126"), ("--dead-tile", "99999")] {
@@ -109,9 +113,32 @@ fn run_flag_values_outside_their_range_are_refused_by_name_and_nothing_is_writte
 }
 
 #[test]
+fn malformed_command_lines_exit_2_with_clap_usage() {
+    let d = scratch("usage");
+    let out = d.join("out");
+    let out_s = out.to_str().unwrap();
+    for (args, name) in [
+        (&["run", "--out", out_s, "--steps", "ten"][..], "--steps"),
+        (&["run", "--out", out_s, "--steps", "1.5"], "--steps"),
+        (&["run", "--out", out_s, "--dropout", "half"], "--dropout"),
+        (&["run", "--out", out_s, "--tile-model", "xx"], "po, go"),
+        (&["run", "--out", out_s, "--bogus"], "--bogus"),
+        (&["run", "--out", out_s, "--dropout"], "--dropout"),
+        (
+            &["deploy", "--image", "x.tsrf", "--flash", out_s, "--sector-size", "4k"],
+            "--sector-size",
+        ),
+        (&["no-such-command"], "no-such-command"),
+    ] {
+        malformed(args, name);
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
+}
+
+#[test]
 fn bad_scenario_files_are_refused_naming_the_field() {
     let d = scratch("scenarios");
-    type Edit = fn(&mut toml::Table);
+    type Edit = fn(&mut toml::Value);
     let cases: [(&str, Edit); 8] = [
         ("users.region.x", |t| {
             t["users"]["region"]["x"] = toml::Value::try_from([-3e38, 3e38]).unwrap()
@@ -132,9 +159,9 @@ fn bad_scenario_files_are_refused_naming_the_field() {
         }),
     ];
     for (i, (needle, edit)) in cases.into_iter().enumerate() {
-        let mut t = preset_table(Preset::Conference2Ue);
+        let mut t = preset_value(Preset::Conference2Ue);
         edit(&mut t);
-        let file = write_table(&d, &format!("case{i}.toml"), &t);
+        let file = write_table(&d, &format!("case{i}.toml"), t.as_table().unwrap());
         let file = file.to_str().unwrap();
         refused_in_one_line(&["summary", "--scenario", file], &[needle]);
         refused_in_one_line(&["run", "--scenario", file, "--out", file], &[needle]);
@@ -189,35 +216,6 @@ fn summary_toml_loads_back_to_the_same_scenario_and_fingerprint() {
     }
 }
 
-/// Every numeric leaf of a TOML table, as a path of keys and indices.
-fn numeric_leaves(v: &toml::Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
-    match v {
-        toml::Value::Integer(_) | toml::Value::Float(_) => out.push(path.clone()),
-        toml::Value::Array(a) => {
-            for (i, x) in a.iter().enumerate() {
-                path.push(i.to_string());
-                numeric_leaves(x, path, out);
-                path.pop();
-            }
-        }
-        toml::Value::Table(t) => {
-            for (k, x) in t {
-                path.push(k.clone());
-                numeric_leaves(x, path, out);
-                path.pop();
-            }
-        }
-        _ => {}
-    }
-}
-
-fn leaf_mut<'a>(v: &'a mut toml::Value, path: &[String]) -> &'a mut toml::Value {
-    path.iter().fold(v, |v, key| match v {
-        toml::Value::Array(a) => &mut a[key.parse::<usize>().unwrap()],
-        other => &mut other[key.as_str()],
-    })
-}
-
 /// Numbers from the whole f64 range, with the edges a user reaches by mistake.
 fn any_number() -> impl Strategy<Value = f64> {
     prop_oneof![
@@ -246,31 +244,43 @@ fn any_flag_value() -> impl Strategy<Value = String> {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
 
+    /// A number out of its stated range is refused naming the field; whatever refuses a
+    /// file, every command that reads a scenario refuses it alike.
     #[test]
-    fn mutated_scenario_files_are_refused_or_give_finite_results(
+    fn mutated_scenario_files_are_refused_by_every_command_alike_or_give_finite_results(
         preset in 0..Preset::ALL.len(),
         pick in any::<prop::sample::Index>(),
         value in any_number(),
         as_integer in any::<bool>(),
     ) {
         let d = scratch("mutated");
-        let mut t = toml::Value::Table(preset_table(Preset::ALL[preset]));
-        let mut leaves = Vec::new();
-        numeric_leaves(&t, &mut Vec::new(), &mut leaves);
-        let path = pick.get(&leaves).clone();
-        let leaf = leaf_mut(&mut t, &path);
-        *leaf = if as_integer && value.is_finite() {
+        let mut t = preset_value(Preset::ALL[preset]);
+        let leaves = numeric_leaves(&t);
+        let leaf = pick.get(&leaves);
+        let value = if as_integer && value.is_finite() {
             toml::Value::Integer(value.clamp(i64::MIN as f64, i64::MAX as f64) as i64)
         } else {
             toml::Value::Float(value)
         };
+        let outside = leaf.is_outside_its_range(&value);
+        leaf.set(&mut t, value.clone());
         let file = write_table(&d, "room.toml", t.as_table().unwrap());
-        let file = file.to_str().unwrap();
-        tessera_sim(&["summary", "--scenario", file]);
-        let args = ["power", "--scenario", file, "--users", "0,-2;1,-4", "--json"];
-        let out = tessera_sim(&args);
-        if out.code == 0 {
-            assert_finite_json(&args, &out.stdout);
+        let summary = tessera_sim(&["summary", "--scenario", file.to_str().unwrap()]);
+        if outside {
+            prop_assert!(
+                summary.code == 1 && leaf.is_named_in(&summary.stderr),
+                "{} = {value}: {}", leaf.display(), summary.stderr
+            );
+        }
+        if summary.code == 0 {
+            let file = file.to_str().unwrap();
+            let args = ["power", "--scenario", file, "--users", "0,-2;1,-4", "--json"];
+            let out = tessera_sim(&args);
+            if out.code == 0 {
+                assert_finite_json(&args, &out.stdout);
+            }
+        } else {
+            prop_assert_eq!(refused_by_every_command(&file, &d), summary.stderr);
         }
     }
 
