@@ -146,5 +146,5 @@ fn bad_input_is_one_line_and_a_non_zero_exit() {
     std::fs::write(&toml, text).unwrap();
     let e =
         fails(&["run", "--method", "static", "--scenario", toml.to_str().unwrap(), "--out", out_s]);
-    assert!(e.contains("arrays[0].rows") && e.contains("at least 1"), "{e}");
+    assert!(e.contains("arrays[0].rows: must be within 1 to 255"), "{e}");
 }

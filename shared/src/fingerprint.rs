@@ -7,7 +7,9 @@
 //! position; per array its centre, φ0, rows, columns, segments and focal box; tile
 //! circumradius and pitches; the servo range; K, the user height and region; L, T,
 //! δmax, d0 and the normalization. Walls, materials, powers and mobility are physics
-//! the device never sees and are left out. The hash is the first 8 bytes of the
+//! the device never sees and are left out, by decision: an image trained in one room
+//! deploys into the same room with moved walls (the crate README, "Scenario files:
+//! ranges and checks", gives the reasons). The hash is the first 8 bytes of the
 //! SHA-256 digest read little-endian, identical on every platform.
 
 use core::fmt;
@@ -131,9 +133,12 @@ mod tests {
             edit(&mut s);
             assert_ne!(s.fingerprint(), f0, "{name} did not change the fingerprint");
         }
-        // Physics the device never sees leaves it alone.
+        // Physics the device never sees leaves it alone: walls included, so an image
+        // trained in one room deploys where a wall moved.
         let mut s = base.clone();
         s.walls[4].material = Material::Glass;
+        s.walls[6].min[1] -= 1.0;
+        s.walls[6].max[1] -= 1.0;
         s.access_point.sectors[0].power_dbm = 10.0;
         s.localization.sigma_m = 1.0;
         assert_eq!(s.fingerprint(), f0);
