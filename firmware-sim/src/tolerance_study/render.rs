@@ -8,9 +8,7 @@ use std::path::{Path, PathBuf};
 use tessera_shared::Scenario;
 
 use super::figure::{Curve, plot_losses};
-use super::{
-    CELLS_FILE, Cells, EVAL_SEEDS, INSTALLATION_SEEDS, METHODS, Row, SCENARIOS, planned,
-};
+use super::{CELLS_FILE, Cells, EVAL_SEEDS, INSTALLATION_SEEDS, METHODS, Row, SCENARIOS, planned};
 use crate::control_loop::Method;
 use crate::report::readme::{Block, number, rewrite_blocks};
 use crate::world::{ErrorKind, InstallationPreset};

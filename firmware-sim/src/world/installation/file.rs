@@ -187,7 +187,8 @@ mod tests {
     fn bad_values_are_refused_naming_the_field() {
         let s = Scenario::preset(Preset::Conference2Ue);
         let good = InstallationPreset::Hobby.tolerances().draw(&s, 1);
-        let cases: [(&str, fn(&mut Installation)); 7] = [
+        type Mutation = fn(&mut Installation);
+        let cases: [(&str, Mutation); 7] = [
             ("tiles[5].phi.offset_deg: must be within -10–10 (got 40)", |i| {
                 i.tiles[5].phi.offset_deg = 40.0
             }),
