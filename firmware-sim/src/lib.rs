@@ -8,6 +8,7 @@ pub mod deploy;
 pub mod flags;
 pub mod flash;
 pub mod keys;
+pub mod main_job;
 pub mod probe;
 pub mod report;
 pub mod rt;

@@ -19,8 +19,9 @@
 
 use tessera_controller::{BootOutcome, Controller};
 use tessera_firmware_sim::control_loop::Method;
+use tessera_firmware_sim::main_job::{main_job_args, run_main_job};
 use tessera_firmware_sim::report::readme::check_blocks;
-use tessera_firmware_sim::session::{main_job_args, run_main_job, shipped_policy};
+use tessera_firmware_sim::session::shipped_policy;
 use tessera_shared::image::Image;
 use tessera_shared::scenario::{Preset, Scenario};
 

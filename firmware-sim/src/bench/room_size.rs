@@ -14,7 +14,8 @@ use tessera_shared::scenario::MAX_LENGTH_M;
 use tessera_shared::{Preset, Scenario};
 
 use crate::control_loop::Method;
-use crate::session::{RunArgs, SNAPSHOT_RESOLUTION, main_job_args, run_scenario_session};
+use crate::main_job::main_job_args;
+use crate::session::{RunArgs, SNAPSHOT_RESOLUTION, run_scenario_session};
 
 /// Ticks of each timed run.
 pub const TICKS: u32 = 5;

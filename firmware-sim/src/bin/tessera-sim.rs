@@ -19,7 +19,7 @@ use tessera_shared::Scenario;
 struct Cli {
     /// Main job only: the scenario whose shipped policy runs (`conference-2ue`,
     /// `conference-4ue`).
-    #[arg(long, default_value = tessera_firmware_sim::session::MAIN_JOB_SCENARIO)]
+    #[arg(long, default_value = tessera_firmware_sim::main_job::MAIN_JOB_SCENARIO)]
     scenario: String,
     /// Main job only: also rewrite this Markdown file's `main-job` block (README.md;
     /// `main-job-{scenario}` for other scenarios) with the table of this run.
@@ -185,7 +185,7 @@ fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     let Some(command) = cli.command else {
         let readme = cli.readme.as_deref();
-        print!("{}", tessera_firmware_sim::session::execute_main_job(&cli.scenario, readme)?);
+        print!("{}", tessera_firmware_sim::main_job::execute_main_job(&cli.scenario, readme)?);
         return Ok(());
     };
     match command {

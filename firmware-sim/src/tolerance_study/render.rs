@@ -234,23 +234,22 @@ fn installer_sentence(cells: &Cells) -> String {
     let holds: Vec<String> = ErrorKind::ALL
         .iter()
         .map(|&kind| match cells.acceptable_size(kind) {
-            Some(Ok(size)) => format!("{} within {} {}", kind.label(), size_text(size), unit(kind)),
+            Some(Ok(size)) => hold_text(kind, &rounded(size)),
             Some(Err(worst)) => {
                 let largest = super::study_sizes(kind).last().copied().unwrap_or(0.0);
                 format!(
-                    "{} is harmless up to {} {} (at most {} dB)",
+                    "{} costs at most {} dB up to the largest size studied ({})",
                     kind.label(),
-                    size_text(largest),
-                    unit(kind),
-                    number(worst, 1)
+                    number(worst, 1),
+                    hold_text(kind, &size_text(largest))
                 )
             }
-            None => format!("{} (not yet measured)", kind.label()),
+            None => format!("{} (not measured yet)", kind.label()),
         })
         .collect();
     let mut text = format!(
-        "To lose less than {ACCEPTABLE_LOSS_DB} dB with every method in both rooms, each error \
-         alone must stay below: {}.",
+        "To lose less than {ACCEPTABLE_LOSS_DB} dB with every method in both rooms, an installer \
+         must hold each error alone to: {}.",
         holds.join("; ")
     );
     let hobby = Row::Preset(InstallationPreset::Hobby);
@@ -268,14 +267,22 @@ fn installer_sentence(cells: &Cells) -> String {
     text
 }
 
-/// The unit of `kind`'s sizes in prose.
-fn unit(kind: ErrorKind) -> &'static str {
+/// `size` to two decimals, without trailing zeros.
+fn rounded(size: f64) -> String {
+    size_text((size * 100.0).round() / 100.0)
+}
+
+/// What holding `kind` to `size` (in its unit) means, in words.
+fn hold_text(kind: ErrorKind, size: &str) -> String {
     match kind {
-        ErrorKind::TileOffset | ErrorKind::PanelRotation | ErrorKind::ApBoresight => "° (σ)",
-        ErrorKind::Backlash => "° of dead band",
-        ErrorKind::ServoGain => "% (σ)",
-        ErrorKind::PanelTranslation | ErrorKind::ApPosition => "cm (σ)",
-        ErrorKind::Materials => "% (±)",
+        ErrorKind::TileOffset => format!("servo zero offsets σ ≤ {size}°"),
+        ErrorKind::ServoGain => format!("servo gain errors σ ≤ {size} %"),
+        ErrorKind::Backlash => format!("backlash ≤ {size}°"),
+        ErrorKind::PanelRotation => format!("panel rotation σ ≤ {size}° per axis"),
+        ErrorKind::PanelTranslation => format!("panel placement σ ≤ {size} cm per axis"),
+        ErrorKind::ApPosition => format!("AP placement σ ≤ {size} cm per axis"),
+        ErrorKind::ApBoresight => format!("AP aim σ ≤ {size}° per axis"),
+        ErrorKind::Materials => format!("wall permittivity within ±{size} %"),
     }
 }
 
