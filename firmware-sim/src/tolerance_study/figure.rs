@@ -5,7 +5,7 @@
 use anyhow::anyhow;
 use plotters::prelude::*;
 
-use super::render::Loss;
+use super::Loss;
 use crate::control_loop::Method;
 use crate::report::font;
 use crate::report::rssi_plot::palette;

@@ -122,6 +122,17 @@ impl Row {
     }
 }
 
+/// One row's loss for one method in one room: mean over installation draws of (ideal
+/// mean − the draw's mean), each mean over the evaluation seeds, dB, and the sample std
+/// between draws.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Loss {
+    /// Mean loss, dB (positive: worse than the ideal room).
+    pub mean_db: f64,
+    /// Sample standard deviation between installation draws, dB (0 with one draw).
+    pub spread_db: f64,
+}
+
 /// One finished run of the study.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Cell {

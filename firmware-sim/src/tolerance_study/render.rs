@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use tessera_shared::Scenario;
 
 use super::figure::{Curve, plot_losses};
-use super::{CELLS_FILE, Cells, EVAL_SEEDS, INSTALLATION_SEEDS, METHODS, Row, SCENARIOS, planned};
+use super::{
+    CELLS_FILE, Cells, EVAL_SEEDS, INSTALLATION_SEEDS, Loss, METHODS, Row, SCENARIOS, planned,
+};
 use crate::control_loop::Method;
 use crate::report::readme::{Block, number, rewrite_blocks};
 use crate::world::{ErrorKind, InstallationPreset};
@@ -18,17 +20,6 @@ pub const COMMAND: &str = "cargo sim tolerances --out docs --readme README.md";
 
 /// A loss below this is what an installer may accept, dB.
 const ACCEPTABLE_LOSS_DB: f64 = 1.0;
-
-/// One row's loss for one method in one room: mean over installation draws of (ideal
-/// mean − the draw's mean), each mean over the evaluation seeds, dB, and the sample std
-/// between draws.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Loss {
-    /// Mean loss, dB (positive: worse than the ideal room).
-    pub mean_db: f64,
-    /// Sample standard deviation between installation draws, dB (0 with one draw).
-    pub spread_db: f64,
-}
 
 /// A size as a short number: at most three decimals, no trailing zeros.
 fn size_text(value: f64) -> String {
